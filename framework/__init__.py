@@ -1,0 +1,1 @@
+"""A framework for coordinating factorised action dimensions with centralised critics."""

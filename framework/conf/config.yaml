@@ -1,0 +1,58 @@
+# Root config. Presets in algo/ only compose pieces; every key here can be set on the command
+# line, e.g. `python -m framework algo=revalued env=cheetah_run seed=3 critic.layer_norm=false`.
+defaults:
+  - _self_
+  - env: cartpole_swingup
+  - strategy: empty
+  - algo: decqn    # last: a preset overrides the defaults above
+
+algo: ???              # set by the preset: its name, recorded in config.yaml and the results
+seed: 0
+device: auto           # auto | cpu | cuda
+total_steps: 1000000   # environment steps
+eval_every: 10000      # environment steps between evaluations (paper: 10k)
+eval_episodes: 10      # greedy episodes per evaluation (paper: 10)
+warmup_steps: 5000     # uniformly random actions before learning starts
+updates_per_step: 1.0  # gradient updates per environment step; fractions allowed (0.25 = one per 4 steps)
+batch_size: 256
+gamma: 0.99
+n_step: 3
+replay_capacity: 250000
+checkpoint_every: 50000  # env steps; the checkpoint is written at the next episode end
+log_every: 1000          # env steps between train.jsonl / TensorBoard rows
+progress: true           # progress bar on stderr
+resume: null             # a run directory: continue it from its checkpoint
+out_dir: ${hydra:runtime.output_dir}
+
+critic:
+  ensemble: 10         # K members, batched
+  hidden: 256
+  layers: 3
+  layer_norm: true
+  backbone: auto       # auto | shared | per_dimension
+  lr: 1.0e-4
+  tau: 1.0e-3          # Polyak target update rate
+  grad_clip: 40.0      # global gradient-norm clip; null disables
+  loss_mode: joint     # joint (Huber on mean_i TD, DecQN) | per_dimension (Algorithm 1)
+
+actor:
+  rule: none           # none: act greedily on the critic's utilities
+actor_freq: 2          # critic updates per actor update
+
+explore:
+  epsilon_start: 1.0
+  epsilon_min: 0.05
+  epsilon_decay: 0.99995   # multiplied in every env step
+
+extra_losses: []       # registered extra loss terms, e.g. [revalued]
+revalued:
+  beta: 0.5            # weight of the REValueD regulariser (the paper's value is not public; a guess)
+
+hydra:
+  run:
+    dir: runs/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.algo}_${hydra:runtime.choices.env}_s${seed}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra:runtime.choices.algo}_${hydra:runtime.choices.env}_s${seed}
+  job:
+    chdir: false

@@ -1,0 +1,139 @@
+"""FactorisedEnv: a continuous-control env seen through per-dimension discrete bins."""
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from framework.envs.structure import EnvStructure
+from framework.errors import ConfigError
+
+_MISSING = object()
+
+
+def cfg_get(cfg: Any, key: str, default: Any = None) -> Any:
+    """Read `key` from a DictConfig, a dict, or any object with attributes; `default` if absent."""
+    getter = getattr(cfg, "get", None)
+    if callable(getter):
+        value = getter(key, _MISSING)
+    else:
+        value = getattr(cfg, key, _MISSING)
+    return default if value is _MISSING else value
+
+
+def check_int(cfg: Any, key: str, default: int, minimum: int) -> int:
+    """env.<key> as an int >= minimum, or a one-line ConfigError."""
+    value = cfg_get(cfg, key, default)
+    if value is None:
+        value = default
+    ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= minimum
+    if not ok:
+        raise ConfigError(f"env.{key} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+class FactorisedEnv(gymnasium.Env):
+    """Base class: integer bin indices [N] in, flat float32 observations out.
+
+    Subclasses call `_setup(...)` from their constructor and implement `_reset(seed)` and
+    `_step(continuous_action)` (which repeats the action `action_repeat` times).
+    """
+
+    metadata = {"render_modes": []}
+    name: str = "env"  # e.g. "dmc:cheetah_run", "gym:Hopper-v5"
+
+    # filled by _setup
+    obs_dim: int
+    n_dims: int
+    bins: int
+    action_repeat: int
+    bin_values: np.ndarray
+    structure: EnvStructure
+    max_episode_steps: int | None
+
+    def _setup(
+        self,
+        low: np.ndarray,
+        high: np.ndarray,
+        bins: int,
+        action_repeat: int,
+        obs_dim: int,
+        structure: EnvStructure,
+        max_episode_steps: int | None,
+        seed: int | None,
+        action_dtype: Any = np.float64,
+    ) -> None:
+        low = np.asarray(low, dtype=np.float64).reshape(-1)
+        high = np.asarray(high, dtype=np.float64).reshape(-1)
+        self.n_dims = int(low.shape[0])
+        self.bins = int(bins)
+        self.action_repeat = int(action_repeat)
+        self.obs_dim = int(obs_dim)
+        self.structure = structure
+        self.max_episode_steps = max_episode_steps
+        table = np.linspace(low, high, self.bins, axis=-1)  # [N, bins], endpoints exact
+        self.bin_values = table.astype(np.float32)
+        self.bin_values.setflags(write=False)
+        # lookup in the inner env's action dtype, flattened: index = dim * bins + bin
+        self._flat_table = table.astype(action_dtype).reshape(-1)
+        self._offsets = np.arange(self.n_dims, dtype=np.int64) * self.bins
+        self._action_shape = (self.n_dims,)
+        self.action_space = spaces.MultiDiscrete(np.full(self.n_dims, self.bins, dtype=np.int64), seed=seed)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.obs_dim,), dtype=np.float32)
+        self._pending_seed = seed
+        self._needs_reset = True
+
+    # -- subclass hooks ------------------------------------------------------------------------
+    def _reset(self, seed: int | None) -> tuple[np.ndarray, dict]:
+        raise NotImplementedError
+
+    def _step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        raise NotImplementedError
+
+    # -- gymnasium API -------------------------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """Start an episode. With a seed the episode is fully repeatable; without one the env's
+        own RNG continues (the first episode uses the seed given to make_env)."""
+        if seed is None:
+            seed = self._pending_seed
+        self._pending_seed = None
+        if seed is not None:
+            super().reset(seed=seed)
+        obs, info = self._reset(seed)
+        self._needs_reset = False
+        return obs, info
+
+    def continuous_action(self, action) -> np.ndarray:
+        """Map integer bin indices [N] to the continuous action: bin_values[i, action[i]]."""
+        a = np.asarray(action)
+        if a.shape != self._action_shape:
+            a = a.reshape(-1) if a.size == self.n_dims else a
+            if a.shape != self._action_shape:
+                raise ValueError(f"action must have shape ({self.n_dims},), got {np.shape(action)}")
+        if a.dtype.kind not in "iu":
+            raise TypeError(f"action must hold integer bin indices, got dtype {a.dtype}")
+        values = a.tolist()  # min/max over a short Python list beat two numpy reductions
+        if min(values) < 0 or max(values) >= self.bins:
+            raise ValueError(f"action bin indices must lie in [0, {self.bins}), got {values}")
+        return self._flat_table[self._offsets + a]
+
+    def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """One agent step (action_repeat inner steps). `terminated` and `truncated` are never both
+        true: a physics termination wins over a time limit reached on the same step."""
+        if self._needs_reset:
+            raise RuntimeError("step() called before reset() or after the episode ended; call reset()")
+        obs, reward, terminated, truncated, info = self._step(self.continuous_action(action))
+        if terminated or truncated:
+            self._needs_reset = True
+        return obs, reward, terminated, truncated, info
+
+    def __str__(self) -> str:
+        return self.__repr__()
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}({self.name}, obs_dim={self.obs_dim}, n_dims={self.n_dims}, "
+            f"bins={self.bins}, action_repeat={self.action_repeat})"
+        )

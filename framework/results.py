@@ -1,0 +1,129 @@
+"""A run directory and its files (DESIGN section 5); loading many runs into one tidy frame.
+
+    config.yaml    the resolved config
+    metrics.csv    one row per evaluation, columns METRIC_COLUMNS
+    train.jsonl    periodic training diagnostics, one JSON object per line
+    checkpoint.pt  everything needed to resume
+    curve.png      the learning curve so far
+    tb/            TensorBoard events
+Every file is replaced atomically (written beside, then renamed), so a killed run never
+leaves a half-written one.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Iterable
+
+from omegaconf import OmegaConf
+
+METRIC_COLUMNS = ("step", "episodes", "eval_return_mean", "eval_return_std", "q_mean", "critic_loss",
+                  "actor_loss", "updates_per_s", "env_steps_per_s", "wall_s")
+# Columns that measure the machine, not the learning: they differ between identical runs.
+TIMING_COLUMNS = ("updates_per_s", "env_steps_per_s", "wall_s")
+
+
+class RunDir:
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self.config = self.path / "config.yaml"
+        self.metrics = self.path / "metrics.csv"
+        self.train_log = self.path / "train.jsonl"
+        self.checkpoint = self.path / "checkpoint.pt"
+        self.curve = self.path / "curve.png"
+        self.tensorboard = self.path / "tb"
+
+
+def atomic_write(path: Path, write) -> None:
+    """Call write(file object) on a temporary file beside `path`, fsync, then rename over it."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide results from other users of a shared machine
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write(path, lambda f: f.write(text.encode()))
+
+
+def write_metrics(path: Path, rows: Iterable[dict]) -> None:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=METRIC_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, buffer.getvalue())
+
+
+def write_jsonl(path: Path, rows: Iterable[dict]) -> None:
+    atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in rows))
+
+
+def read_jsonl(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def plot_curve(rows: list[dict], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = [r["step"] for r in rows]
+    mean = [r["eval_return_mean"] for r in rows]
+    std = [r["eval_return_std"] for r in rows]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(steps, mean, marker="o")
+    ax.fill_between(steps, [m - s for m, s in zip(mean, std)], [m + s for m, s in zip(mean, std)], alpha=0.25)
+    ax.set(xlabel="environment steps", ylabel="evaluation return", title=title)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=100))
+    plt.close(fig)
+
+
+def _flatten(config: dict, prefix: str = "") -> dict:
+    flat = {}
+    for key, value in config.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = str(value) if isinstance(value, list) else value
+    return flat
+
+
+def load_runs(paths: Iterable[str | os.PathLike]):
+    """One tidy pandas frame: a row per (run, evaluation), config keys as columns, `run` = its dir.
+
+    A path may be a run directory or any directory above run directories.
+    """
+    import pandas as pd
+
+    frames = []
+    for root in paths:
+        root = Path(root)
+        for metrics in sorted([root / "metrics.csv"] if (root / "metrics.csv").exists() else root.rglob("metrics.csv")):
+            run = RunDir(metrics.parent)
+            frame = pd.read_csv(metrics)
+            config = _flatten(OmegaConf.to_container(OmegaConf.load(run.config)))
+            for key, value in config.items():
+                if key not in frame.columns:
+                    frame[key] = value
+            frame["run"] = str(run.path)
+            frames.append(frame)
+    if not frames:
+        raise FileNotFoundError(f"no metrics.csv under {[str(p) for p in paths]}")
+    return pd.concat(frames, ignore_index=True)

@@ -1,0 +1,30 @@
+"""REValueD's regulariser (Ireland & Montana 2024), an extra critic loss term:
+
+    beta * mean_i w_i (U_i(s, a_i) - U_i_target(s, a_i))^2,   w_i = 1 - exp(-|y - U_i(s, a_i)|)
+
+with w_i detached, per ensemble member against that member's own target network, averaged
+over members, batch and dimensions. It damps the utilities of dimensions with small TD error
+from drifting away from their targets while others are being corrected.
+"""
+from __future__ import annotations
+
+import torch
+
+from framework.registry import EXTRA_LOSSES
+from framework.rules.base import UpdateContext
+
+
+@EXTRA_LOSSES.register("revalued")
+class REValueDRegulariser:
+    name = "revalued"
+
+    def __init__(self, cfg, agent):
+        self.beta = float(cfg.revalued.beta)
+        self.agent = agent
+
+    def __call__(self, ctx: UpdateContext) -> torch.Tensor:
+        with torch.no_grad():
+            target_q = self.agent.critic_target(ctx.obs, ctx.action_values)
+            target_taken = target_q.gather(-1, ctx.action.expand(target_q.shape[0], -1, -1).unsqueeze(-1))
+            weight = 1.0 - torch.exp(-(ctx.per_dimension_targets - ctx.q_taken).abs())
+        return self.beta * (weight * (ctx.q_taken - target_taken.squeeze(-1)).square()).mean()

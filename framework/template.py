@@ -1,0 +1,129 @@
+"""Algorithm 1: one update from one batch, written once for every configuration.
+
+Shapes: K ensemble members, B batch, N action dimensions, `bins` choices per dimension.
+The pieces come from the config: the conditioning mask M (strategy), the actor-update rule,
+the loss mode over dimensions and the extra loss terms.
+"""
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from framework import rules  # noqa: F401  (registers rules and losses)
+from framework.critic import Critic
+from framework.registry import ACTOR_RULES, EXTRA_LOSSES
+from framework.rules.base import UpdateContext
+
+LOSS_MODES = ("joint", "per_dimension")
+
+
+class NonFiniteLoss(RuntimeError):
+    pass
+
+
+class Agent:
+    def __init__(self, cfg, obs_dim: int, bin_values: np.ndarray, mask: torch.Tensor, device: torch.device):
+        self.cfg, self.device = cfg, device
+        self.n_dims, self.bins = bin_values.shape
+        self.bin_values = torch.tensor(np.asarray(bin_values), dtype=torch.float32, device=device)  # [N, bins]
+        c = cfg.critic
+        self.critic = Critic(obs_dim, self.n_dims, self.bins, mask, ensemble=c.ensemble, hidden=c.hidden,
+                             layers=c.layers, layer_norm=c.layer_norm, backbone=c.backbone).to(device)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=c.lr)
+        self.rule = ACTOR_RULES.get(cfg.actor.rule)(cfg, self)
+        self.extra_losses = [EXTRA_LOSSES.get(name)(cfg, self) for name in cfg.extra_losses]
+        self.loss_mode, self.gamma_n = c.loss_mode, cfg.gamma ** cfg.n_step
+        self.updates = 0
+
+    def action_values(self, action: torch.Tensor) -> torch.Tensor:
+        """Bin indices [B, N] -> continuous values [B, N] (what the critics condition on)."""
+        return self.bin_values.gather(1, action.T).T
+
+    # -- acting ----------------------------------------------------------------------------------
+    @torch.inference_mode()
+    def act(self, obs: np.ndarray, epsilon: float, rng: np.random.Generator) -> np.ndarray:
+        """Greedy (epsilon=0) or epsilon-greedy per dimension: each dimension independently takes
+        a uniformly random bin with probability epsilon."""
+        obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
+        action = self.rule.greedy_actions(obs_t)[0].cpu().numpy()
+        if epsilon > 0:
+            explore = rng.random(self.n_dims) < epsilon
+            action = np.where(explore, rng.integers(0, self.bins, self.n_dims), action)
+        return action
+
+    # -- learning --------------------------------------------------------------------------------
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        b = {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
+        obs, action, reward, discount, next_obs = b["obs"], b["action"], b["reward"], b["discount"], b["next_obs"]
+        K = self.critic.ensemble
+
+        # Targets: y_i = R^(n) + gamma^n * max_{a_i} Qbar_i(s_n, a'_{C_i})[a_i], Qbar the
+        # ensemble-mean target critic and a' the next actions the rule picks at s_n.
+        # `discount` already holds gamma^m (m <= n) or 0 at a termination.
+        with torch.no_grad():
+            q_next = self.critic_target(next_obs, self.rule.next_action_values(next_obs)).mean(0)
+            next_values = q_next.max(-1).values  # [B, N]
+            if self.loss_mode == "joint":  # DecQN eq. 1-2: Q(s, a) = mean_i U_i(s, a_i)
+                joint_targets = reward + discount * next_values.mean(-1)  # [B]
+                per_dimension_targets = joint_targets.unsqueeze(-1).expand(-1, self.n_dims)
+            else:  # Algorithm 1: every dimension regresses on the shared reward
+                per_dimension_targets = reward.unsqueeze(-1) + discount.unsqueeze(-1) * next_values
+
+        # Critic: Huber on the TD error, of the mean over dimensions (joint) or of each dimension.
+        action_values = self.action_values(action)
+        q = self.critic(obs, action_values if self.critic.needs_actions else None)  # [K, B, N, bins]
+        q_taken = q.gather(-1, action.expand(K, -1, -1).unsqueeze(-1)).squeeze(-1)  # [K, B, N]
+        if self.loss_mode == "joint":
+            td_loss = F.huber_loss(q_taken.mean(-1), joint_targets.expand(K, -1))
+        else:
+            td_loss = F.huber_loss(q_taken, per_dimension_targets.expand(K, -1, -1))
+        ctx = UpdateContext(obs, action, action_values, q_taken, per_dimension_targets)
+        extra = [term(ctx) for term in self.extra_losses]
+        critic_loss = td_loss + sum(extra) if extra else td_loss
+
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        if self.cfg.critic.grad_clip:
+            torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.cfg.critic.grad_clip)
+        self.critic_opt.step()
+
+        # Actor: every `actor_freq` critic updates, through the rule.
+        actor_loss = None
+        self.updates += 1
+        if self.rule.has_actor and self.updates % self.cfg.actor_freq == 0:
+            actor_loss = self.rule.actor_loss(b)
+
+        # Polyak averaging of the target critic: theta' <- (1 - tau) theta' + tau theta.
+        with torch.no_grad():
+            torch._foreach_lerp_(list(self.critic_target.parameters()), list(self.critic.parameters()),
+                                 self.cfg.critic.tau)
+
+        names = ["critic_loss", "td_loss", "q_mean"] + [t.name + "_loss" for t in self.extra_losses]
+        values = [critic_loss.detach(), td_loss.detach(), q_taken.detach().mean()] + [e.detach() for e in extra]
+        if actor_loss is not None:
+            names.append("actor_loss")
+            values.append(actor_loss.detach())
+        diagnostics = dict(zip(names, torch.stack(values).tolist()))
+        if not np.isfinite(diagnostics["critic_loss"]) or not np.isfinite(diagnostics.get("actor_loss", 0.0)):
+            raise NonFiniteLoss(f"non-finite loss at update {self.updates}: {diagnostics}")
+        return diagnostics
+
+    # -- checkpointing ---------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        state = {"critic": self.critic.state_dict(), "critic_target": self.critic_target.state_dict(),
+                 "critic_opt": self.critic_opt.state_dict(), "updates": self.updates}
+        if hasattr(self.rule, "state_dict"):
+            state["rule"] = self.rule.state_dict()
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        self.critic.load_state_dict(state["critic"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.updates = state["updates"]
+        if "rule" in state:
+            self.rule.load_state_dict(state["rule"])

@@ -1,0 +1,42 @@
+import torch
+from torch import nn
+
+from framework.nets import EnsembleLinear, EnsembleMLP
+
+
+def test_ensemble_mlp_equals_a_loop_of_plain_modules_with_the_same_weights():
+    torch.manual_seed(0)
+    members, B, d_in, d_out = 3, 5, 4, 2
+    net = EnsembleMLP(members, d_in, d_out, hidden=8, layers=2, layer_norm=True)
+    with torch.no_grad():  # generic LayerNorm parameters, so a member mix-up would show
+        for p in net.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+    x = torch.randn(members, B, d_in)
+    out = net(x)
+    linears = [m for m in net.net if isinstance(m, EnsembleLinear)]
+    norms = [m for m in net.net if m.__class__.__name__ == "EnsembleLayerNorm"]
+    for k in range(members):
+        h = x[k]
+        for j, lin in enumerate(linears):
+            ref = nn.Linear(lin.weight.shape[1], lin.weight.shape[2])
+            with torch.no_grad():
+                ref.weight.copy_(lin.weight[k].T)
+                ref.bias.copy_(lin.bias[k, 0])
+            h = ref(h)
+            if j < len(norms):
+                ln = nn.LayerNorm(h.shape[-1])
+                with torch.no_grad():
+                    ln.weight.copy_(norms[j].weight[k, 0])
+                    ln.bias.copy_(norms[j].bias[k, 0])
+                h = torch.relu(ln(h))
+        assert torch.allclose(out[k], h, atol=1e-6)
+
+
+def test_members_are_initialised_independently_and_shared_input_broadcasts():
+    torch.manual_seed(0)
+    net = EnsembleMLP(4, 3, 2, hidden=16, layers=3, layer_norm=False)
+    assert len([m for m in net.net if isinstance(m, nn.LayerNorm) or "Norm" in type(m).__name__]) == 0
+    w = net.net[0].weight
+    assert not torch.allclose(w[0], w[1])
+    x = torch.randn(7, 3)
+    assert torch.allclose(net(x), net(x.expand(4, 7, 3)))

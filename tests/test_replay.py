@@ -1,0 +1,91 @@
+"""n-step returns worked by hand (gamma = 0.5 keeps the arithmetic exact)."""
+import numpy as np
+import pytest
+
+from framework.replay import ReplayBuffer
+
+G = 0.5
+
+
+def fill(buffer, rewards, end):
+    """One episode: obs t is [t], rewards as given, ending in `end` ("terminated" | "truncated" | None)."""
+    for t, r in enumerate(rewards):
+        last = t == len(rewards) - 1
+        buffer.add(np.array([t], np.float32), np.array([t % 3]), r, np.array([t + 1], np.float32),
+                   terminated=last and end == "terminated", truncated=last and end == "truncated")
+
+
+def stored(buffer):
+    n = len(buffer)
+    return (buffer.obs[:n, 0].tolist(), buffer.reward[:n].tolist(), buffer.discount[:n].tolist(),
+            buffer.next_obs[:n, 0].tolist())
+
+
+def test_three_step_returns_episode_ending_in_termination():
+    b = ReplayBuffer(100, 1, 1, n_step=3, gamma=G)
+    fill(b, [1.0, 2.0, 4.0, 8.0], "terminated")
+    obs, rew, disc, nxt = stored(b)
+    assert obs == [0, 1, 2, 3]  # every transition kept, in order
+    # t=0: 1 + .5*2 + .25*4 = 3, bootstrap from s_3 with gamma^3
+    # t=1: 2 + .5*4 + .25*8 = 6, window hits the termination: no bootstrap
+    # t=2: 4 + .5*8 = 8 ; t=3: 8
+    assert rew == [3.0, 6.0, 8.0, 8.0]
+    assert disc == [G ** 3, 0.0, 0.0, 0.0]
+    assert nxt == [3, 4, 4, 4]
+
+
+def test_three_step_returns_episode_ending_in_truncation_bootstrap():
+    b = ReplayBuffer(100, 1, 1, n_step=3, gamma=G)
+    fill(b, [1.0, 2.0, 4.0, 8.0], "truncated")
+    obs, rew, disc, nxt = stored(b)
+    assert rew == [3.0, 6.0, 8.0, 8.0]
+    # A time limit is not a terminal state: shortened windows bootstrap from the last next state.
+    assert disc == [G ** 3, G ** 3, G ** 2, G]
+    assert nxt == [3, 4, 4, 4]
+
+
+def test_episode_shorter_than_n_and_consecutive_episodes_do_not_mix():
+    b = ReplayBuffer(100, 1, 1, n_step=3, gamma=G)
+    fill(b, [1.0, 2.0], "terminated")
+    fill(b, [10.0, 20.0, 40.0], "truncated")
+    _, rew, disc, _ = stored(b)
+    assert rew == [2.0, 2.0, 10 + 10 + 10, 20 + 20, 40]
+    assert disc == [0.0, 0.0, G ** 3, G ** 2, G]
+
+
+def test_pending_transitions_wait_for_their_window():
+    b = ReplayBuffer(100, 1, 1, n_step=3, gamma=G)
+    fill(b, [1.0, 2.0], None)
+    assert len(b) == 0  # their 3-step returns are not known yet
+    fill(b, [4.0], None)
+    assert len(b) == 1
+
+
+def test_one_step_is_plain_td():
+    b = ReplayBuffer(100, 1, 1, n_step=1, gamma=G)
+    fill(b, [1.0, 2.0], "terminated")
+    _, rew, disc, _ = stored(b)
+    assert rew == [1.0, 2.0] and disc == [G, 0.0]
+
+
+def test_capacity_wraps_and_sampling_is_uniform_over_stored():
+    b = ReplayBuffer(4, 1, 1, n_step=1, gamma=G)
+    fill(b, [float(i) for i in range(6)], "truncated")
+    assert len(b) == 4 and sorted(b.obs[:, 0].tolist()) == [2, 3, 4, 5]
+    batch = b.sample(4000, np.random.default_rng(0))
+    values, counts = np.unique(batch["obs"].numpy(), return_counts=True)
+    assert values.tolist() == [2, 3, 4, 5]
+    assert counts.min() > 900
+    assert batch["action"].dtype.is_floating_point is False
+
+
+def test_state_dict_round_trip_includes_pending():
+    b = ReplayBuffer(10, 1, 1, n_step=3, gamma=G)
+    fill(b, [1.0, 2.0, 4.0, 8.0], None)
+    c = ReplayBuffer(10, 1, 1, n_step=3, gamma=G)
+    c.load_state_dict(b.state_dict())
+    fill(b, [16.0], "terminated")
+    fill(c, [16.0], "terminated")
+    assert stored(b) == stored(c)
+    with pytest.raises(ValueError, match="n_step"):
+        ReplayBuffer(10, 1, 1, n_step=2, gamma=G).load_state_dict(b.state_dict())

@@ -1,0 +1,105 @@
+"""End to end: a tiny run writes every output; resuming reproduces the uninterrupted run."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+
+from framework.results import METRIC_COLUMNS, TIMING_COLUMNS, load_runs
+from framework.train import Trainer
+from tests.conftest import make_cfg
+from tests.test_cli import ROOT, assert_one_line_error, run_cli
+
+# cartpole with action_repeat 8: 125-step episodes, so checkpoints (taken at episode ends) come often.
+TINY = ["env=cartpole_swingup", "env.action_repeat=8", "critic.ensemble=2", "critic.hidden=32", "batch_size=32",
+        "warmup_steps=100", "eval_every=125", "eval_episodes=1", "checkpoint_every=125", "log_every=50",
+        "progress=false", "seed=7"]
+
+
+def learning_columns(run_dir):
+    frame = pd.read_csv(os.path.join(run_dir, "metrics.csv"))
+    return frame.drop(columns=list(TIMING_COLUMNS))
+
+
+def train(run_dir, *overrides, resume=False):
+    cfg = make_cfg(*TINY, *overrides)
+    return Trainer(cfg, run_dir).train(resume=resume)
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("full")
+    train(run_dir, "total_steps=500", "algo=revalued")
+    return run_dir
+
+
+def test_run_writes_every_output(full_run):
+    for name in ("config.yaml", "metrics.csv", "train.jsonl", "checkpoint.pt", "curve.png"):
+        assert (full_run / name).stat().st_size > 0, name
+    assert any(p.name.startswith("events.out.tfevents") for p in (full_run / "tb").iterdir())
+    frame = pd.read_csv(full_run / "metrics.csv")
+    assert tuple(frame.columns) == METRIC_COLUMNS
+    assert frame["step"].tolist() == [125, 250, 375, 500]
+    assert frame["episodes"].tolist() == [1, 2, 3, 4]
+    assert frame["critic_loss"].notna().all() and frame["q_mean"].notna().all()
+    runs = load_runs([full_run])
+    assert runs["algo"].unique().tolist() == ["revalued"] and runs["critic.ensemble"].iloc[0] == 2
+
+
+def test_resume_from_episode_boundary_equals_uninterrupted_run(tmp_path, full_run):
+    part = tmp_path / "part"
+    train(part, "total_steps=250", "algo=revalued")
+    train(part, "total_steps=500", "algo=revalued", resume=True)
+    pd.testing.assert_frame_equal(learning_columns(part), learning_columns(full_run))
+
+
+def test_killed_run_resumes_from_its_checkpoint(tmp_path):
+    killed = tmp_path / "killed"
+    args = [*TINY, "total_steps=500", "updates_per_step=2", f"hydra.run.dir={killed}"]
+    proc = subprocess.Popen([sys.executable, "-m", "framework", *args], cwd=ROOT,
+                            env={**os.environ, "PYTHONPATH": ROOT}, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while not (killed / "checkpoint.pt").exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.02)
+    alive = proc.poll() is None
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert alive, "the run finished before it could be killed"
+    result = run_cli(f"resume={killed}", "progress=false")
+    assert result.returncode == 0, result.stderr
+    twin = tmp_path / "twin"
+    train(twin, "total_steps=500", "updates_per_step=2")
+    pd.testing.assert_frame_equal(learning_columns(killed), learning_columns(twin))
+
+
+def test_ctrl_c_ends_cleanly_with_a_checkpoint(tmp_path):
+    run_dir = tmp_path / "interrupted"
+    args = [*TINY, "total_steps=100000", f"hydra.run.dir={run_dir}"]
+    proc = subprocess.Popen([sys.executable, "-m", "framework", *args], cwd=ROOT,
+                            env={**os.environ, "PYTHONPATH": ROOT}, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (run_dir / "train.jsonl").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "resume=" in stderr
+    assert (run_dir / "checkpoint.pt").exists()
+    result = run_cli(f"resume={run_dir}", "total_steps=300", "progress=false")
+    assert result.returncode == 0, result.stderr
+    assert pd.read_csv(run_dir / "metrics.csv")["step"].iloc[-1] == 300
+
+
+def test_bad_checkpoints_and_resume_overrides(tmp_path, full_run):
+    import shutil
+
+    bad = tmp_path / "bad"
+    shutil.copytree(full_run, bad)
+    assert_one_line_error(run_cli(f"resume={bad}", "critic.lr=0.5"), "resume", "critic.lr")
+    (bad / "checkpoint.pt").write_bytes(b"not a checkpoint")
+    assert_one_line_error(run_cli(f"resume={bad}"), "resume", "checkpoint")
+    (bad / "config.yaml").write_text("seed: 0\n")
+    assert_one_line_error(run_cli(f"resume={bad}"), "resume", "config")
