@@ -112,10 +112,12 @@ def _resume_config(cfg: DictConfig) -> DictConfig:
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
 def hydra_entry(cfg: DictConfig) -> None:
-    from framework.train import Stop, Trainer
+    from framework.train import Stop, Trainer, describe_conditioning
 
     try:
-        if cfg.resume:
+        if cfg.show_mask:
+            print(describe_conditioning(cfg))
+        elif cfg.resume:
             saved = _resume_config(cfg)
             Trainer(saved, cfg.resume).train(resume=True)
         else:

@@ -13,6 +13,7 @@ import torch
 import torch.nn.functional as F
 
 from framework import rules  # noqa: F401  (registers rules and losses)
+from framework.actor import FactorisedActor
 from framework.critic import Critic
 from framework.registry import ACTOR_RULES, EXTRA_LOSSES
 from framework.rules.base import UpdateContext
@@ -25,16 +26,24 @@ class NonFiniteLoss(RuntimeError):
 
 
 class Agent:
-    def __init__(self, cfg, obs_dim: int, bin_values: np.ndarray, mask: torch.Tensor, device: torch.device):
+    def __init__(self, cfg, obs_dim: int, bin_values: np.ndarray, conditioning, device: torch.device):
+        """`conditioning`: the strategy's boolean mask [N, N] or learned context module."""
         self.cfg, self.device = cfg, device
         self.n_dims, self.bins = bin_values.shape
         self.bin_values = torch.tensor(np.asarray(bin_values), dtype=torch.float32, device=device)  # [N, bins]
         c = cfg.critic
-        self.critic = Critic(obs_dim, self.n_dims, self.bins, mask, ensemble=c.ensemble, hidden=c.hidden,
-                             layers=c.layers, layer_norm=c.layer_norm, backbone=c.backbone).to(device)
+        self.critic = Critic(obs_dim, self.n_dims, self.bins, conditioning, ensemble=c.ensemble, hidden=c.hidden,
+                             layers=c.layers, layer_norm=c.layer_norm, backbone=c.backbone,
+                             embed_dim=c.embed_dim, head_hidden=c.head_hidden).to(device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=c.lr)
-        self.rule = ACTOR_RULES.get(cfg.actor.rule)(cfg, self)
+        rule_class = ACTOR_RULES.get(cfg.actor.rule)
+        self.actor = self.actor_opt = None
+        if rule_class.has_actor:
+            a = cfg.actor
+            self.actor = FactorisedActor(obs_dim, self.n_dims, self.bins, a.hidden, a.layers).to(device)
+            self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=a.lr)
+        self.rule = rule_class(cfg, self)
         self.extra_losses = [EXTRA_LOSSES.get(name)(cfg, self) for name in cfg.extra_losses]
         self.loss_mode, self.gamma_n = c.loss_mode, cfg.gamma ** cfg.n_step
         self.updates = 0
@@ -45,15 +54,16 @@ class Agent:
 
     # -- acting ----------------------------------------------------------------------------------
     @torch.inference_mode()
-    def act(self, obs: np.ndarray, epsilon: float, rng: np.random.Generator) -> np.ndarray:
-        """Greedy (epsilon=0) or epsilon-greedy per dimension: each dimension independently takes
-        a uniformly random bin with probability epsilon."""
+    def act(self, obs: np.ndarray, epsilon: float, rng: np.random.Generator | None) -> np.ndarray:
+        """epsilon=0: the greedy action (evaluation). Otherwise the rule's behaviour action (a sample
+        from the actor, or the greedy one without an actor) where each dimension independently
+        takes a uniformly random bin with probability epsilon."""
         obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
-        action = self.rule.greedy_actions(obs_t)[0].cpu().numpy()
-        if epsilon > 0:
-            explore = rng.random(self.n_dims) < epsilon
-            action = np.where(explore, rng.integers(0, self.bins, self.n_dims), action)
-        return action
+        if epsilon == 0:
+            return self.rule.greedy_actions(obs_t)[0].cpu().numpy()
+        action = self.rule.behaviour_actions(obs_t)[0].cpu().numpy()
+        explore = rng.random(self.n_dims) < epsilon
+        return np.where(explore, rng.integers(0, self.bins, self.n_dims), action)
 
     # -- learning --------------------------------------------------------------------------------
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
@@ -91,11 +101,14 @@ class Agent:
             torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.cfg.critic.grad_clip)
         self.critic_opt.step()
 
-        # Actor: every `actor_freq` critic updates, through the rule.
+        # Actor: every `actor_freq` critic updates, with the loss its rule defines.
         actor_loss = None
         self.updates += 1
-        if self.rule.has_actor and self.updates % self.cfg.actor_freq == 0:
-            actor_loss = self.rule.actor_loss(b)
+        if self.actor is not None and self.updates % self.cfg.actor_freq == 0:
+            actor_loss = self.rule.actor_loss(obs)
+            self.actor_opt.zero_grad(set_to_none=True)
+            actor_loss.backward()
+            self.actor_opt.step()
 
         # Polyak averaging of the target critic: theta' <- (1 - tau) theta' + tau theta.
         with torch.no_grad():
@@ -116,8 +129,8 @@ class Agent:
     def state_dict(self) -> dict:
         state = {"critic": self.critic.state_dict(), "critic_target": self.critic_target.state_dict(),
                  "critic_opt": self.critic_opt.state_dict(), "updates": self.updates}
-        if hasattr(self.rule, "state_dict"):
-            state["rule"] = self.rule.state_dict()
+        if self.actor is not None:
+            state |= {"actor": self.actor.state_dict(), "actor_opt": self.actor_opt.state_dict()}
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -125,5 +138,6 @@ class Agent:
         self.critic_target.load_state_dict(state["critic_target"])
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.updates = state["updates"]
-        if "rule" in state:
-            self.rule.load_state_dict(state["rule"])
+        if self.actor is not None:
+            self.actor.load_state_dict(state["actor"])
+            self.actor_opt.load_state_dict(state["actor_opt"])

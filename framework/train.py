@@ -78,6 +78,30 @@ class Stop(Exception):
         self.code = code
 
 
+def build_conditioning(cfg, env):
+    """The strategy's boolean mask [N, N], or its learned context module built for this env."""
+    built = STRATEGIES.get(cfg.strategy.name)(cfg, env.n_dims, env.structure)
+    return built if isinstance(built, torch.Tensor) else built(obs_dim=env.obs_dim)
+
+
+def describe_conditioning(cfg) -> str:
+    """The text `show_mask=true` prints: each dimension's C_i on this env."""
+    from strategies.show import format_mask
+
+    env = make_env(cfg.env, 0)
+    built = build_conditioning(cfg, env)
+    learned = not isinstance(built, torch.Tensor)
+    mask = built.mask if learned else built
+    note = " (learned: attention weights over these)" if learned else ""
+    header = f"strategy={cfg.strategy.name} k={cfg.k} on {env_name(cfg)}: C_i per row, N={env.n_dims}{note}"
+    return header + "\n" + format_mask(mask, env.structure.actuator_names)
+
+
+def env_name(cfg) -> str:
+    e = cfg.env
+    return e.id if e.suite == "gym" else f"{e.domain}_{e.task}"
+
+
 def epsilon_at(cfg, step: int) -> float:
     e = cfg.explore
     return max(e.epsilon_min, e.epsilon_start * e.epsilon_decay ** step)
@@ -104,8 +128,7 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.env = make_env(cfg.env, episode_seed(cfg.seed, TRAIN_EPISODES, 0))
         self.eval_env = make_env(cfg.env, episode_seed(cfg.seed, EVAL_EPISODES, 0))
-        self.mask = STRATEGIES.get(cfg.strategy.name)(cfg, self.env.n_dims, self.env.structure)
-        self.agent = Agent(cfg, self.env.obs_dim, self.env.bin_values, self.mask, self.device)
+        self.agent = Agent(cfg, self.env.obs_dim, self.env.bin_values, build_conditioning(cfg, self.env), self.device)
         self.buffer = ReplayBuffer(cfg.replay_capacity, self.env.obs_dim, self.env.n_dims, cfg.n_step, cfg.gamma)
         self.explore_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 2]))
         self.replay_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 3]))
@@ -246,11 +269,7 @@ class Trainer:
         bar.close()
         s.mid_episode = obs is not None
         self.save_checkpoint()
-        plot_curve(s.metrics, self.run.curve, f"{cfg.algo} on {self._env_name()} (seed {cfg.seed})")
-
-    def _env_name(self) -> str:
-        e = self.cfg.env
-        return e.id if e.suite == "gym" else f"{e.domain}_{e.task}"
+        plot_curve(s.metrics, self.run.curve, f"{cfg.algo} on {env_name(self.cfg)} (seed {cfg.seed})")
 
     def _log_train(self) -> None:
         s = self.state
@@ -278,4 +297,4 @@ class Trainer:
         write_metrics(self.run.metrics, s.metrics)
         for key in ("eval_return_mean", "eval_return_std"):
             self.tb.add_scalar(f"eval/{key.removeprefix('eval_')}", row[key], s.step)
-        plot_curve(s.metrics, self.run.curve, f"{self.cfg.algo} on {self._env_name()} (seed {self.cfg.seed})")
+        plot_curve(s.metrics, self.run.curve, f"{self.cfg.algo} on {env_name(self.cfg)} (seed {self.cfg.seed})")

@@ -41,7 +41,7 @@ class TableCritic(nn.Module):
 def agent_with_tables(*overrides):
     cfg = make_cfg("critic.ensemble=2", "critic.grad_clip=null", *overrides)
     agent = Agent(cfg, obs_dim=1, bin_values=np.tile(np.array([-1.0, 0.0, 1.0], np.float32), (2, 1)),
-                  mask=torch.zeros(2, 2, dtype=torch.bool), device=torch.device("cpu"))
+                  conditioning=torch.zeros(2, 2, dtype=torch.bool), device=torch.device("cpu"))
     agent.critic = TableCritic({**ONLINE, NEXT_OBS: TARGET[NEXT_OBS]})
     agent.critic_target = TableCritic(TARGET).requires_grad_(False)
     agent.critic_opt = torch.optim.SGD(agent.critic.parameters(), lr=0.0)
@@ -113,7 +113,7 @@ def test_revalued_regulariser_formula_and_detached_weights():
 def test_polyak_update_moves_target_by_tau():
     cfg = make_cfg("critic.ensemble=2", "critic.tau=0.25", "critic.hidden=8")
     agent = Agent(cfg, obs_dim=3, bin_values=np.tile(np.linspace(-1, 1, 3, dtype=np.float32), (2, 1)),
-                  mask=torch.zeros(2, 2, dtype=torch.bool), device=torch.device("cpu"))
+                  conditioning=torch.zeros(2, 2, dtype=torch.bool), device=torch.device("cpu"))
     before = [p.clone() for p in agent.critic_target.parameters()]
     batch = {"obs": torch.randn(4, 3), "action": torch.randint(0, 3, (4, 2)), "reward": torch.randn(4),
              "discount": torch.full((4,), 0.9), "next_obs": torch.randn(4, 3)}

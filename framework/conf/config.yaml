@@ -8,6 +8,8 @@ defaults:
 
 algo: ???              # set by the preset: its name, recorded in config.yaml and the results
 seed: 0
+k: 0                   # |C_i| (excluding i) for strategies that take a size: knn, kinematic, random
+show_mask: false       # print each dimension's conditioning set C_i and exit
 device: auto           # auto | cpu | cuda
 total_steps: 1000000   # environment steps
 eval_every: 10000      # environment steps between evaluations (paper: 10k)
@@ -34,10 +36,18 @@ critic:
   tau: 1.0e-3          # Polyak target update rate
   grad_clip: 40.0      # global gradient-norm clip; null disables
   loss_mode: joint     # joint (Huber on mean_i TD, DecQN) | per_dimension (Algorithm 1)
+  embed_dim: 8         # torso_heads: width of each dimension's state embedding e_i(s)
+  head_hidden: 32      # torso_heads: hidden width of each (member, dimension) head
 
 actor:
-  rule: none           # none: act greedily on the critic's utilities
-actor_freq: 2          # critic updates per actor update
+  rule: none           # none (greedy on utilities) | imitation (DAC-AC) | gumbel (DAC-DDPG)
+  hidden: 256
+  layers: 3
+  lr: 1.0e-4
+  imitation_tau: 0.0   # imitation: 0 = hard argmax labels; > 0 = soft labels softmax(Q / tau)
+  gumbel_temperature: 1.0  # gumbel: Gumbel-softmax temperature (not given by the paper; MADDPG's code uses 1)
+  best_response_rounds: 2  # none with a conditioning set: best-response passes to find the greedy joint action
+actor_freq: 2          # critic updates per actor update (paper: 2)
 
 explore:
   epsilon_start: 1.0

@@ -4,7 +4,7 @@ from __future__ import annotations
 import difflib
 import logging
 import math
-import warnings
+import os
 from typing import Any
 
 import numpy as np
@@ -25,15 +25,14 @@ class _DropDeprecatedSettotalmass(logging.Filter):
 
 
 def _suite():
-    """Import dm_control.suite once, lazily (it is slow), without the headless GLFW warning."""
+    """Import dm_control.suite once, lazily (it is slow)."""
     global _suite_module
     if _suite_module is None:
-        with warnings.catch_warnings():
-            # With no DISPLAY and MUJOCO_GL unset, dm_control probes GLFW for rendering, which warns;
-            # nothing here renders, so the warning is noise.
-            warnings.filterwarnings("ignore", message=".*DISPLAY.*")
-            warnings.filterwarnings("ignore", module="glfw")
-            from dm_control import suite
+        # Nothing here renders: without a renderer dm_control neither probes GLFW (which warns
+        # on a machine with no display) nor logs its backend choice. MUJOCO_GL=egl enables one.
+        os.environ.setdefault("MUJOCO_GL", "disable")
+        logging.getLogger("absl").setLevel(logging.WARNING)  # its INFO lines on import are noise here
+        from dm_control import suite
         logging.getLogger("absl").addFilter(_DropDeprecatedSettotalmass())
         _suite_module = suite
     return _suite_module

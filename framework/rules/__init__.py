@@ -1,2 +1,2 @@
 """Actor-update rules and extra loss terms; importing this package registers them all."""
-from framework.rules import greedy, revalued  # noqa: F401  (registration side effects)
+from framework.rules import greedy, gumbel, imitation, revalued  # noqa: F401  (registration side effects)

@@ -1,9 +1,14 @@
-"""`none`: no actor. Act greedily on the ensemble-mean utilities; targets max over them (DecQN)."""
+"""`none`: no actor. Act greedily on the ensemble-mean utilities; targets max over them (DecQN).
+
+With a conditioning set the utilities of dimension i depend on the others' actions, so the
+greedy joint action is found by best responses: start from every dimension's argmax with the
+others' actions at zero, then let each dimension re-pick its argmax given the others' current
+choices, `actor.best_response_rounds` times. With C_i empty one pass is exact.
+"""
 from __future__ import annotations
 
 import torch
 
-from framework.errors import ConfigError
 from framework.registry import ACTOR_RULES
 
 
@@ -12,18 +17,27 @@ class GreedyRule:
     has_actor = False
 
     def __init__(self, cfg, agent):
-        if agent.critic.needs_actions:
-            raise ConfigError(f"actor.rule=none acts greedily on utilities and needs strategy=empty, "
-                              f"got strategy={cfg.strategy.name}")
         self.agent = agent
+        self.rounds = int(cfg.actor.get("best_response_rounds", 2)) if agent.critic.needs_actions else 0
+
+    def _greedy(self, critic, obs: torch.Tensor) -> torch.Tensor:
+        """[B, obs_dim] -> [B, N] greedy bins on the ensemble mean of `critic`."""
+        if not critic.needs_actions:
+            return critic(obs).mean(0).argmax(-1)
+        zeros = torch.zeros(obs.shape[0], self.agent.n_dims, device=obs.device)
+        action = critic(obs, zeros).mean(0).argmax(-1)
+        for _ in range(self.rounds):
+            action = critic(obs, self.agent.action_values(action)).mean(0).argmax(-1)
+        return action
 
     @torch.no_grad()
     def greedy_actions(self, obs: torch.Tensor) -> torch.Tensor:
-        """[B, obs_dim] -> [B, N] argmax of the ensemble-mean online utilities."""
-        return self.agent.critic(obs).mean(0).argmax(-1)
+        return self._greedy(self.agent.critic, obs)
 
-    def next_action_values(self, next_obs: torch.Tensor) -> None:
-        return None  # the target critic conditions on no actions
+    behaviour_actions = greedy_actions  # exploration adds epsilon-greedy noise on top
 
-    def actor_loss(self, batch) -> None:
-        return None
+    @torch.no_grad()
+    def next_action_values(self, next_obs: torch.Tensor) -> torch.Tensor | None:
+        if not self.agent.critic.needs_actions:
+            return None  # the target critic conditions on no actions
+        return self.agent.action_values(self._greedy(self.agent.critic_target, next_obs))

@@ -1,0 +1,2 @@
+# C_i = all dimensions but i: every critic sees the other dimensions' actions (DAC-AC).
+name: others

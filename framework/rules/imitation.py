@@ -1,0 +1,34 @@
+"""`imitation` (DAC-AC): the actor imitates each dimension's best response to the others' sampled actions.
+
+    a ~ pi(.|s);   label_i = argmax_b Qbar_i(s, a_{C_i})[b]   (Qbar the online ensemble mean)
+    L_actor = mean_i CE(pi_i(.|s), label_i)
+With `actor.imitation_tau > 0` the labels are soft: softmax(Qbar_i / tau).
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from framework.registry import ACTOR_RULES
+from framework.rules.actor_rule import ActorRule
+
+
+@ACTOR_RULES.register("imitation")
+class ImitationRule(ActorRule):
+    def __init__(self, cfg, agent):
+        super().__init__(cfg, agent)
+        self.tau = float(cfg.actor.imitation_tau)
+
+    def labels(self, obs: torch.Tensor) -> torch.Tensor:
+        """[B, N] greedy bins (or [B, N, bins] soft labels) under the others' sampled actions."""
+        with torch.no_grad():
+            sampled = self.agent.actor.sample(obs)
+            context = self.agent.action_values(sampled) if self.agent.critic.needs_actions else None
+            q_mean = self.agent.critic(obs, context).mean(0)  # [B, N, bins]
+            return q_mean.argmax(-1) if self.tau == 0 else (q_mean / self.tau).softmax(-1)
+
+    def actor_loss(self, obs: torch.Tensor) -> torch.Tensor:
+        labels = self.labels(obs)
+        logits = self.agent.actor(obs).flatten(0, 1)  # [B*N, bins]
+        target = labels.flatten(0, 1)
+        return F.cross_entropy(logits, target)

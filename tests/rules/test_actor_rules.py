@@ -1,0 +1,108 @@
+"""Imitation labels and the Gumbel actor loss on a hand-made 2-dimension, 3-bin case."""
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from framework.template import Agent
+from tests.conftest import make_cfg
+
+BIN_VALUES = np.tile(np.array([-1.0, 0.0, 1.0], np.float32), (2, 1))
+
+
+class TwoDimCritic(nn.Module):
+    """Q_0 depends on a_1's value, Q_1 on a_0's (the `others` structure), two members:
+    member k: Q_0 = table0[k][a_1 > 0], Q_1 = table1[k] * a_0 + offset1[k]."""
+
+    def __init__(self):
+        super().__init__()
+        # If a_1 = +1: member 0 -> [0, 4, 5], member 1 -> [0, 6, -3]: mean [0, 5, 1], label 1 (member 0 alone: 2).
+        self.table0 = nn.Parameter(torch.tensor([[[9.0, 0, 0], [0, 4, 5]], [[9.0, 0, 0], [0, 6, -3]]]))
+        self.table1 = nn.Parameter(torch.tensor([[-3.0, 0, 1], [-1.0, 0, 1]]))
+        self.ensemble, self.needs_actions = 2, True
+
+    def forward(self, obs, action_values):
+        up = (action_values[:, 1] > 0).long()  # [B]
+        q0 = self.table0[:, up]  # [K, B, bins]
+        q1 = self.table1[:, None] * action_values[None, :, 0:1]  # [K, B, bins]
+        return torch.stack([q0, q1], dim=2)
+
+
+def agent_for(*overrides):
+    cfg = make_cfg("algo=dac_ac", "critic.ensemble=2", "critic.hidden=8", "actor.hidden=8", *overrides)
+    agent = Agent(cfg, obs_dim=1, bin_values=BIN_VALUES, conditioning=~torch.eye(2, dtype=torch.bool),
+                  device=torch.device("cpu"))
+    agent.critic = TwoDimCritic()
+    return agent
+
+
+def pin_actor(agent, bins):
+    """Make the actor choose `bins` (one per dimension) with probability ~1."""
+    last = agent.actor.net[-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.copy_(torch.full((2, 3), -50.0).scatter(1, torch.tensor(bins)[:, None], 50.0).flatten())
+
+
+def test_imitation_labels_are_per_dimension_argmax_of_ensemble_mean_given_sampled_others():
+    agent = agent_for()
+    pin_actor(agent, [0, 2])  # a = (-1, +1)
+    obs = torch.zeros(4, 1)
+    labels = agent.rule.labels(obs)
+    # dim 0 sees a_1 = +1: mean over members [0, 5, 1] -> 1; dim 1 sees a_0 = -1: mean of
+    # -table1 = [2, 0, -1] -> 0.
+    assert labels.tolist() == [[1, 0]] * 4
+    loss = agent.rule.actor_loss(obs)
+    logits = agent.actor(obs)
+    expected = -(F.log_softmax(logits[:, 0], -1)[:, 1] + F.log_softmax(logits[:, 1], -1)[:, 0]).mean() / 2
+    assert loss.item() == pytest.approx(expected.item(), rel=1e-5)
+
+
+def test_soft_imitation_labels():
+    agent = agent_for("actor.imitation_tau=2.0")
+    pin_actor(agent, [0, 2])
+    soft = agent.rule.labels(torch.zeros(1, 1))
+    assert torch.allclose(soft[0, 0], torch.tensor([0.0, 5.0, 1.0]).div(2).softmax(-1))
+
+
+def test_gumbel_loss_on_a_given_soft_sample():
+    agent = agent_for("algo=dac_ddpg")
+    y = torch.tensor([[[0.2, 0.3, 0.5], [0.6, 0.4, 0.0]]])  # [B=1, N=2, bins]
+    # expected bin values: v_0 = -0.2 + 0.5 = 0.3 (> 0), v_1 = -0.6
+    # member 0: Q_0 = table0[0][v_1 > 0 -> 0] = [9, 0, 0]; Q_1 = [-3, 0, 1] * 0.3 = [-0.9, 0, 0.3]
+    # member 1: Q_0 = [9, 0, 0];                      Q_1 = [-1, 0, 1] * 0.3 = [-0.3, 0, 0.3]
+    m0 = 0.2 * 9 + (0.6 * -0.9 + 0.0 * 0.3)
+    m1 = 0.2 * 9 + (0.6 * -0.3)
+    loss = agent.rule.loss_from_sample(torch.zeros(1, 1), y)
+    assert loss.item() == pytest.approx(-(m0 + m1) / 2)
+
+
+def test_gumbel_actor_loss_moves_the_actor_and_not_the_critic():
+    cfg = make_cfg("algo=dac_ddpg", "critic.ensemble=2", "critic.hidden=8", "actor.hidden=8")
+    agent = Agent(cfg, obs_dim=3, bin_values=BIN_VALUES, conditioning=torch.ones(2, 2, dtype=torch.bool),
+                  device=torch.device("cpu"))
+    loss = agent.rule.actor_loss(torch.randn(16, 3))
+    loss.backward()
+    assert all(p.grad is None for p in agent.critic.parameters())
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in agent.actor.parameters())
+    assert all(p.requires_grad for p in agent.critic.parameters())  # unfrozen again for the critic loss
+
+
+@pytest.mark.parametrize("algo", ["dac_ac", "dac_ddpg"])
+def test_actor_updates_every_actor_freq_critic_updates(algo):
+    cfg = make_cfg(f"algo={algo}", "critic.ensemble=2", "critic.hidden=8", "actor.hidden=8", "actor_freq=3",
+                   "actor.lr=0.01")
+    mask = ~torch.eye(2, dtype=torch.bool) if algo == "dac_ac" else torch.ones(2, 2, dtype=torch.bool)
+    agent = Agent(cfg, obs_dim=3, bin_values=BIN_VALUES, conditioning=mask, device=torch.device("cpu"))
+    torch.manual_seed(0)
+    batch = {"obs": torch.randn(8, 3), "action": torch.randint(0, 3, (8, 2)), "reward": torch.randn(8),
+             "discount": torch.full((8,), 0.9), "next_obs": torch.randn(8, 3)}
+    changed = []
+    for _ in range(6):
+        before = [p.clone() for p in agent.actor.parameters()]
+        d = agent.update(batch)
+        moved = any(not torch.equal(b, p) for b, p in zip(before, agent.actor.parameters()))
+        changed.append(moved)
+        assert ("actor_loss" in d) == moved
+    assert changed == [False, False, True, False, False, True]

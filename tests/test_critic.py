@@ -1,0 +1,110 @@
+"""The critic only ever reads the actions in C_i, and its batched backbones equal plain modules."""
+import pytest
+import torch
+from omegaconf import OmegaConf
+from torch import nn
+
+from framework.critic import Critic
+from framework.envs import make_env
+from framework.nets import EnsembleLayerNorm, EnsembleLinear
+from framework.train import build_conditioning
+from tests.conftest import make_cfg
+
+OBS_DIM, B, BINS, K = 5, 8, 3, 2
+
+
+@pytest.fixture(scope="module")
+def cheetah():
+    return make_env(OmegaConf.create({"suite": "dmc", "domain": "cheetah", "task": "run", "bins": 3,
+                                      "action_repeat": 1}), 0)
+
+
+def build(strategy, backbone, cheetah, k=2):
+    cfg = make_cfg(f"strategy={strategy}", f"k={k}", f"critic.ensemble={K}")
+    conditioning = build_conditioning(cfg, type("Env", (), {"n_dims": cheetah.n_dims, "structure": cheetah.structure,
+                                                            "obs_dim": OBS_DIM}))
+    torch.manual_seed(0)
+    critic = Critic(OBS_DIM, cheetah.n_dims, BINS, conditioning, ensemble=K, hidden=16, layers=3, layer_norm=True,
+                    backbone=backbone, embed_dim=4, head_hidden=8)
+    with torch.no_grad():  # generic weights: perturb LayerNorm scales away from 1 and shifts from 0
+        for p in critic.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+    return critic
+
+
+CASES = [(s, b) for s in ("empty", "full") for b in ("shared", "per_dimension", "torso_heads")] + [
+    (s, b) for s in ("others", "knn", "kinematic", "random", "attention") for b in ("per_dimension", "torso_heads")]
+
+
+@pytest.mark.parametrize("strategy, backbone", CASES)
+def test_no_leak_dq_i_da_j_is_zero_outside_c_i(strategy, backbone, cheetah):
+    critic = build(strategy, backbone, cheetah)
+    N = cheetah.n_dims
+    obs = torch.randn(B, OBS_DIM)
+    actions = torch.randint(0, BINS, (B, N)).float() - 1
+    actions.requires_grad_(True)
+    q = critic(obs, actions)
+    assert q.shape == (K, B, N, BINS)
+    mask = critic.mask
+    if strategy in ("others", "attention"):
+        assert not mask.diagonal().any()  # Q_i never depends on a_i
+    for i in range(N):
+        (grad,) = torch.autograd.grad(q[:, :, i].sum(), actions, retain_graph=True, allow_unused=True)
+        reads = grad.abs().sum(0) > 0 if grad is not None else torch.zeros(N, dtype=torch.bool)  # which a_j move Q_i
+        assert torch.equal(reads, mask[i]), f"row {i}: reads {reads.tolist()}, C_i {mask[i].tolist()}"
+
+
+def test_per_dimension_backbone_equals_a_loop_over_plain_modules(cheetah):
+    critic = build("knn", "per_dimension", cheetah, k=2)
+    N = cheetah.n_dims
+    obs, actions = torch.randn(B, OBS_DIM), torch.rand(B, N) * 2 - 1
+    q = critic(obs, actions)
+    layers = list(critic.net.net)
+    for k in range(K):
+        for i in range(N):
+            member = k * N + i
+            plain = []
+            for layer in layers:
+                if isinstance(layer, EnsembleLinear):
+                    lin = nn.Linear(*layer.weight.shape[1:])
+                    lin.weight.data, lin.bias.data = layer.weight[member].T.clone(), layer.bias[member, 0].clone()
+                    plain.append(lin)
+                elif isinstance(layer, EnsembleLayerNorm):
+                    ln = nn.LayerNorm(layer.weight.shape[-1])
+                    ln.weight.data, ln.bias.data = layer.weight[member, 0].clone(), layer.bias[member, 0].clone()
+                    plain.append(ln)
+                else:
+                    plain.append(nn.ReLU())
+            x = torch.cat([obs, actions * critic.mask[i].float()], dim=-1)
+            assert torch.allclose(q[k, :, i], nn.Sequential(*plain)(x), atol=1e-5)
+
+
+def test_shared_and_per_dimension_agree_on_equal_rows_with_tied_weights(cheetah):
+    shared = build("full", "shared", cheetah)
+    per_dim = build("full", "per_dimension", cheetah)
+    N = cheetah.n_dims
+    with torch.no_grad():
+        pairs = list(zip(shared.net.net, per_dim.net.net))
+        for j, (s_layer, p_layer) in enumerate(pairs):
+            if not hasattr(s_layer, "weight"):
+                continue
+            last = j == len(pairs) - 1
+            for k in range(K):
+                for i in range(N):
+                    m = k * N + i
+                    if last:  # dimension i's output rows of the shared head
+                        p_layer.weight[m] = s_layer.weight[k][:, i * BINS:(i + 1) * BINS]
+                        p_layer.bias[m] = s_layer.bias[k][:, i * BINS:(i + 1) * BINS]
+                    else:
+                        p_layer.weight[m], p_layer.bias[m] = s_layer.weight[k], s_layer.bias[k]
+    obs, actions = torch.randn(B, OBS_DIM), torch.rand(B, N) * 2 - 1
+    assert torch.allclose(shared(obs, actions), per_dim(obs, actions), atol=1e-5)
+
+
+def test_auto_backbone_is_shared_only_where_exact(cheetah):
+    assert build("empty", "auto", cheetah).backbone == "shared"
+    assert build("full", "auto", cheetah).backbone == "shared"
+    assert build("others", "auto", cheetah).backbone == "per_dimension"
+    from framework.errors import ConfigError
+    with pytest.raises(ConfigError, match="critic.backbone=shared"):
+        build("knn", "shared", cheetah)
