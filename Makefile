@@ -2,8 +2,11 @@
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
-# The default job: DecQN_N learning cartpole swing-up, about 8 minutes on 2 CPU cores.
-RUN_ARGS ?= algo=decqn env=cartpole_swingup total_steps=30000 warmup_steps=2000 eval_every=5000 eval_episodes=5
+# The default job: DAC-AC learning dm_control finger-spin in 20k steps (the cheaper torso_heads
+# critic with a 4-member ensemble, so it fits about 8 minutes on 2 CPU cores). `python -m framework`
+# alone runs the paper's full settings (1M steps).
+RUN_ARGS ?= algo=dac_ac env=finger_spin critic.backbone=torso_heads critic.ensemble=4 total_steps=20000 \
+	warmup_steps=2000 eval_every=2500 eval_episodes=5
 
 .PHONY: install test run clean
 

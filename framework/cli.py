@@ -146,5 +146,7 @@ def main(argv: list[str] | None = None) -> None:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
-    sys.argv = [sys.argv[0], *argv]
+    # Hydra's parser wants its flags before the overrides; accept `... algo=decqn -m seed=0,1` as typed.
+    multirun = [a for a in argv if a in ("-m", "--multirun")]
+    sys.argv = [sys.argv[0], *multirun, *(a for a in argv if a not in multirun)]
     hydra_entry()

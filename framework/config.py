@@ -63,6 +63,8 @@ def validate(cfg: DictConfig) -> None:
     _check_range(cfg, "explore.epsilon_start", 0.0, 1.0, low_open=False)
     _check_range(cfg, "explore.epsilon_min", 0.0, 1.0, low_open=False)
     _check_range(cfg, "explore.epsilon_decay", 0.0, 1.0)
+    if cfg.threads is not None and (not _is_int(cfg.threads) or cfg.threads <= 0):
+        raise ConfigError(f"threads must be a positive integer or null, got {cfg.threads!r}")
     if cfg.critic.grad_clip is not None:
         _check_range(cfg, "critic.grad_clip", 0.0, float("inf"))
     if cfg.batch_size > cfg.replay_capacity:

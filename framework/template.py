@@ -45,7 +45,8 @@ class Agent:
             self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=a.lr)
         self.rule = rule_class(cfg, self)
         self.extra_losses = [EXTRA_LOSSES.get(name)(cfg, self) for name in cfg.extra_losses]
-        self.loss_mode, self.gamma_n = c.loss_mode, cfg.gamma ** cfg.n_step
+        self.loss_mode = c.loss_mode
+        self._polyak_pairs = (list(self.critic_target.parameters()), list(self.critic.parameters()))
         self.updates = 0
 
     def action_values(self, action: torch.Tensor) -> torch.Tensor:
@@ -112,8 +113,7 @@ class Agent:
 
         # Polyak averaging of the target critic: theta' <- (1 - tau) theta' + tau theta.
         with torch.no_grad():
-            torch._foreach_lerp_(list(self.critic_target.parameters()), list(self.critic.parameters()),
-                                 self.cfg.critic.tau)
+            torch._foreach_lerp_(*self._polyak_pairs, self.cfg.critic.tau)
 
         names = ["critic_loss", "td_loss", "q_mean"] + [t.name + "_loss" for t in self.extra_losses]
         values = [critic_loss.detach(), td_loss.detach(), q_taken.detach().mean()] + [e.detach() for e in extra]

@@ -125,6 +125,8 @@ class Trainer:
         self.run = RunDir(out_dir)
         cfg.out_dir = str(self.run.path)  # the saved config names where it lives, Hydra or not
         self.device = resolve_device(cfg.device)
+        if cfg.threads:
+            torch.set_num_threads(cfg.threads)
         torch.manual_seed(cfg.seed)
         self.env = make_env(cfg.env, episode_seed(cfg.seed, TRAIN_EPISODES, 0))
         self.eval_env = make_env(cfg.env, episode_seed(cfg.seed, EVAL_EPISODES, 0))
@@ -193,6 +195,8 @@ class Trainer:
         from torch.utils.tensorboard import SummaryWriter
 
         self.tb = SummaryWriter(str(self.run.tensorboard), purge_step=s.step if resume else None)
+        print(f"run directory: {self.run.path} ({'resuming at step ' + str(s.step) if resume else 'new run'})",
+              file=sys.stderr)
         previous_handler = signal.signal(signal.SIGINT, self._on_interrupt)
         try:
             self._loop()

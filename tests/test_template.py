@@ -111,7 +111,7 @@ def test_revalued_regulariser_formula_and_detached_weights():
 
 
 def test_polyak_update_moves_target_by_tau():
-    cfg = make_cfg("critic.ensemble=2", "critic.tau=0.25", "critic.hidden=8")
+    cfg = make_cfg("algo=decqn", "critic.ensemble=2", "critic.tau=0.25", "critic.hidden=8")
     agent = Agent(cfg, obs_dim=3, bin_values=np.tile(np.linspace(-1, 1, 3, dtype=np.float32), (2, 1)),
                   conditioning=torch.zeros(2, 2, dtype=torch.bool), device=torch.device("cpu"))
     before = [p.clone() for p in agent.critic_target.parameters()]

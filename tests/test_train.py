@@ -99,7 +99,63 @@ def test_bad_checkpoints_and_resume_overrides(tmp_path, full_run):
     bad = tmp_path / "bad"
     shutil.copytree(full_run, bad)
     assert_one_line_error(run_cli(f"resume={bad}", "critic.lr=0.5"), "resume", "critic.lr")
+    config = (bad / "config.yaml").read_text()
+    (bad / "config.yaml").write_text(config.replace("hidden: 32", "hidden: 16"))
+    assert_one_line_error(run_cli(f"resume={bad}"), "resume", "does not fit")
     (bad / "checkpoint.pt").write_bytes(b"not a checkpoint")
     assert_one_line_error(run_cli(f"resume={bad}"), "resume", "checkpoint")
     (bad / "config.yaml").write_text("seed: 0\n")
     assert_one_line_error(run_cli(f"resume={bad}"), "resume", "config")
+
+
+def test_multirun_sweep_as_typed_gives_one_dir_per_run(tmp_path):
+    result = run_cli(*TINY[:-1], "algo=decqn", "total_steps=125", "threads=1", f"hydra.sweep.dir={tmp_path}", "-m", "seed=0,1")
+    assert result.returncode == 0, result.stderr
+    runs = sorted(p.parent.name for p in tmp_path.rglob("metrics.csv"))
+    assert runs == ["0_decqn_cartpole_swingup_s0", "1_decqn_cartpole_swingup_s1"]
+
+
+class NaNRewardEnv:
+    """20-step episodes; every reward from the 150th step on is NaN."""
+
+    def __new__(cls):
+        import gymnasium
+        import numpy as np
+
+        class Env(gymnasium.Env):
+            observation_space = gymnasium.spaces.Box(-1, 1, (2,), np.float32)
+            action_space = gymnasium.spaces.Box(-1, 1, (1,), np.float32)
+
+            def __init__(self):
+                self.steps = 0
+
+            def reset(self, seed=None, options=None):
+                super().reset(seed=seed)
+                return np.zeros(2, np.float32), {}
+
+            def step(self, action):
+                self.steps += 1
+                reward = float("nan") if self.steps >= 150 else float(action[0])
+                return np.full(2, self.steps / 1000, np.float32), reward, False, False, {}
+
+        return gymnasium.wrappers.TimeLimit(Env(), max_episode_steps=20)
+
+
+def test_non_finite_loss_stops_with_the_step_and_keeps_the_last_good_checkpoint(tmp_path):
+    import gymnasium
+    import torch
+
+    from framework.train import Stop
+
+    if "NaNReward-v0" not in gymnasium.registry:
+        gymnasium.register(id="NaNReward-v0", entry_point=NaNRewardEnv)
+    cfg = make_cfg("env=gym", "env.id=NaNReward-v0", "critic.ensemble=2", "critic.hidden=16", "batch_size=32",
+                   "warmup_steps=40", "eval_every=1000", "checkpoint_every=20", "progress=false", "total_steps=400")
+    with pytest.raises(Stop) as info:
+        Trainer(cfg, tmp_path).train()
+    assert info.value.code == 3
+    step = int(str(info.value).split("stopped at step ")[1].split(":")[0])
+    assert 150 <= step < 400 and "non-finite" in str(info.value)
+    saved = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    assert saved["loop"]["step"] < step and saved["loop"]["step"] % 20 == 0
+    assert all(torch.isfinite(v).all() for v in saved["agent"]["critic"].values() if v.is_floating_point())

@@ -2,15 +2,16 @@
 # line, e.g. `python -m framework algo=revalued env=cheetah_run seed=3 critic.layer_norm=false`.
 defaults:
   - _self_
-  - env: cartpole_swingup
+  - env: finger_spin
   - strategy: empty
-  - algo: decqn    # last: a preset overrides the defaults above
+  - algo: dac_ac   # last: a preset overrides the defaults above
 
 algo: ???              # set by the preset: its name, recorded in config.yaml and the results
 seed: 0
 k: 0                   # |C_i| (excluding i) for strategies that take a size: knn, kinematic, random
 show_mask: false       # print each dimension's conditioning set C_i and exit
 device: auto           # auto | cpu | cuda
+threads: null          # torch CPU threads; null keeps torch's default (one per core)
 total_steps: 1000000   # environment steps
 eval_every: 10000      # environment steps between evaluations (paper: 10k)
 eval_episodes: 10      # greedy episodes per evaluation (paper: 10)
