@@ -15,15 +15,17 @@ What a row measures
 -------------------
 - updates/s: the median over `--repeats` timed repeats (and their min and max). A repeat is a
   whole number of actor cycles (`actor_freq` updates: critic every update, actor on every
-  `actor_freq`-th), at least `--min-time` seconds long. Batched and baseline repeats alternate,
-  so load changes on a shared machine hit both alike; the speed-up is the ratio of the medians.
+  `actor_freq`-th), at least `--min-time` seconds long, after a few untimed updates that bring
+  the allocator to its steady state. Batched and baseline repeats alternate, so load changes on
+  a shared machine hit both alike; the speed-up is the ratio of the medians. Minor page faults
+  per timed update (getrusage) are recorded too: they show what the allocator costs.
 - GFLOP/update: matmul work counted from the layer shapes (below), nothing else (LayerNorm,
   ReLU, copies, Adam are not counted). GFLOP/s = GFLOP/update x updates/s, and its fraction of
   the peak matmul rate measured in the same run: the best of several `--gemm-n` square GEMMs
   (fp32, and bf16 too when `--dtype bf16`; a bf16 row's fraction is of the bf16 peak).
 - peak MiB: the bytes of every persistent tensor (critic, target critic and actor parameters and
-  buffers, gradients, Adam moments), plus the memory growth during one warm actor cycle
-  (activations, temporaries, what the allocator keeps). That growth comes from
+  buffers, gradients, Adam moments), plus the memory growth during one actor cycle run after
+  the timed repeats (activations, temporaries, what the allocator keeps). That growth comes from
   `torch.cuda.max_memory_allocated` on CUDA, and on the CPU from the process's resident-set
   high-water mark (`VmHWM` in /proc/self/status, reset by writing 5 to /proc/self/clear_refs,
   after `malloc_trim`) minus its resident set before the cycle; where /proc cannot be reset,
@@ -62,9 +64,15 @@ Options that change the arithmetic
   <reason>" and is timed uncompiled. On a CPU the first compile takes tens of seconds.
 - `--drift-updates N` (with bf16 or compile): the variant and an fp32 eager agent start from the
   same weights and run N updates on the same batches with the same random draws; the row records
-  the largest relative difference of any loss (`drift.max_rel`, target: under 1%).
+  the largest relative difference, over the updates, of the total critic loss and of the actor
+  loss (`drift.max_rel`; `ok` when under 1%), and of their means over the N updates.
 - `--allocator tuned|default`: `framework.allocator.tune_allocator()` (glibc keeps freed memory
   instead of returning it to the OS after every update) before anything runs, or glibc's default.
+  `--thp` also sets THP_MEM_ALLOC_ENABLE=1 (torch's huge-page allocations; the bench re-executes
+  itself so that torch starts with it).
+- `--profile`: one actor cycle per row under torch.profiler; self time by op category (matmul,
+  elementwise incl. LayerNorm and the single-tensor Adam arithmetic, copy/layout, foreach
+  multi-tensor kernels, other) and the top ops.
 
 Loop overhead (`--overhead`, on by default, off with --quick)
 --------------------------------------------------------------
@@ -77,18 +85,26 @@ rest: the loop's own bookkeeping and logging. The target is update + env >= 85% 
 
 bench.json
 ----------
-{"schema": 1, "created", "command", "machine": {device, device_name, torch, threads, cpu_count, platform},
- "settings": {...the options...}, "allocator": {"mode", "tuned", "settings"},
+{"schema": 1, "created", "command", "machine": {device, device_name, cpu_name, torch, threads, cpu_count, platform},
+ "settings": {...the options...}, "allocator": {"mode", "tuned", "settings", "thp"},
  "peak": {"gemm_n", "fp32_gflops", "bf16_gflops"},
  "rows": [{"algo", "preset", "backbone", "overrides", "shape", "obs_dim", "n_dims", "bins", "ensemble",
            "batch", "hidden", "layers", "dtype", "compile", "compile_s", "status",
-           "updates_per_s": {"median", "min", "max", "repeats", "updates_per_repeat"},
-           "s_per_10k_updates", "gflop_per_update", "flop_breakdown": {...}, "gflops", "peak_fraction",
+           "updates_per_s": {"median", "min", "max", "repeats", "updates_per_repeat", "page_faults_per_update"},
+           "s_per_10k_updates", "gflop_per_update", "flop_breakdown": {part: GFLOP}, "flop_uncounted": [...],
+           "gflops", "peak_fraction", "peak_fraction_fp32",
            "memory": {"peak_mib", "static_mib", "dynamic_mib", "method"},
            "baseline": null | {"updates_per_s": {...}, "memory": {...}, "agreement": {"losses", "max_rel_diff"}},
-           "speedup", "drift": null | {"updates", "max_rel", "mean_rel", "ok"}}],
- "overhead": [{"task", "algo", "steps", "updates", "wall_s", "update_s", "env_s", "act_s", "sample_s",
-               "other_s", "update_frac", "env_frac", "act_frac", "sample_frac", "other_frac", "inside_frac"}]}
+           "speedup", "drift": null | {"updates", "max_rel", "median_rel", "mean_loss_rel", "ok"},
+           "profile" (with --profile): {"clock", "ms_per_update", "share": {category: fraction},
+                                        "top_ops": [{"op", "ms_per_update", "calls_per_update", "share"}]},
+           "row_s"}],
+ "overhead": [{"task", "algo", "steps", "updates", "total_updates", "wall_s", "update_s", "env_s", "act_s",
+               "sample_s", "other_s", "update_frac", "env_frac", "act_frac", "sample_frac", "other_frac",
+               "inside_frac", "run_s"} | {"task", "algo", "status", "run_s"}],
+ "total_s"}
+A row that failed has only {"algo", "preset", "shape", "obs_dim", "n_dims", "status": "error: ...", "row_s"};
+"status" is "ok" or says what went wrong ("baseline mismatch: ..." keeps the batched numbers).
 """
 from __future__ import annotations
 
@@ -101,6 +117,7 @@ import math
 import os
 import platform
 import resource
+import shlex
 import statistics
 import sys
 import tempfile
@@ -125,6 +142,7 @@ QUICK_SHAPES = ("finger_spin", "cheetah_run")
 DEFAULT_ALGOS = ("decqn", "revalued", "dac_ac[per_dimension]", "dac_ac[torso_heads]", "dac_ddpg")
 SCHEMA = 1
 MiB = 2**20
+WARMUP_UPDATES = 4  # untimed updates per implementation and row, besides the agreement check
 
 
 # -- settings --------------------------------------------------------------------------------------
@@ -159,6 +177,7 @@ class BenchSettings:
     seed: int = 0
     quick: bool = False
     verbose: bool = True
+    command: str | None = None       # the command line that ran, for the record
 
 
 def quick_settings(**changes) -> BenchSettings:
@@ -350,6 +369,12 @@ def _reset_hwm() -> bool:
         return False
 
 
+def _maxrss() -> int:
+    """The process's peak resident set in bytes (getrusage reports KiB on Linux, bytes on macOS)."""
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return rss if sys.platform == "darwin" else rss * 1024
+
+
 class MemoryProbe:
     """Memory growth over a stretch of work (see the module docstring for the method)."""
 
@@ -367,7 +392,7 @@ class MemoryProbe:
             if _reset_hwm():
                 self.base, self.method = _proc_status("VmRSS"), "VmHWM-VmRSS"
             else:
-                self.base, self.method = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, "ru_maxrss"
+                self.base, self.method = _maxrss(), "ru_maxrss"
         return self
 
     def __exit__(self, *exc):
@@ -377,7 +402,7 @@ class MemoryProbe:
         elif self.method == "VmHWM-VmRSS":
             peak = _proc_status("VmHWM")
         else:
-            peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+            peak = _maxrss()
         self.growth = max(0, peak - self.base)
         return False
 
@@ -466,7 +491,7 @@ def _op_category(name: str) -> str:
     if name in MATMUL_OPS or name.startswith("mkldnn") or "gemm" in name.lower():
         return "matmul"
     if "foreach" in name or "adam" in name.lower():
-        return "optimizer"
+        return "foreach"  # multi-tensor kernels: the Polyak update (and Adam where it uses them)
     if any(k in name for k in ("layer_norm", "relu", "threshold", "mul", "add", "sub", "div", "exp", "sqrt",
                                "huber", "softmax", "where", "abs", "sum", "mean", "max", "gather",
                                "scatter", "lerp", "norm", "clamp", "fill", "zero", "neg", "pow")):
@@ -609,30 +634,29 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
             _uncompile_critic(agent)
             row["compile"] = f"unsupported: {type(e).__name__}: {str(e).strip().splitlines()[0][:200]}"
             row["compile_s"] = None
-    if agent.updates == 0:  # a first cycle outside the measurement (optimizer state, first-touch allocations)
-        Timed(agent.update, batches, device, settings.dtype, cycle).run(cycle)
 
-    # Memory over one warm cycle each (the probe hands free heap back to the OS first, so one more
-    # untimed cycle follows before timing: the allocator's steady state, not its refill, is timed).
+    # Untimed warm-up to the allocator's steady state (it takes a few updates for the heap to
+    # stop growing), then one timed cycle sets each repeat's length; repeats alternate.
     batched = Timed(agent.update, batches, device, settings.dtype, cycle)
-    with MemoryProbe(device) as probe:
-        batched.warm(settings.min_time)
-    row["memory"] = memory_record(persistent_bytes([agent.critic, agent.critic_target, agent.actor],
-                                                   [agent.critic_opt, agent.actor_opt]), probe.growth, probe.method)
-    batched.run(cycle)
-    base = None
-    if baseline is not None:
-        base = Timed(baseline.update, batches, device, settings.dtype, cycle)
-        with MemoryProbe(device) as probe:
-            base.warm(settings.min_time)
-        row["baseline"]["memory"] = memory_record(
-            persistent_bytes([baseline.critic, baseline.critic_target, baseline.actor],
-                             [baseline.critic_opt, baseline.actor_opt]), probe.growth, probe.method)
-        base.run(cycle)
+    base = Timed(baseline.update, batches, device, settings.dtype, cycle) if baseline is not None else None
+    for timed in filter(None, (batched, base)):
+        timed.run(cycle * max(1, math.ceil(WARMUP_UPDATES / cycle)))
+        timed.warm(settings.min_time)
     for _ in range(settings.repeats):
         batched.repeat()
         if base is not None:
             base.repeat()
+    # Memory last (the probe hands free heap back to the OS first, which would disturb timing).
+    with MemoryProbe(device) as probe:
+        batched.run(cycle)
+    row["memory"] = memory_record(persistent_bytes([agent.critic, agent.critic_target, agent.actor],
+                                                   [agent.critic_opt, agent.actor_opt]), probe.growth, probe.method)
+    if base is not None:
+        with MemoryProbe(device) as probe:
+            base.run(cycle)
+        row["baseline"]["memory"] = memory_record(
+            persistent_bytes([baseline.critic, baseline.critic_target, baseline.actor],
+                             [baseline.critic_opt, baseline.actor_opt]), probe.growth, probe.method)
 
     ups = batched.summary()
     row["updates_per_s"] = ups
@@ -708,15 +732,14 @@ def loop_overhead(settings: BenchSettings, task: str, algo: str, device: torch.d
 
     spec = parse_algo(algo)
     warmup_updates = 10
-    first_phase = settings.overhead_warmup + warmup_updates
+    warmup = max(settings.overhead_warmup, settings.batch + 8)  # the buffer must fill a batch (n-step lag)
+    first_phase = warmup + warmup_updates
     overrides = row_overrides(settings, spec, device) + [
-        f"env={task}", f"warmup_steps={settings.overhead_warmup}", f"total_steps={first_phase}",
+        f"env={task}", f"warmup_steps={warmup}", f"total_steps={first_phase}",
         "updates_per_step=1", f"eval_every={10**9}", "eval_episodes=1", f"checkpoint_every={10**9}",
         "progress=false"]
     cfg = compose_cfg(overrides)
-    if cfg.batch_size > settings.overhead_warmup:
-        raise ValueError(f"--overhead-warmup ({settings.overhead_warmup}) must be at least the batch ({cfg.batch_size})")
-    with tempfile.TemporaryDirectory(prefix="bench_overhead_") as run_dir, \
+    with torch_threads(settings.threads), tempfile.TemporaryDirectory(prefix="bench_overhead_") as run_dir, \
             open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull), \
             contextlib.redirect_stderr(devnull):  # the trainer's own "run directory" lines
         trainer = Trainer(cfg, run_dir)
@@ -777,13 +800,28 @@ def run_benchmark(settings: BenchSettings) -> dict:
     if settings.allocator not in ("tuned", "default"):
         raise ValueError(f"--allocator must be tuned or default, got {settings.allocator!r}")
     tuned = allocator.tune_allocator() if settings.allocator == "tuned" else False
-    if settings.threads:
-        torch.set_num_threads(settings.threads)
+    with torch_threads(settings.threads):
+        return _run(settings, tuned)
+
+
+@contextlib.contextmanager
+def torch_threads(n: int | None):
+    """Torch's intra-op thread count set to `n` (None: unchanged) for the duration, then restored."""
+    before = torch.get_num_threads()
+    if n:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _run(settings: BenchSettings, tuned: bool) -> dict:
     device = resolve_bench_device(settings.device)
     specs = [parse_algo(a) for a in settings.algos]
     shapes = [parse_shape(s) for s in settings.shapes]
     doc = {"schema": SCHEMA, "created": _dt.datetime.now().isoformat(timespec="seconds"),
-           "command": sys.argv, "machine": machine_info(device), "settings": asdict(settings),
+           "command": settings.command, "machine": machine_info(device), "settings": asdict(settings),
            "allocator": {"mode": settings.allocator, "tuned": tuned, "settings": allocator.allocator_state(),
                          "thp": os.environ.get(allocator.THP_ENV) == "1"}}
     t0 = time.perf_counter()
@@ -842,17 +880,18 @@ def _mib(x: float) -> str:
 
 def format_table(doc: dict) -> str:
     m, p = doc["machine"], doc["peak"]
+    w = max([22] + [len(str(r.get("algo", ""))) for r in doc["rows"] + doc.get("overhead", [])])
     lines = [f"device: {m['device_name']}; torch {m['torch']}; allocator {doc['allocator']['mode']}"
              f"{' + THP' if doc['allocator'].get('thp') else ''}; "
              f"dtype {doc['settings']['dtype']}; compile {doc['settings']['compile']}",
              f"peak matmul ({p['gemm_n']}^3 GEMM, best of {doc['settings']['gemm_repeats']}): fp32 "
              f"{p['fp32_gflops']:.1f} GFLOP/s" + (f", bf16 {p['bf16_gflops']:.1f} GFLOP/s" if p["bf16_gflops"] else "")]
-    head = (f"{'shape':<15} {'algo':<22} {'upd/s (min-max)':>22} {'s/10k':>8} {'GFLOP/upd':>9} {'GFLOP/s':>8} "
+    head = (f"{'shape':<15} {'algo':<{w}} {'upd/s (min-max)':>22} {'s/10k':>8} {'GFLOP/upd':>9} {'GFLOP/s':>8} "
             f"{'%peak':>6} {'MiB':>7} {'base upd/s':>10} {'base MiB':>8} {'speed-up':>8}")
     lines += [head, "-" * len(head)]
     for r in doc["rows"]:
         if "updates_per_s" not in r:
-            lines.append(f"{r['shape']:<15} {r['algo']:<22} {r['status']}")
+            lines.append(f"{r['shape']:<15} {r['algo']:<{w}} {r['status']}")
             continue
         u = r["updates_per_s"]
         rate = f"{u['median']:.2f} ({u['min']:.2f}-{u['max']:.2f})"
@@ -860,7 +899,7 @@ def format_table(doc: dict) -> str:
         bu = f"{b['updates_per_s']['median']:.2f}" if "updates_per_s" in b else "-"
         bm = _mib(b["memory"]["peak_mib"]) if "memory" in b else "-"
         sp = f"{r['speedup']:.2f}x" if r.get("speedup") else ("mismatch" if "mismatch" in r["status"] else "-")
-        lines.append(f"{r['shape']:<15} {r['algo']:<22} {rate:>22} {r['s_per_10k_updates']:>8.0f} "
+        lines.append(f"{r['shape']:<15} {r['algo']:<{w}} {rate:>22} {r['s_per_10k_updates']:>8.0f} "
                      f"{r['gflop_per_update']:>9.3g} {r['gflops']:>8.3g} {100 * r['peak_fraction']:>5.1f}% "
                      f"{_mib(r['memory']['peak_mib']):>7} {bu:>10} {bm:>8} {sp:>8}")
         notes = []
@@ -885,15 +924,15 @@ def format_table(doc: dict) -> str:
             lines.append(f"{'':<15}   " + "; ".join(notes))
     if doc.get("overhead"):
         lines += ["", "loop overhead (real training, 1 update per env step; % of loop wall time)"]
-        head = (f"{'task':<15} {'algo':<22} {'steps':>6} {'wall s':>7} {'update':>7} {'env':>7} {'act':>7} "
+        head = (f"{'task':<15} {'algo':<{w}} {'steps':>6} {'wall s':>7} {'update':>7} {'env':>7} {'act':>7} "
                 f"{'sample':>7} {'other':>7} {'update+env':>10}")
         lines += [head, "-" * len(head)]
         for o in doc["overhead"]:
             if "inside_frac" not in o:
-                lines.append(f"{o['task']:<15} {o['algo']:<22} {o['status']}")
+                lines.append(f"{o['task']:<15} {o['algo']:<{w}} {o['status']}")
                 continue
             pct = " ".join(f"{100 * o[k + '_frac']:>6.1f}%" for k in ("update", "env", "act", "sample", "other"))
-            lines.append(f"{o['task']:<15} {o['algo']:<22} {o['steps']:>6} {o['wall_s']:>7.1f} {pct} "
+            lines.append(f"{o['task']:<15} {o['algo']:<{w}} {o['steps']:>6} {o['wall_s']:>7.1f} {pct} "
                          f"{100 * o['inside_frac']:>9.1f}%")
     lines.append(f"\ntotal {doc['total_s']:.0f} s")
     return "\n".join(lines)
@@ -913,18 +952,18 @@ def parse_args(argv=None) -> tuple[BenchSettings, str]:
                    f"(default: {' '.join(DEFAULT_ALGOS)})")
     p.add_argument("--shapes", nargs="+", help=f"paper task names or NAME=OBSxN (default: {' '.join(DEFAULT_SHAPES)}; "
                    f"--quick: {' '.join(QUICK_SHAPES)})")
-    p.add_argument("--dtype", choices=("fp32", "bf16"))
+    p.add_argument("--dtype", choices=("fp32", "bf16"), help="bf16: torch.autocast around the update (default fp32)")
     p.add_argument("--compile", action=argparse.BooleanOptionalAction, help="torch.compile the critic forward")
     p.add_argument("--threads", type=int, help="torch intra-op threads (default: torch's, one per core)")
     p.add_argument("--repeats", type=int, help="timed repeats per row (default 5; --quick 3)")
     p.add_argument("--min-time", type=float, help="seconds per timed repeat at least (default 0.5; --quick 0.1)")
-    p.add_argument("--batch", type=int)
-    p.add_argument("--ensemble", type=int)
+    p.add_argument("--batch", type=int, help="batch size (default 256)")
+    p.add_argument("--ensemble", type=int, help="critic ensemble size K (default 10)")
     p.add_argument("--hidden", type=int, help="critic and actor hidden width (default: the config's, 256)")
     p.add_argument("--layers", type=int, help="critic and actor hidden layers (default: the config's, 3)")
-    p.add_argument("--bins", type=int)
+    p.add_argument("--bins", type=int, help="bins per action dimension (default 3)")
     p.add_argument("--set", dest="overrides", nargs="+", metavar="KEY=VALUE", help="config overrides for every row")
-    p.add_argument("--device", choices=("auto", "cpu", "cuda"))
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="default auto: cuda if available")
     p.add_argument("--baseline", action=argparse.BooleanOptionalAction, help="time the straightforward baseline")
     p.add_argument("--allocator", choices=("tuned", "default"), help="glibc malloc tuning (default: tuned)")
     p.add_argument("--thp", action=argparse.BooleanOptionalAction,
@@ -932,14 +971,14 @@ def parse_args(argv=None) -> tuple[BenchSettings, str]:
                         "pages (read once when torch starts, so the bench re-executes itself with it set)")
     p.add_argument("--overhead", action=argparse.BooleanOptionalAction,
                    help="loop-overhead training runs (default: on; off with --quick)")
-    p.add_argument("--overhead-algos", nargs="+")
-    p.add_argument("--overhead-steps", type=int)
-    p.add_argument("--overhead-warmup", type=int)
+    p.add_argument("--overhead-algos", nargs="+", help="configs for the overhead runs (default decqn)")
+    p.add_argument("--overhead-steps", type=int, help="measured env steps per overhead run (default 300)")
+    p.add_argument("--overhead-warmup", type=int, help="random steps before them (default 300, at least the batch)")
     p.add_argument("--gemm-n", type=int, help="size of the peak-rate GEMM (default 2048; --quick 1024)")
     p.add_argument("--drift-updates", type=int, help="with bf16/compile: compare losses to fp32 over N updates")
     p.add_argument("--profile", action=argparse.BooleanOptionalAction,
                    help="profile one actor cycle per row (time per op category, top ops)")
-    p.add_argument("--seed", type=int)
+    p.add_argument("--seed", type=int, help="weights and batches (default 0)")
     p.add_argument("--quick", action="store_true", help="small shapes, few repeats, no overhead runs")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--out", default="bench.json", help="where to write the json (default bench.json)")
@@ -947,11 +986,21 @@ def parse_args(argv=None) -> tuple[BenchSettings, str]:
     given = {k: v for k, v in vars(a).items() if v is not None and k not in ("quick", "quiet", "out")}
     settings = quick_settings(**given) if a.quick else BenchSettings(**given)
     settings.verbose = not a.quiet
+    args = sys.argv[1:] if argv is None else list(argv)
+    settings.command = " ".join(["python -m framework.bench", *(shlex.quote(x) for x in args)])
     return settings, a.out
 
 
 def main(argv=None) -> int:
     settings, out = parse_args(argv)
+    try:
+        for text in settings.algos:
+            parse_algo(text)
+        for text in settings.shapes:
+            parse_shape(text)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     if settings.thp and os.environ.get(allocator.THP_ENV) != "1":
         if argv is not None:
             raise SystemExit("--thp needs a fresh process: run python -m framework.bench --thp ...")

@@ -112,8 +112,10 @@ def _resume_config(cfg: DictConfig) -> DictConfig:
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
 def hydra_entry(cfg: DictConfig) -> None:
+    from framework.allocator import tune_allocator
     from framework.train import Stop, Trainer, describe_conditioning
 
+    tune_allocator()  # keep freed update buffers for reuse instead of page-faulting them in again
     try:
         if cfg.show_mask:
             print(describe_conditioning(cfg))

@@ -9,7 +9,7 @@ from framework.errors import ConfigError
 POSITIVE_INTS = ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_step", "replay_capacity",
                  "checkpoint_every", "log_every", "critic.ensemble", "critic.hidden", "critic.layers",
                  "actor_freq")
-NON_NEGATIVE_INTS = ("warmup_steps", "seed")
+NON_NEGATIVE_INTS = ("warmup_steps", "seed", "k")
 
 
 def get(cfg: DictConfig, key: str):
@@ -40,6 +40,46 @@ def resolve_device(name: str) -> torch.device:
     if name not in ("cpu", "cuda"):
         raise ConfigError(f"device must be one of auto, cpu, cuda, got '{name}'")
     return torch.device(name)
+
+
+def _check_action_space(cfg: DictConfig) -> None:
+    """The agent kind (`agent`) acts in the declared `action_space`; a continuous agent takes no
+    discrete-only piece (strategy, actor.rule, extra_losses) and valid td3/sac keys."""
+    from framework.continuous import needed_action_space
+    from framework.envs import ACTION_SPACES
+    from framework.registry import AGENTS
+
+    if cfg.action_space not in ACTION_SPACES:
+        raise ConfigError(f"action_space must be one of {', '.join(ACTION_SPACES)}, got '{cfg.action_space}'")
+    needed = needed_action_space(AGENTS.get(cfg.agent))
+    which = f"agent={cfg.agent} (algo={cfg.algo})"
+    if cfg.action_space != needed:
+        raise ConfigError(f"action_space={cfg.action_space} does not fit {which}, which acts in action_space={needed}")
+    if needed != "continuous":
+        return
+    if cfg.strategy.name != "empty":
+        raise ConfigError(f"strategy={cfg.strategy.name} conditions discrete per-dimension critics; "
+                          f"{which} takes strategy=empty")
+    if cfg.actor.rule != "none":
+        raise ConfigError(f"actor.rule={cfg.actor.rule} is a discrete-action rule; {which} takes actor.rule=none")
+    if len(cfg.extra_losses):
+        raise ConfigError(f"extra_losses={list(cfg.extra_losses)} are discrete-critic terms; "
+                          f"{which} takes extra_losses=[]")
+    for key in ("actor.hidden", "actor.layers"):
+        value = get(cfg, key)
+        if not _is_int(value) or value <= 0:
+            raise ConfigError(f"{key} must be a positive integer, got {value!r}")
+    _check_range(cfg, "actor.lr", 0.0, float("inf"))
+    if cfg.agent == "td3":
+        for key in ("td3.explore_noise", "td3.policy_noise", "td3.noise_clip"):
+            _check_range(cfg, key, 0.0, float("inf"), low_open=False)
+    if cfg.agent == "sac":
+        _check_range(cfg, "sac.init_alpha", 0.0, float("inf"))
+        _check_range(cfg, "sac.alpha_lr", 0.0, float("inf"))
+        _check_range(cfg, "sac.log_std_min", -float("inf"), float("inf"))
+        _check_range(cfg, "sac.log_std_max", cfg.sac.log_std_min, float("inf"))
+        if cfg.sac.target_entropy is not None:
+            _check_range(cfg, "sac.target_entropy", -float("inf"), float("inf"))
 
 
 def validate(cfg: DictConfig) -> None:
@@ -75,4 +115,5 @@ def validate(cfg: DictConfig) -> None:
     ACTOR_RULES.get(cfg.actor.rule)
     for name in cfg.extra_losses:
         EXTRA_LOSSES.get(name)
+    _check_action_space(cfg)
     resolve_device(cfg.device)

@@ -6,6 +6,8 @@ next n-1 steps are known, as (s_t, a_t, R_t^(n), discount_t, s_{t+m}) with
 where m = n, or fewer when the episode ends inside the window. At an episode end every pending
 transition is flushed with its shortened window, so nothing is dropped. A truncation (time
 limit) bootstraps from the last next state; a termination does not (discount 0).
+Actions are stored as `action_dtype`: int64 bin indices (discrete agents) or float32 values in
+[-1, 1] (continuous agents).
 """
 from __future__ import annotations
 
@@ -16,11 +18,12 @@ import torch
 
 
 class ReplayBuffer:
-    def __init__(self, capacity: int, obs_dim: int, n_dims: int, n_step: int, gamma: float):
+    def __init__(self, capacity: int, obs_dim: int, n_dims: int, n_step: int, gamma: float,
+                 action_dtype=np.int64):
         self.capacity, self.n_step, self.gamma = capacity, n_step, gamma
         self.obs = np.zeros((capacity, obs_dim), np.float32)
         self.next_obs = np.zeros((capacity, obs_dim), np.float32)
-        self.action = np.zeros((capacity, n_dims), np.int64)
+        self.action = np.zeros((capacity, n_dims), action_dtype)
         self.reward = np.zeros(capacity, np.float32)
         self.discount = np.zeros(capacity, np.float32)
         self.size = 0
@@ -80,6 +83,9 @@ class ReplayBuffer:
         for key in ("capacity", "n_step", "gamma"):
             if state[key] != getattr(self, key):
                 raise ValueError(f"replay {key} is {state[key]} in the checkpoint, {getattr(self, key)} now")
+        saved_dtype = state["arrays"]["action"].numpy().dtype
+        if saved_dtype != self.action.dtype:
+            raise ValueError(f"replay action dtype is {saved_dtype} in the checkpoint, {self.action.dtype} now")
         self.size, self.ptr = state["size"], state["ptr"]
         for k in self._ARRAYS:
             getattr(self, k)[: self.size] = state["arrays"][k].numpy()

@@ -15,7 +15,7 @@ import torch.nn.functional as F
 from framework import rules  # noqa: F401  (registers rules and losses)
 from framework.actor import FactorisedActor
 from framework.critic import Critic
-from framework.registry import ACTOR_RULES, EXTRA_LOSSES
+from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
 from framework.rules.base import UpdateContext
 
 LOSS_MODES = ("joint", "per_dimension")
@@ -25,7 +25,10 @@ class NonFiniteLoss(RuntimeError):
     pass
 
 
+@AGENTS.register("template")
 class Agent:
+    action_space = "discrete"
+
     def __init__(self, cfg, obs_dim: int, bin_values: np.ndarray, conditioning, device: torch.device):
         """`conditioning`: the strategy's boolean mask [N, N] or learned context module."""
         self.cfg, self.device = cfg, device

@@ -21,11 +21,12 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
+import framework.continuous  # noqa: F401  (registers the agent kinds: template, td3, sac)
 import strategies  # noqa: F401  (registers the strategies)
 from framework.config import resolve_device
 from framework.envs import make_env
 from framework.errors import ConfigError
-from framework.registry import STRATEGIES
+from framework.registry import AGENTS, STRATEGIES
 from framework.replay import ReplayBuffer
 from framework.results import (RunDir, atomic_write, atomic_write_text, plot_curve, read_jsonl, write_jsonl,
                                write_metrics)
@@ -128,10 +129,19 @@ class Trainer:
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         torch.manual_seed(cfg.seed)
-        self.env = make_env(cfg.env, episode_seed(cfg.seed, TRAIN_EPISODES, 0))
-        self.eval_env = make_env(cfg.env, episode_seed(cfg.seed, EVAL_EPISODES, 0))
-        self.agent = Agent(cfg, self.env.obs_dim, self.env.bin_values, build_conditioning(cfg, self.env), self.device)
-        self.buffer = ReplayBuffer(cfg.replay_capacity, self.env.obs_dim, self.env.n_dims, cfg.n_step, cfg.gamma)
+        continuous = cfg.action_space == "continuous"
+        self.env = make_env(cfg.env, episode_seed(cfg.seed, TRAIN_EPISODES, 0), cfg.action_space)
+        self.eval_env = make_env(cfg.env, episode_seed(cfg.seed, EVAL_EPISODES, 0), cfg.action_space)
+        # The agent kind the preset names (registry AGENTS): discrete agents take the bin table and the
+        # strategy's conditioning, continuous ones ([-1, 1]^N actions) the number of dimensions.
+        agent_class = AGENTS.get(cfg.agent)
+        if continuous:
+            self.agent = agent_class(cfg, self.env.obs_dim, self.env.n_dims, self.device)
+        else:
+            self.agent = agent_class(cfg, self.env.obs_dim, self.env.bin_values, build_conditioning(cfg, self.env),
+                                     self.device)
+        self.buffer = ReplayBuffer(cfg.replay_capacity, self.env.obs_dim, self.env.n_dims, cfg.n_step, cfg.gamma,
+                                   action_dtype=np.float32 if continuous else np.int64)
         self.explore_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 2]))
         self.replay_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 3]))
         self.state = LoopState()
@@ -223,7 +233,7 @@ class Trainer:
                 obs, _ = env.reset(seed=episode_seed(cfg.seed, TRAIN_EPISODES, s.episodes))
             # Act: uniform random during warm-up, then the agent's exploration.
             if s.step < cfg.warmup_steps:
-                action = self.explore_rng.integers(0, env.bins, env.n_dims)
+                action = env.random_action(self.explore_rng)
             else:
                 action = self.agent.act(obs, epsilon_at(cfg, s.step), self.explore_rng)
             next_obs, reward, terminated, truncated, _ = env.step(action)

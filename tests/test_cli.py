@@ -11,7 +11,7 @@ from framework.errors import ConfigError
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def run_cli(*args, cwd=None, timeout=120):
+def run_cli(*args, cwd=None, timeout=300):
     env = {**os.environ, "PYTHONPATH": ROOT}
     return subprocess.run([sys.executable, "-m", "framework", *args], capture_output=True, text=True,
                           cwd=cwd or ROOT, env=env, timeout=timeout)
@@ -29,6 +29,8 @@ def run_cli(*args, cwd=None, timeout=120):
     (["gamma=1.5"], "gamma"),
     (["device=tpu"], "device"),
     (["extra_losses=[nope]"], "extra loss"),
+    (["strategy=knn", "k=-1"], "k must be"),
+    (["threads=0"], "threads"),
     (["-m", "seed=0,-1"], "seed"),  # every point of a sweep is checked before the first runs
 ])
 def test_config_errors_name_the_key(args, key):

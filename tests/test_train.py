@@ -16,7 +16,7 @@ from tests.test_cli import ROOT, assert_one_line_error, run_cli
 # cartpole with action_repeat 8: 125-step episodes, so checkpoints (taken at episode ends) come often.
 TINY = ["env=cartpole_swingup", "env.action_repeat=8", "critic.ensemble=2", "critic.hidden=32", "batch_size=32",
         "warmup_steps=100", "eval_every=125", "eval_episodes=1", "checkpoint_every=125", "log_every=50",
-        "progress=false", "seed=7"]
+        "progress=false", "seed=7", "threads=1"]
 
 
 def learning_columns(run_dir):
@@ -109,7 +109,8 @@ def test_bad_checkpoints_and_resume_overrides(tmp_path, full_run):
 
 
 def test_multirun_sweep_as_typed_gives_one_dir_per_run(tmp_path):
-    result = run_cli(*TINY[:-1], "algo=decqn", "total_steps=125", "threads=1", f"hydra.sweep.dir={tmp_path}", "-m", "seed=0,1")
+    unseeded = [a for a in TINY if not a.startswith("seed=")]
+    result = run_cli(*unseeded, "algo=decqn", "total_steps=125", f"hydra.sweep.dir={tmp_path}", "-m", "seed=0,1")
     assert result.returncode == 0, result.stderr
     runs = sorted(p.parent.name for p in tmp_path.rglob("metrics.csv"))
     assert runs == ["0_decqn_cartpole_swingup_s0", "1_decqn_cartpole_swingup_s1"]

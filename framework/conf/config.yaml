@@ -7,6 +7,8 @@ defaults:
   - algo: dac_ac   # last: a preset overrides the defaults above
 
 algo: ???              # set by the preset: its name, recorded in config.yaml and the results
+agent: template        # set by the preset: the agent kind: template (Algorithm 1, discrete) | td3 | sac
+action_space: discrete # set by the preset: discrete (bin indices) | continuous ([-1, 1]^N, rescaled to env bounds)
 seed: 0
 k: 0                   # |C_i| (excluding i) for strategies that take a size: knn, kinematic, random
 show_mask: false       # print each dimension's conditioning set C_i and exit
@@ -58,6 +60,18 @@ explore:
 extra_losses: []       # registered extra loss terms, e.g. [revalued]
 revalued:
   beta: 0.5            # weight of the REValueD regulariser (the paper's value is not public; a guess)
+# Continuous baselines (agent=td3 / agent=sac). They also read critic.{ensemble,hidden,layers,
+# layer_norm,lr,tau,grad_clip}, actor.{hidden,layers,lr} and actor_freq; actions in normalised units.
+td3:
+  explore_noise: 0.1   # std of the Gaussian exploration noise
+  policy_noise: 0.2    # target policy smoothing: std of the noise on mu'(s')
+  noise_clip: 0.5      # ... clipped to [-noise_clip, noise_clip]
+sac:
+  init_alpha: 1.0      # initial entropy temperature
+  alpha_lr: 3.0e-4     # Adam learning rate of log alpha
+  target_entropy: null # null: -|A| (minus the number of action dimensions)
+  log_std_min: -5.0    # the actor's log-std is squashed smoothly into [log_std_min, log_std_max]
+  log_std_max: 2.0
 
 hydra:
   run:

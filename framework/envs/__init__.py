@@ -3,6 +3,8 @@
 `make_env(env_cfg, seed)` builds a FactorisedEnv from the `env` config group: dm_control tasks
 (`suite: dmc`, `domain`, `task`) or any gymnasium env with a bounded Box action space
 (`suite: gym`, `id`), plus `bins` (default 3) and `action_repeat` (default 1).
+`action_space="continuous"` (the root key an algorithm preset sets) gives the continuous-action
+variant of the same env instead: floats in [-1, 1]^N rescaled to the env's bounds, `bins` unused.
 """
 from __future__ import annotations
 
@@ -14,17 +16,24 @@ from framework.envs.structure import EnvStructure
 from framework.errors import ConfigError
 from framework.registry import ENV_SUITES
 
-__all__ = ["make_env", "FactorisedEnv", "EnvStructure"]
+__all__ = ["make_env", "FactorisedEnv", "EnvStructure", "ACTION_SPACES"]
 
 
-def make_env(env_cfg: Any, seed: int) -> FactorisedEnv:
+ACTION_SPACES = ("discrete", "continuous")
+
+
+def make_env(env_cfg: Any, seed: int, action_space: str = "discrete") -> FactorisedEnv:
     """Build the env named by `env_cfg`; its first reset() (without a seed) uses `seed`.
+    `action_space`: "discrete" (bin indices) or "continuous" ([-1, 1]^N, see FactorisedEnv).
 
     Raises ConfigError (one line, naming the key) on bad input, before building anything.
     """
+    if action_space not in ACTION_SPACES:
+        raise ConfigError(f"action_space must be one of {', '.join(ACTION_SPACES)}, got {action_space!r}")
     check_int(env_cfg, "bins", 3, 2)
     check_int(env_cfg, "action_repeat", 1, 1)
     suite = cfg_get(env_cfg, "suite")
     if suite is None:
         raise ConfigError(f"env.suite is required; allowed: {', '.join(ENV_SUITES.names())}")
-    return ENV_SUITES.get(str(suite))(env_cfg, seed)
+    env = ENV_SUITES.get(str(suite))(env_cfg, seed)
+    return env.use_continuous_actions() if action_space == "continuous" else env

@@ -39,6 +39,10 @@ class FactorisedEnv(gymnasium.Env):
 
     Subclasses call `_setup(...)` from their constructor and implement `_reset(seed)` and
     `_step(continuous_action)` (which repeats the action `action_repeat` times).
+
+    Continuous variant (`use_continuous_actions()`, what `make_env(..., action_space="continuous")`
+    returns): actions are floats in [-1, 1]^N (a Box action space), rescaled affinely per dimension
+    to the env's [low, high]; observations, seeding, episode ends and structure are unchanged.
     """
 
     metadata = {"render_modes": []}
@@ -52,6 +56,9 @@ class FactorisedEnv(gymnasium.Env):
     bin_values: np.ndarray
     structure: EnvStructure
     max_episode_steps: int | None
+    action_low: np.ndarray   # [N] float64, the env's own bounds
+    action_high: np.ndarray
+    continuous: bool = False  # True after use_continuous_actions()
 
     def _setup(
         self,
@@ -81,6 +88,8 @@ class FactorisedEnv(gymnasium.Env):
         self._offsets = np.arange(self.n_dims, dtype=np.int64) * self.bins
         self._action_shape = (self.n_dims,)
         self.action_space = spaces.MultiDiscrete(np.full(self.n_dims, self.bins, dtype=np.int64), seed=seed)
+        self.action_low, self.action_high = low, high
+        self._action_dtype, self._space_seed = action_dtype, seed
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.obs_dim,), dtype=np.float32)
         self._pending_seed = seed
         self._needs_reset = True
@@ -105,8 +114,42 @@ class FactorisedEnv(gymnasium.Env):
         self._needs_reset = False
         return obs, info
 
+    def use_continuous_actions(self) -> "FactorisedEnv":
+        """Switch to the continuous variant: actions in [-1, 1]^N, a -> centre + half_width * a
+        per dimension (so -1 -> low and +1 -> high), in the inner env's action dtype. Returns self."""
+        self.continuous = True
+        self._centre = (self.action_low + self.action_high) / 2
+        self._half_width = (self.action_high - self.action_low) / 2
+        self.action_space = spaces.Box(-1.0, 1.0, shape=self._action_shape, dtype=np.float32, seed=self._space_seed)
+        return self
+
+    def random_action(self, rng: np.random.Generator) -> np.ndarray:
+        """A uniformly random action drawn from `rng` (not the env's own RNG, so a caller that
+        checkpoints `rng` can resume exactly): bin indices [N], or floats in [-1, 1]^N."""
+        if self.continuous:
+            return rng.uniform(-1.0, 1.0, self.n_dims).astype(np.float32)
+        return rng.integers(0, self.bins, self.n_dims)
+
+    def _rescale(self, action) -> np.ndarray:
+        a = np.asarray(action)
+        if a.shape != self._action_shape:
+            a = a.reshape(-1) if a.size == self.n_dims else a
+            if a.shape != self._action_shape:
+                raise ValueError(f"action must have shape ({self.n_dims},), got {np.shape(action)}")
+        if a.dtype.kind not in "fiu":
+            raise TypeError(f"action must hold real numbers in [-1, 1], got dtype {a.dtype}")
+        a = a.astype(np.float64)
+        if not (np.all(a >= -1.0) and np.all(a <= 1.0)):  # also rejects NaN
+            raise ValueError(f"continuous actions must lie in [-1, 1], got {a.tolist()}")
+        # the clip only guards against rounding past the bounds
+        return np.clip(self._centre + self._half_width * a, self.action_low, self.action_high).astype(
+            self._action_dtype)
+
     def continuous_action(self, action) -> np.ndarray:
-        """Map integer bin indices [N] to the continuous action: bin_values[i, action[i]]."""
+        """Map the agent's action to the inner env's continuous action: integer bin indices [N]
+        to bin_values[i, action[i]], or (continuous variant) [-1, 1]^N rescaled to [low, high]."""
+        if self.continuous:
+            return self._rescale(action)
         a = np.asarray(action)
         if a.shape != self._action_shape:
             a = a.reshape(-1) if a.size == self.n_dims else a
@@ -135,5 +178,5 @@ class FactorisedEnv(gymnasium.Env):
     def __repr__(self) -> str:
         return (
             f"{type(self).__name__}({self.name}, obs_dim={self.obs_dim}, n_dims={self.n_dims}, "
-            f"bins={self.bins}, action_repeat={self.action_repeat})"
+            f"{'continuous' if self.continuous else f'bins={self.bins}'}, action_repeat={self.action_repeat})"
         )

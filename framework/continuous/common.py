@@ -1,0 +1,108 @@
+"""What TD3 and SAC share: the twin critics on [s, a], plain MLPs, soft updates, checkpoints.
+
+Shapes: K critic members (2 for the twin critics), B batch, N action dimensions. Actions are
+normalised to [-1, 1]^N; the env rescales them to its own bounds.
+"""
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import torch
+from torch import nn
+
+from framework.nets import EnsembleMLP
+from framework.template import NonFiniteLoss
+
+
+def mlp(in_features: int, out_features: int, hidden: int, layers: int) -> nn.Sequential:
+    """`layers` hidden Linear -> ReLU blocks of width `hidden`, then a linear output layer."""
+    blocks: list[nn.Module] = []
+    width = in_features
+    for _ in range(layers):
+        blocks += [nn.Linear(width, hidden), nn.ReLU()]
+        width = hidden
+    blocks.append(nn.Linear(width, out_features))
+    return nn.Sequential(*blocks)
+
+
+class QEnsemble(nn.Module):
+    """K independent critics Q_k(s, a), batched as one EnsembleMLP on [s, a]: -> [K, B]."""
+
+    def __init__(self, obs_dim: int, n_dims: int, members: int, hidden: int, layers: int, layer_norm: bool):
+        super().__init__()
+        self.members = members
+        self.net = EnsembleMLP(members, obs_dim + n_dims, 1, hidden, layers, layer_norm)
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([obs, action], dim=-1)).squeeze(-1)
+
+
+class ContinuousAgent:
+    """The agent interface the loop uses (`act`, `update`, `state_dict`, `load_state_dict`,
+    `updates`) for box actions; subclasses build their actor and implement `act` and `update`.
+
+    The critics regress on the target with a squared error, summed over the K members (each
+    member's loss is its mean over the batch). `critic.grad_clip` (null in the presets) clips
+    the critics' gradient norm when set.
+    """
+
+    action_space = "continuous"
+    # attributes with a state_dict that the checkpoint holds; subclasses extend it
+    checkpointed: tuple[str, ...] = ("critic", "critic_target", "critic_opt")
+
+    def __init__(self, cfg, obs_dim: int, n_dims: int, device: torch.device):
+        self.cfg, self.device, self.n_dims = cfg, device, n_dims
+        c = cfg.critic
+        self.critic = QEnsemble(obs_dim, n_dims, c.ensemble, c.hidden, c.layers, c.layer_norm).to(device)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=c.lr)
+        self.tau = c.tau
+        self.updates = 0
+
+    @staticmethod
+    def polyak_pairs(target: nn.Module, online: nn.Module) -> tuple[list, list]:
+        return list(target.parameters()), list(online.parameters())
+
+    @torch.no_grad()
+    def soft_update(self, pairs: tuple[list, list]) -> None:
+        """theta' <- (1 - tau) theta' + tau theta."""
+        torch._foreach_lerp_(*pairs, self.tau)
+
+    def batch(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        return {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
+
+    def critic_step(self, obs: torch.Tensor, action: torch.Tensor, targets: torch.Tensor) -> tuple:
+        """One gradient step of the critics towards `targets` [B]; returns (loss, q [K, B])."""
+        q = self.critic(obs, action)
+        loss = (q - targets).pow(2).mean(-1).sum()
+        self.critic_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.cfg.critic.grad_clip:
+            torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.cfg.critic.grad_clip)
+        self.critic_opt.step()
+        return loss, q
+
+    def actor_objective_q(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Q_k(s, a) [K, B] with the critics frozen, so the actor's loss moves only the actor."""
+        self.critic.requires_grad_(False)
+        try:
+            return self.critic(obs, action)
+        finally:
+            self.critic.requires_grad_(True)
+
+    def diagnostics(self, values: dict[str, torch.Tensor]) -> dict[str, float]:
+        """Scalars for the loop (one device sync); raises NonFiniteLoss on a non-finite loss."""
+        out = dict(zip(values, torch.stack([v.detach().float() for v in values.values()]).tolist()))
+        if not np.isfinite(out["critic_loss"]) or not np.isfinite(out.get("actor_loss", 0.0)):
+            raise NonFiniteLoss(f"non-finite loss at update {self.updates}: {out}")
+        return out
+
+    # -- checkpointing ---------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {name: getattr(self, name).state_dict() for name in self.checkpointed} | {"updates": self.updates}
+
+    def load_state_dict(self, state: dict) -> None:
+        for name in self.checkpointed:
+            getattr(self, name).load_state_dict(state[name])
+        self.updates = state["updates"]
