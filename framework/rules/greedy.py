@@ -18,7 +18,7 @@ class GreedyRule:
 
     def __init__(self, cfg, agent):
         self.agent = agent
-        self.rounds = int(cfg.actor.get("best_response_rounds", 2)) if agent.critic.needs_actions else 0
+        self.rounds = int(cfg.actor.best_response_rounds) if agent.critic.needs_actions else 0
 
     def _greedy(self, critic, obs: torch.Tensor) -> torch.Tensor:
         """[B, obs_dim] -> [B, N] greedy bins on the ensemble mean of `critic`."""

@@ -106,3 +106,30 @@ def test_actor_updates_every_actor_freq_critic_updates(algo):
         changed.append(moved)
         assert ("actor_loss" in d) == moved
     assert changed == [False, False, True, False, False, True]
+
+
+class CoordinationCritic(nn.Module):
+    """Q_0(s, a_1) = [0, 0, a_1] (follow dimension 1), Q_1 = [0, 0, 1] (always +1), one member."""
+
+    def __init__(self):
+        super().__init__()
+        self.ensemble, self.needs_actions = 1, True
+
+    def forward(self, obs, action_values):
+        B = obs.shape[0]
+        q0 = torch.zeros(B, 3).index_put((torch.arange(B), torch.full((B,), 2)), action_values[:, 1])
+        q1 = torch.tensor([0.0, 0.0, 1.0]).expand(B, 3)
+        return torch.stack([q0, q1], dim=1).unsqueeze(0)
+
+
+@pytest.mark.parametrize("rounds, expected", [(0, [0, 2]), (2, [2, 2])])
+def test_greedy_rule_with_conditioning_finds_the_joint_action_by_best_responses(rounds, expected):
+    cfg = make_cfg("algo=decqn", "strategy=others", "critic.ensemble=1", "critic.hidden=8",
+                   f"actor.best_response_rounds={rounds}")
+    agent = Agent(cfg, obs_dim=1, bin_values=BIN_VALUES, conditioning=~torch.eye(2, dtype=torch.bool),
+                  device=torch.device("cpu"))
+    agent.critic = agent.critic_target = CoordinationCritic()
+    # With the others at zero, dimension 0 is indifferent (picks bin 0) and dimension 1 picks +1;
+    # one best response later dimension 0 follows it to +1.
+    assert agent.rule.greedy_actions(torch.zeros(1, 1)).tolist() == [expected]
+    assert agent.rule.next_action_values(torch.zeros(1, 1)).tolist() == [[BIN_VALUES[0, expected[0]], 1.0]]
