@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 # The default job: DAC-AC learning dm_control finger-spin in 20k steps (the cheaper torso_heads
-# critic with a 4-member ensemble, so it fits about 8 minutes on 2 CPU cores). `python -m framework`
+# critic with a 4-member ensemble: about 5 minutes on 2 idle CPU cores). `python -m framework`
 # alone runs the paper's full settings (1M steps).
 RUN_ARGS ?= algo=dac_ac env=finger_spin critic.backbone=torso_heads critic.ensemble=4 total_steps=20000 \
 	warmup_steps=2000 eval_every=2500 eval_episodes=5

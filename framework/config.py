@@ -8,7 +8,7 @@ from framework.errors import ConfigError
 
 POSITIVE_INTS = ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_step", "replay_capacity",
                  "checkpoint_every", "log_every", "critic.ensemble", "critic.hidden", "critic.layers",
-                 "actor_freq")
+                 "critic.embed_dim", "critic.head_hidden", "actor.hidden", "actor.layers", "actor_freq")
 NON_NEGATIVE_INTS = ("warmup_steps", "seed", "k")
 
 
@@ -65,11 +65,6 @@ def _check_action_space(cfg: DictConfig) -> None:
     if len(cfg.extra_losses):
         raise ConfigError(f"extra_losses={list(cfg.extra_losses)} are discrete-critic terms; "
                           f"{which} takes extra_losses=[]")
-    for key in ("actor.hidden", "actor.layers"):
-        value = get(cfg, key)
-        if not _is_int(value) or value <= 0:
-            raise ConfigError(f"{key} must be a positive integer, got {value!r}")
-    _check_range(cfg, "actor.lr", 0.0, float("inf"))
     if cfg.agent == "td3":
         for key in ("td3.explore_noise", "td3.policy_noise", "td3.noise_clip"):
             _check_range(cfg, key, 0.0, float("inf"), low_open=False)
@@ -99,6 +94,7 @@ def validate(cfg: DictConfig) -> None:
     _check_range(cfg, "gamma", 0.0, 1.0)
     _check_range(cfg, "critic.tau", 0.0, 1.0)
     _check_range(cfg, "critic.lr", 0.0, float("inf"))
+    _check_range(cfg, "actor.lr", 0.0, float("inf"))
     _check_range(cfg, "updates_per_step", 0.0, float("inf"))
     _check_range(cfg, "explore.epsilon_start", 0.0, 1.0, low_open=False)
     _check_range(cfg, "explore.epsilon_min", 0.0, 1.0, low_open=False)

@@ -31,6 +31,7 @@ def run_cli(*args, cwd=None, timeout=300):
     (["extra_losses=[nope]"], "extra loss"),
     (["strategy=knn", "k=-1"], "k must be"),
     (["threads=0"], "threads"),
+    (["actor.hidden=0"], "actor.hidden"),
     (["-m", "seed=0,-1"], "seed"),  # every point of a sweep is checked before the first runs
 ])
 def test_config_errors_name_the_key(args, key):
