@@ -165,7 +165,9 @@ class Trainer:
     def load_checkpoint(self) -> None:
         path = self.run.checkpoint
         try:
-            payload = torch.load(path, map_location=self.device, weights_only=False)
+            # On the CPU: the replay arrays and RNG states must stay there; modules and
+            # optimisers copy their tensors onto their own device as they load.
+            payload = torch.load(path, map_location="cpu", weights_only=False)
         except Exception as e:  # noqa: BLE001  (any unreadable file is the same user error)
             raise ConfigError(f"resume: cannot read checkpoint {path}: {type(e).__name__}") from None
         if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
