@@ -130,12 +130,17 @@ class FactorisedEnv(gymnasium.Env):
             return rng.uniform(-1.0, 1.0, self.n_dims).astype(np.float32)
         return rng.integers(0, self.bins, self.n_dims)
 
-    def _rescale(self, action) -> np.ndarray:
+    def _flat(self, action) -> np.ndarray:
+        """The action as an array of shape [N] (a [1, N] or [N, 1] one is flattened)."""
         a = np.asarray(action)
         if a.shape != self._action_shape:
             a = a.reshape(-1) if a.size == self.n_dims else a
             if a.shape != self._action_shape:
                 raise ValueError(f"action must have shape ({self.n_dims},), got {np.shape(action)}")
+        return a
+
+    def _rescale(self, action) -> np.ndarray:
+        a = self._flat(action)
         if a.dtype.kind not in "fiu":
             raise TypeError(f"action must hold real numbers in [-1, 1], got dtype {a.dtype}")
         a = a.astype(np.float64)
@@ -150,11 +155,7 @@ class FactorisedEnv(gymnasium.Env):
         to bin_values[i, action[i]], or (continuous variant) [-1, 1]^N rescaled to [low, high]."""
         if self.continuous:
             return self._rescale(action)
-        a = np.asarray(action)
-        if a.shape != self._action_shape:
-            a = a.reshape(-1) if a.size == self.n_dims else a
-            if a.shape != self._action_shape:
-                raise ValueError(f"action must have shape ({self.n_dims},), got {np.shape(action)}")
+        a = self._flat(action)
         if a.dtype.kind not in "iu":
             raise TypeError(f"action must hold integer bin indices, got dtype {a.dtype}")
         values = a.tolist()  # min/max over a short Python list beat two numpy reductions
