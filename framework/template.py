@@ -25,6 +25,14 @@ class NonFiniteLoss(RuntimeError):
     pass
 
 
+def scalar_diagnostics(values: dict[str, torch.Tensor], updates: int) -> dict[str, float]:
+    """Tensors -> floats in one device sync; a non-finite critic or actor loss raises NonFiniteLoss."""
+    out = dict(zip(values, torch.stack([v.detach().float() for v in values.values()]).tolist()))
+    if not np.isfinite(out["critic_loss"]) or not np.isfinite(out.get("actor_loss", 0.0)):
+        raise NonFiniteLoss(f"non-finite loss at update {updates}: {out}")
+    return out
+
+
 @AGENTS.register("template")
 class Agent:
     action_space = "discrete"
@@ -118,15 +126,11 @@ class Agent:
         with torch.no_grad():
             torch._foreach_lerp_(*self._polyak_pairs, self.cfg.critic.tau)
 
-        names = ["critic_loss", "td_loss", "q_mean"] + [t.name + "_loss" for t in self.extra_losses]
-        values = [critic_loss.detach(), td_loss.detach(), q_taken.detach().mean()] + [e.detach() for e in extra]
+        values = {"critic_loss": critic_loss, "td_loss": td_loss, "q_mean": q_taken.mean()}
+        values |= {f"{term.name}_loss": e for term, e in zip(self.extra_losses, extra)}
         if actor_loss is not None:
-            names.append("actor_loss")
-            values.append(actor_loss.detach())
-        diagnostics = dict(zip(names, torch.stack(values).tolist()))
-        if not np.isfinite(diagnostics["critic_loss"]) or not np.isfinite(diagnostics.get("actor_loss", 0.0)):
-            raise NonFiniteLoss(f"non-finite loss at update {self.updates}: {diagnostics}")
-        return diagnostics
+            values["actor_loss"] = actor_loss
+        return scalar_diagnostics(values, self.updates)
 
     # -- checkpointing ---------------------------------------------------------------------------
     def state_dict(self) -> dict:

@@ -24,7 +24,7 @@ from omegaconf import OmegaConf
 import framework.continuous  # noqa: F401  (registers the agent kinds: template, td3, sac)
 import strategies  # noqa: F401  (registers the strategies)
 from framework.config import resolve_device
-from framework.envs import make_env
+from framework.envs import env_label, make_env
 from framework.errors import ConfigError
 from framework.registry import AGENTS, STRATEGIES
 from framework.replay import ReplayBuffer
@@ -94,13 +94,8 @@ def describe_conditioning(cfg) -> str:
     learned = not isinstance(built, torch.Tensor)
     mask = built.mask if learned else built
     note = " (learned: attention weights over these)" if learned else ""
-    header = f"strategy={cfg.strategy.name} k={cfg.k} on {env_name(cfg)}: C_i per row, N={env.n_dims}{note}"
+    header = f"strategy={cfg.strategy.name} k={cfg.k} on {env_label(cfg.env)}: C_i per row, N={env.n_dims}{note}"
     return header + "\n" + format_mask(mask, env.structure.actuator_names)
-
-
-def env_name(cfg) -> str:
-    e = cfg.env
-    return e.id if e.suite == "gym" else f"{e.domain}_{e.task}"
 
 
 def epsilon_at(cfg, step: int) -> float:
@@ -284,8 +279,7 @@ class Trainer:
                            f"python -m framework resume={self.run.path}", 130)
         bar.close()
         s.mid_episode = obs is not None
-        self.save_checkpoint()
-        plot_curve(s.metrics, self.run.curve, f"{cfg.algo} on {env_name(self.cfg)} (seed {cfg.seed})")
+        self.save_checkpoint()  # the curve is already drawn: the last step is always evaluated
 
     def _log_train(self) -> None:
         s = self.state
@@ -313,4 +307,4 @@ class Trainer:
         write_metrics(self.run.metrics, s.metrics)
         for key in ("eval_return_mean", "eval_return_std"):
             self.tb.add_scalar(f"eval/{key.removeprefix('eval_')}", row[key], s.step)
-        plot_curve(s.metrics, self.run.curve, f"{self.cfg.algo} on {env_name(self.cfg)} (seed {self.cfg.seed})")
+        plot_curve(s.metrics, self.run.curve, f"{self.cfg.algo} on {env_label(self.cfg.env)} (seed {self.cfg.seed})")

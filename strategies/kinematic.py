@@ -7,28 +7,17 @@ Ties are broken by index distance |i - j|, then by lower index.
 import torch
 from omegaconf import OmegaConf
 
+from framework.envs import env_label
 from framework.errors import ConfigError
 from framework.registry import STRATEGIES
 from strategies._neighbours import nearest_mask
-
-
-def _env_label(cfg) -> str:
-    """The env as the command line names it: `env.id` for gym, `<domain>_<task>` for dm_control."""
-    env_id = OmegaConf.select(cfg, "env.id", default=None)
-    if env_id:
-        return str(env_id)
-    domain = OmegaConf.select(cfg, "env.domain", default=None)
-    task = OmegaConf.select(cfg, "env.task", default=None)
-    if domain and task:
-        return f"{domain}_{task}"
-    return "this environment"
 
 
 @STRATEGIES.register("kinematic")
 def kinematic(cfg, n_dims: int, structure) -> torch.Tensor:
     if structure is None or not structure.has_tree or structure.actuator_bodies is None:
         raise ConfigError(f"strategy=kinematic needs an environment with a MuJoCo kinematic tree; "
-                          f"{_env_label(cfg)} has none (use strategy=knn for index distance)")
+                          f"{env_label(OmegaConf.select(cfg, 'env', default={}))} has none (use strategy=knn for index distance)")
     distance = structure.actuator_tree_distances()
     if distance.shape != (n_dims, n_dims):
         raise ValueError(f"env structure has {distance.shape[0]} actuators but the action space has {n_dims}")

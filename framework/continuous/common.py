@@ -7,12 +7,11 @@ from __future__ import annotations
 
 import copy
 
-import numpy as np
 import torch
 from torch import nn
 
-from framework.nets import EnsembleMLP
-from framework.template import NonFiniteLoss
+from framework.nets import EnsembleMLP, frozen
+from framework.template import scalar_diagnostics
 
 
 def mlp(in_features: int, out_features: int, hidden: int, layers: int) -> nn.Sequential:
@@ -72,6 +71,14 @@ class ContinuousAgent:
     def batch(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         return {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
 
+    def critic_update(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict]:
+        """Move the batch to the device, take one critic step towards `self.targets`, count the
+        update; returns the observations (for the actor step) and the diagnostics so far."""
+        b = self.batch(batch)
+        critic_loss, q = self.critic_step(b["obs"], b["action"], self.targets(b["reward"], b["discount"], b["next_obs"]))
+        self.updates += 1
+        return b["obs"], {"critic_loss": critic_loss.detach(), "q_mean": q.detach().mean()}
+
     def critic_step(self, obs: torch.Tensor, action: torch.Tensor, targets: torch.Tensor) -> tuple:
         """One gradient step of the critics towards `targets` [B]; returns (loss, q [K, B])."""
         q = self.critic(obs, action)
@@ -85,18 +92,12 @@ class ContinuousAgent:
 
     def actor_objective_q(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Q_k(s, a) [K, B] with the critics frozen, so the actor's loss moves only the actor."""
-        self.critic.requires_grad_(False)
-        try:
+        with frozen(self.critic):
             return self.critic(obs, action)
-        finally:
-            self.critic.requires_grad_(True)
 
     def diagnostics(self, values: dict[str, torch.Tensor]) -> dict[str, float]:
         """Scalars for the loop (one device sync); raises NonFiniteLoss on a non-finite loss."""
-        out = dict(zip(values, torch.stack([v.detach().float() for v in values.values()]).tolist()))
-        if not np.isfinite(out["critic_loss"]) or not np.isfinite(out.get("actor_loss", 0.0)):
-            raise NonFiniteLoss(f"non-finite loss at update {self.updates}: {out}")
-        return out
+        return scalar_diagnostics(values, self.updates)
 
     # -- checkpointing ---------------------------------------------------------------------------
     def state_dict(self) -> dict:

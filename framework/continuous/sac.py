@@ -130,11 +130,7 @@ class SACAgent(ContinuousAgent):
         return alpha_loss.detach()
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        b = self.batch(batch)
-        obs, action = b["obs"], b["action"]
-        critic_loss, q = self.critic_step(obs, action, self.targets(b["reward"], b["discount"], b["next_obs"]))
-        values = {"critic_loss": critic_loss.detach(), "q_mean": q.detach().mean()}
-        self.updates += 1
+        obs, values = self.critic_update(batch)
         if self.updates % self.actor_freq == 0:
             alpha = self.alpha
             new_action, log_prob = self.actor.sample(obs)

@@ -82,11 +82,7 @@ class TD3Agent(ContinuousAgent):
         return reward + discount * q_next
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        b = self.batch(batch)
-        obs, action = b["obs"], b["action"]
-        critic_loss, q = self.critic_step(obs, action, self.targets(b["reward"], b["discount"], b["next_obs"]))
-        values = {"critic_loss": critic_loss.detach(), "q_mean": q.detach().mean()}
-        self.updates += 1
+        obs, values = self.critic_update(batch)
         if self.updates % self.actor_freq == 0:
             actor_loss = -self.actor_objective_q(obs, self.actor(obs))[0].mean()  # Q_1 only, as in the paper
             self.actor_opt.zero_grad(set_to_none=True)

@@ -16,7 +16,7 @@ from framework.envs.structure import EnvStructure
 from framework.errors import ConfigError
 from framework.registry import ENV_SUITES
 
-__all__ = ["make_env", "FactorisedEnv", "EnvStructure", "ACTION_SPACES"]
+__all__ = ["make_env", "env_label", "FactorisedEnv", "EnvStructure", "ACTION_SPACES"]
 
 
 ACTION_SPACES = ("discrete", "continuous")
@@ -37,3 +37,11 @@ def make_env(env_cfg: Any, seed: int, action_space: str = "discrete") -> Factori
         raise ConfigError(f"env.suite is required; allowed: {', '.join(ENV_SUITES.names())}")
     env = ENV_SUITES.get(str(suite))(env_cfg, seed)
     return env.use_continuous_actions() if action_space == "continuous" else env
+
+
+def env_label(env_cfg: Any) -> str:
+    """The env as the command line names it: `env.id` for gym, `<domain>_<task>` for dm_control."""
+    env_id, domain, task = (cfg_get(env_cfg, key) for key in ("id", "domain", "task"))
+    if env_id:
+        return str(env_id)
+    return f"{domain}_{task}" if domain and task else "this environment"

@@ -1,3 +1,3 @@
-from framework.nets.ensemble import EnsembleLayerNorm, EnsembleLinear, EnsembleMLP
+from framework.nets.ensemble import EnsembleLayerNorm, EnsembleLinear, EnsembleMLP, frozen
 
-__all__ = ["EnsembleLinear", "EnsembleLayerNorm", "EnsembleMLP"]
+__all__ = ["EnsembleLinear", "EnsembleLayerNorm", "EnsembleMLP", "frozen"]

@@ -5,6 +5,7 @@ A "member" is any independent network: an ensemble member of a shared critic, or
 """
 from __future__ import annotations
 
+import contextlib
 import math
 
 import torch
@@ -67,3 +68,14 @@ class EnsembleMLP(nn.Module):
         if x.dim() == 2:
             x = x.unsqueeze(0).expand(self.members, -1, -1)
         return self.net(x)
+
+
+@contextlib.contextmanager
+def frozen(module: nn.Module):
+    """Treat `module`'s parameters as constants inside the block: a loss formed there moves
+    everything but them (an actor's loss through its critic)."""
+    module.requires_grad_(False)
+    try:
+        yield module
+    finally:
+        module.requires_grad_(True)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
+from framework.nets import frozen
 from framework.registry import ACTOR_RULES
 from framework.rules.actor_rule import ActorRule
 
@@ -27,9 +28,5 @@ class GumbelRule(ActorRule):
 
     def actor_loss(self, obs: torch.Tensor) -> torch.Tensor:
         soft_sample = F.gumbel_softmax(self.agent.actor(obs), tau=self.temperature, hard=False)
-        critic = self.agent.critic
-        critic.requires_grad_(False)
-        try:
+        with frozen(self.agent.critic):
             return self.loss_from_sample(obs, soft_sample)
-        finally:
-            critic.requires_grad_(True)
