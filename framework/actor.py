@@ -22,7 +22,7 @@ class FactorisedActor(nn.Module):
         self.n_dims, self.bins = n_dims, bins
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(obs).view(obs.shape[0], self.n_dims, self.bins)
+        return self.net(obs).view(obs.shape[0], self.n_dims, self.bins).float()  # fp32 under bf16 autocast
 
     def sample(self, obs: torch.Tensor) -> torch.Tensor:
         """a ~ pi(.|s), independently per dimension: [B, N] bin indices."""

@@ -37,7 +37,8 @@ What a row measures
   and before anything is timed both run `actor_freq` updates on the same batches with the same
   random draws; every loss must agree to 1e-4 relative, else the row fails (BaselineMismatch)
   and no speed-up is reported. The check always runs in fp32 without compilation. The baseline
-  runs under the same dtype (autocast) and allocator setting as the batched agent, never compiled.
+  is always fp32 and eager (the obvious implementation); it shares the process's allocator
+  setting (tuned by default, which makes it faster than glibc's default: the ratio is conservative).
 
 Counting rule (matmul FLOP per update)
 --------------------------------------
@@ -57,11 +58,12 @@ exact for every fixed-mask strategy, approximate for attention.
 
 Options that change the arithmetic
 ----------------------------------
-- `--dtype bf16`: `torch.autocast(bfloat16)` around the whole update (forward passes run their
-  matmuls in bf16; weights, gradients and Adam stay fp32). Needs no change in the template.
-- `--compile`: `nn.Module.compile()` on the critic and the target critic (their forward passes).
-  Compilation time is reported (`compile_s`); if compiling fails the row says "unsupported:
-  <reason>" and is timed uncompiled. On a CPU the first compile takes tens of seconds.
+- `--dtype bf16` / `--compile`: the rows run the training options `precision=bf16` /
+  `compile=true` (framework.nets.precision: bf16 autocast for the network passes, torch.compile
+  of the critic, target critic and actor), exactly what a training run with them does. Such a
+  variant row also times the fp32 eager agent on the same weights (`fp32`: its updates/s and
+  speed-up), so fp32 numbers are always reported; the row's own speed-up is the variant over
+  the fp32 eager baseline. `compile_s` is the first actor cycle (compilation included).
 - `--drift-updates N` (with bf16 or compile): the variant and an fp32 eager agent start from the
   same weights and run N updates on the same batches with the same random draws; the row records
   the largest relative difference, over the updates, of the total critic loss and of the actor
@@ -95,7 +97,7 @@ bench.json
            "gflops", "peak_fraction", "peak_fraction_fp32",
            "memory": {"peak_mib", "static_mib", "dynamic_mib", "method"},
            "baseline": null | {"updates_per_s": {...}, "memory": {...}, "agreement": {"losses", "max_rel_diff"}},
-           "speedup", "drift": null | {"updates", "max_rel", "median_rel", "mean_loss_rel", "ok"},
+           "speedup", "fp32": null | {"updates_per_s": {...}, "speedup", "variant_over_fp32"}, "drift": null | {"updates", "max_rel", "median_rel", "mean_loss_rel", "ok"},
            "profile" (with --profile): {"clock", "ms_per_update", "share": {category: fraction},
                                         "top_ops": [{"op", "ms_per_update", "calls_per_update", "share"}]},
            "row_s"}],
@@ -229,9 +231,17 @@ def compose_cfg(overrides):
         return compose("config", overrides=list(overrides))
 
 
-def row_overrides(settings: BenchSettings, spec: AlgoSpec, device: torch.device) -> list[str]:
+def is_variant(settings: BenchSettings) -> bool:
+    """bf16 or compilation: rows then time the fp32 eager agent too."""
+    return settings.dtype != "fp32" or settings.compile
+
+
+def row_overrides(settings: BenchSettings, spec: AlgoSpec, device: torch.device, fp32_eager: bool = False) -> list[str]:
+    """The row's config overrides; `fp32_eager` drops the bench's precision and compile choice."""
     o = [*spec.overrides, f"batch_size={settings.batch}", f"critic.ensemble={settings.ensemble}",
          f"device={device.type}", f"seed={settings.seed}"]
+    if not fp32_eager:
+        o += [f"precision={settings.dtype}", f"compile={str(settings.compile).lower()}"]
     if settings.hidden is not None:
         o += [f"critic.hidden={settings.hidden}", f"actor.hidden={settings.hidden}"]
     if settings.layers is not None:
@@ -441,25 +451,22 @@ def memory_record(static: int, growth: int, method: str) -> dict:
 
 # -- timing ----------------------------------------------------------------------------------------------
 class Timed:
-    """One implementation's update under the row's dtype, cycling through the fixed batches."""
+    """One implementation's update, cycling through the fixed batches."""
 
-    def __init__(self, update, batches, device: torch.device, dtype: str, cycle: int):
+    def __init__(self, update, batches, device: torch.device, cycle: int):
         self.update, self.batches, self.device, self.cycle = update, batches, device, cycle
-        self.autocast = dtype == "bf16"
         self.i = 0
         self.rates: list[float] = []
         self.per_repeat = cycle
         self.faults = self.timed_updates = 0
 
     def run(self, n: int, count: bool = False) -> float:
-        ctx = torch.autocast(self.device.type, dtype=torch.bfloat16) if self.autocast else contextlib.nullcontext()
         sync(self.device)
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         t0 = time.perf_counter()
-        with ctx:
-            for _ in range(n):
-                self.update(self.batches[self.i % len(self.batches)])
-                self.i += 1
+        for _ in range(n):
+            self.update(self.batches[self.i % len(self.batches)])
+            self.i += 1
         sync(self.device)
         dt = time.perf_counter() - t0
         if count:
@@ -529,16 +536,6 @@ def profile_cycle(timed: "Timed", top: int = 12) -> dict:
                          "share": self_us(e) / total} for e in ranked]}
 
 
-def _compile_critic(agent) -> None:
-    agent.critic.compile()
-    agent.critic_target.compile()
-
-
-def _uncompile_critic(agent) -> None:
-    for m in (agent.critic, agent.critic_target):
-        m._compiled_call_impl = None
-
-
 DRIFT_KEYS = ("critic_loss", "actor_loss")
 
 
@@ -559,23 +556,18 @@ def _losses_drift(ref: list[dict], var: list[dict]) -> dict:
 
 
 def loss_drift(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.device, n_updates: int) -> dict:
-    """fp32 eager vs this run's dtype/compile variant: same weights, batches and random draws."""
+    """fp32 eager vs this run's precision/compile variant: same weights, batches and random draws."""
     name, obs_dim, n_dims = shape
-    cfg = compose_cfg(row_overrides(settings, spec, device))
-    batches = make_batches(settings.n_batches, settings.batch, obs_dim, n_dims, settings.bins,
-                           cfg.gamma ** cfg.n_step, device, settings.seed + 1)
     logs = []
-    for variant in (False, True):
+    for fp32_eager in (True, False):
+        cfg = compose_cfg(row_overrides(settings, spec, device, fp32_eager=fp32_eager))
+        batches = make_batches(settings.n_batches, settings.batch, obs_dim, n_dims, settings.bins,
+                               cfg.gamma ** cfg.n_step, device, settings.seed + 1)
         agent = build_agent(cfg, obs_dim, n_dims, settings.bins, device, settings.seed)
-        if variant and settings.compile:
-            _compile_critic(agent)
-        ctx = (torch.autocast(device.type, dtype=torch.bfloat16) if variant and settings.dtype == "bf16"
-               else contextlib.nullcontext())
         log = []
-        with ctx:
-            for u in range(n_updates):
-                torch.manual_seed(settings.seed + 1000 + u)
-                log.append(agent.update(batches[u % len(batches)]))
+        for u in range(n_updates):
+            torch.manual_seed(settings.seed + 1000 + u)
+            log.append(agent.update(batches[u % len(batches)]))
         logs.append(log)
         del agent
     return _losses_drift(*logs)
@@ -588,15 +580,20 @@ def _log(settings: BenchSettings, msg: str) -> None:
 
 def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.device, peak: dict) -> dict:
     name, obs_dim, n_dims = shape
-    cfg = compose_cfg(row_overrides(settings, spec, device))
     from framework.config import validate
 
+    cfg = compose_cfg(row_overrides(settings, spec, device))
     validate(cfg)
+    variant = is_variant(settings)
     agent = build_agent(cfg, obs_dim, n_dims, settings.bins, device, settings.seed)
+    # The fp32 eager agent (the agent itself unless the row is a bf16/compile variant): same
+    # seed, so the same weights. The baseline is checked against it and copies its weights.
+    fp32_agent = (build_agent(compose_cfg(row_overrides(settings, spec, device, fp32_eager=True)), obs_dim, n_dims,
+                              settings.bins, device, settings.seed) if variant else agent)
     batches = make_batches(settings.n_batches, settings.batch, obs_dim, n_dims, settings.bins,
                            cfg.gamma ** cfg.n_step, device, settings.seed + 1)
     cycle = int(cfg.actor_freq) if agent.actor is not None else 1
-    flop = update_flop(agent, settings.batch)
+    flop = update_flop(fp32_agent, settings.batch)
     row = {"algo": spec.name, "preset": spec.preset, "backbone": agent.critic.backbone,
            "overrides": row_overrides(settings, spec, device), "shape": name, "obs_dim": obs_dim, "n_dims": n_dims,
            "bins": settings.bins, "ensemble": int(cfg.critic.ensemble), "batch": settings.batch,
@@ -604,18 +601,18 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
            "compile": settings.compile, "compile_s": None, "status": "ok",
            "gflop_per_update": flop["total"] / 1e9,
            "flop_breakdown": {k: v / 1e9 for k, v in flop["parts"].items()}, "flop_uncounted": flop["uncounted"],
-           "baseline": None, "speedup": None, "drift": None}
+           "baseline": None, "speedup": None, "fp32": None, "drift": None}
 
-    # The baseline, checked against the batched agent on the same weights and batches (fp32, eager).
+    # The baseline, checked against the fp32 eager agent on the same weights and batches.
     baseline = None
     if settings.baseline:
         try:
-            baseline = BaselineAgent.from_agent(agent)
+            baseline = BaselineAgent.from_agent(fp32_agent)
         except NotImplementedError as e:
             row["baseline"] = {"status": f"n/a: {e}"}
         if baseline is not None:
             try:
-                agreement = check_agreement(agent, baseline, batches[:cycle] if cycle <= len(batches)
+                agreement = check_agreement(fp32_agent, baseline, batches[:cycle] if cycle <= len(batches)
                                             else [batches[i % len(batches)] for i in range(cycle)],
                                             seed=settings.seed)
                 row["baseline"] = {"status": "ok", "agreement": agreement}
@@ -624,28 +621,20 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
                 row["baseline"] = {"status": f"mismatch: {e}"}
                 baseline = None
 
-    if settings.compile:
-        try:
-            _compile_critic(agent)
-            t0 = time.perf_counter()
-            Timed(agent.update, batches, device, settings.dtype, cycle).run(cycle)
-            row["compile_s"] = time.perf_counter() - t0
-        except Exception as e:  # noqa: BLE001  (any failure of the compiler stack means "unsupported here")
-            _uncompile_critic(agent)
-            row["compile"] = f"unsupported: {type(e).__name__}: {str(e).strip().splitlines()[0][:200]}"
-            row["compile_s"] = None
-
+    batched = Timed(agent.update, batches, device, cycle)
+    if settings.compile:  # the first cycle compiles (forward and backward graphs, every module)
+        row["compile_s"] = batched.run(cycle)
     # Untimed warm-up to the allocator's steady state (it takes a few updates for the heap to
     # stop growing), then one timed cycle sets each repeat's length; repeats alternate.
-    batched = Timed(agent.update, batches, device, settings.dtype, cycle)
-    base = Timed(baseline.update, batches, device, settings.dtype, cycle) if baseline is not None else None
-    for timed in filter(None, (batched, base)):
+    fp32 = Timed(fp32_agent.update, batches, device, cycle) if variant else None
+    base = Timed(baseline.update, batches, device, cycle) if baseline is not None else None
+    timings = [t for t in (batched, fp32, base) if t is not None]
+    for timed in timings:
         timed.run(cycle * max(1, math.ceil(WARMUP_UPDATES / cycle)))
         timed.warm(settings.min_time)
     for _ in range(settings.repeats):
-        batched.repeat()
-        if base is not None:
-            base.repeat()
+        for timed in timings:
+            timed.repeat()
     # Memory last (the probe hands free heap back to the OS first, which would disturb timing).
     with MemoryProbe(device) as probe:
         batched.run(cycle)
@@ -668,13 +657,17 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
     if base is not None:
         row["baseline"]["updates_per_s"] = base.summary()
         row["speedup"] = ups["median"] / base.summary()["median"]
+    if fp32 is not None:
+        f = fp32.summary()
+        row["fp32"] = {"updates_per_s": f, "speedup": f["median"] / base.summary()["median"] if base else None,
+                       "variant_over_fp32": ups["median"] / f["median"]}
     if settings.profile:
         row["profile"] = profile_cycle(batched)
         if base is not None:
             row["baseline"]["profile"] = profile_cycle(base)
-    del agent, baseline, batched, base
+    del agent, fp32_agent, baseline, batched, fp32, base, timings
     gc.collect()
-    if settings.drift_updates and (settings.dtype != "fp32" or settings.compile):
+    if settings.drift_updates and variant:
         row["drift"] = loss_drift(settings, spec, shape, device, settings.drift_updates)
     return row
 
@@ -878,6 +871,14 @@ def _mib(x: float) -> str:
     return f"{x:.0f}" if x >= 10 else f"{x:.1f}"
 
 
+def _fp32_cells(row: dict) -> str:
+    f = row.get("fp32") or {}
+    if "updates_per_s" not in f:
+        return f" {'-':>10} {'-':>7}"
+    speedup = f"{f['speedup']:.2f}x" if f.get("speedup") else "-"
+    return f" {f['updates_per_s']['median']:>10.2f} {speedup:>7}"
+
+
 def format_table(doc: dict) -> str:
     m, p = doc["machine"], doc["peak"]
     w = max([22] + [len(str(r.get("algo", ""))) for r in doc["rows"] + doc.get("overhead", [])])
@@ -886,8 +887,10 @@ def format_table(doc: dict) -> str:
              f"dtype {doc['settings']['dtype']}; compile {doc['settings']['compile']}",
              f"peak matmul ({p['gemm_n']}^3 GEMM, best of {doc['settings']['gemm_repeats']}): fp32 "
              f"{p['fp32_gflops']:.1f} GFLOP/s" + (f", bf16 {p['bf16_gflops']:.1f} GFLOP/s" if p["bf16_gflops"] else "")]
+    variant = any(r.get("fp32") for r in doc["rows"])
     head = (f"{'shape':<15} {'algo':<{w}} {'upd/s (min-max)':>22} {'s/10k':>8} {'GFLOP/upd':>9} {'GFLOP/s':>8} "
-            f"{'%peak':>6} {'MiB':>7} {'base upd/s':>10} {'base MiB':>8} {'speed-up':>8}")
+            f"{'%peak':>6} {'MiB':>7} {'base upd/s':>10} {'base MiB':>8} {'speed-up':>8}"
+            + (f" {'fp32 upd/s':>10} {'fp32 x':>7}" if variant else ""))
     lines += [head, "-" * len(head)]
     for r in doc["rows"]:
         if "updates_per_s" not in r:
@@ -901,11 +904,9 @@ def format_table(doc: dict) -> str:
         sp = f"{r['speedup']:.2f}x" if r.get("speedup") else ("mismatch" if "mismatch" in r["status"] else "-")
         lines.append(f"{r['shape']:<15} {r['algo']:<{w}} {rate:>22} {r['s_per_10k_updates']:>8.0f} "
                      f"{r['gflop_per_update']:>9.3g} {r['gflops']:>8.3g} {100 * r['peak_fraction']:>5.1f}% "
-                     f"{_mib(r['memory']['peak_mib']):>7} {bu:>10} {bm:>8} {sp:>8}")
+                     f"{_mib(r['memory']['peak_mib']):>7} {bu:>10} {bm:>8} {sp:>8}" + (_fp32_cells(r) if variant else ""))
         notes = []
-        if isinstance(r.get("compile"), str):
-            notes.append(f"compile {r['compile']}")
-        elif r.get("compile_s"):
+        if r.get("compile_s"):
             notes.append(f"compile {r['compile_s']:.0f} s")
         if r.get("drift"):
             d = r["drift"]
@@ -952,8 +953,9 @@ def parse_args(argv=None) -> tuple[BenchSettings, str]:
                    f"(default: {' '.join(DEFAULT_ALGOS)})")
     p.add_argument("--shapes", nargs="+", help=f"paper task names or NAME=OBSxN (default: {' '.join(DEFAULT_SHAPES)}; "
                    f"--quick: {' '.join(QUICK_SHAPES)})")
-    p.add_argument("--dtype", choices=("fp32", "bf16"), help="bf16: torch.autocast around the update (default fp32)")
-    p.add_argument("--compile", action=argparse.BooleanOptionalAction, help="torch.compile the critic forward")
+    p.add_argument("--dtype", choices=("fp32", "bf16"), help="bf16: rows run precision=bf16 (default fp32)")
+    p.add_argument("--compile", action=argparse.BooleanOptionalAction,
+                   help="rows run compile=true (torch.compile of the critics and actor)")
     p.add_argument("--threads", type=int, help="torch intra-op threads (default: torch's, one per core)")
     p.add_argument("--repeats", type=int, help="timed repeats per row (default 5; --quick 3)")
     p.add_argument("--min-time", type=float, help="seconds per timed repeat at least (default 0.5; --quick 0.1)")

@@ -5,6 +5,7 @@ import torch
 from omegaconf import DictConfig
 
 from framework.errors import ConfigError
+from framework.nets import PRECISIONS
 
 POSITIVE_INTS = ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_step", "replay_capacity",
                  "checkpoint_every", "log_every", "critic.ensemble", "critic.hidden", "critic.layers",
@@ -57,6 +58,9 @@ def _check_action_space(cfg: DictConfig) -> None:
         raise ConfigError(f"action_space={cfg.action_space} does not fit {which}, which acts in action_space={needed}")
     if needed != "continuous":
         return
+    if cfg.precision != "fp32" or cfg.compile:
+        raise ConfigError(f"precision={cfg.precision} compile={str(cfg.compile).lower()}: {which} runs fp32 "
+                          "eager; precision=bf16 and compile=true apply to the template presets")
     if cfg.strategy.name != "empty":
         raise ConfigError(f"strategy={cfg.strategy.name} conditions discrete per-dimension critics; "
                           f"{which} takes strategy=empty")
@@ -101,6 +105,10 @@ def validate(cfg: DictConfig) -> None:
     _check_range(cfg, "explore.epsilon_decay", 0.0, 1.0)
     if cfg.threads is not None and (not _is_int(cfg.threads) or cfg.threads <= 0):
         raise ConfigError(f"threads must be a positive integer or null, got {cfg.threads!r}")
+    if cfg.precision not in PRECISIONS:
+        raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {cfg.precision!r}")
+    if not isinstance(cfg.compile, bool):
+        raise ConfigError(f"compile must be true or false, got {cfg.compile!r}")
     if cfg.critic.grad_clip is not None:
         _check_range(cfg, "critic.grad_clip", 0.0, float("inf"))
     if cfg.batch_size > cfg.replay_capacity:

@@ -89,7 +89,7 @@ class Critic(nn.Module):
             x = obs
             if len(self.context_columns):
                 x = torch.cat([obs, action_values[:, self.context_columns]], dim=-1)
-            return self.net(x).view(K, B, N, self.bins)
+            return self.net(x).view(K, B, N, self.bins).float()  # fp32 out under bf16 autocast too
         if action_values is None:
             action_values = obs.new_zeros(B, N)
         context = self.context(obs, action_values)  # [K or 1, N, B, C]
@@ -100,4 +100,4 @@ class Critic(nn.Module):
             state = self.torso(obs).view(K, B, N, self.embed_dim).transpose(1, 2)  # e_i(s): [K, N, B, E]
         x = torch.cat([state, context], dim=-1).reshape(K * N, B, -1)
         q = (self.net if self.backbone == "per_dimension" else self.heads)(x)
-        return q.view(K, N, B, self.bins).transpose(1, 2)
+        return q.view(K, N, B, self.bins).transpose(1, 2).float()

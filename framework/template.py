@@ -15,6 +15,7 @@ import torch.nn.functional as F
 from framework import rules  # noqa: F401  (registers rules and losses)
 from framework.actor import FactorisedActor
 from framework.critic import Critic
+from framework.nets import autocast, compile_modules
 from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
 from framework.rules.base import UpdateContext
 
@@ -57,8 +58,14 @@ class Agent:
         self.rule = rule_class(cfg, self)
         self.extra_losses = [EXTRA_LOSSES.get(name)(cfg, self) for name in cfg.extra_losses]
         self.loss_mode = c.loss_mode
+        if cfg.compile:
+            compile_modules(self.critic, self.critic_target, self.actor)
         self._polyak_pairs = (list(self.critic_target.parameters()), list(self.critic.parameters()))
         self.updates = 0
+
+    def autocast(self):
+        """bf16 autocast for `precision=bf16`, else a no-op (see framework.nets.precision)."""
+        return autocast(self.device, self.cfg.precision)
 
     def action_values(self, action: torch.Tensor) -> torch.Tensor:
         """Bin indices [B, N] -> continuous values [B, N] (what the critics condition on)."""
@@ -86,7 +93,7 @@ class Agent:
         # Targets: y_i = R^(n) + gamma^n * max_{a_i} Qbar_i(s_n, a'_{C_i})[a_i], Qbar the
         # ensemble-mean target critic and a' the next actions the rule picks at s_n.
         # `discount` already holds gamma^m (m <= n) or 0 at a termination.
-        with torch.no_grad():
+        with torch.no_grad(), self.autocast():
             q_next = self.critic_target(next_obs, self.rule.next_action_values(next_obs)).mean(0)
             next_values = q_next.max(-1).values  # [B, N]
             if self.loss_mode == "joint":  # DecQN eq. 1-2: Q(s, a) = mean_i U_i(s, a_i)
@@ -97,15 +104,16 @@ class Agent:
 
         # Critic: Huber on the TD error, of the mean over dimensions (joint) or of each dimension.
         action_values = self.action_values(action)
-        q = self.critic(obs, action_values if self.critic.needs_actions else None)  # [K, B, N, bins]
-        q_taken = q.gather(-1, action.expand(K, -1, -1).unsqueeze(-1)).squeeze(-1)  # [K, B, N]
-        if self.loss_mode == "joint":
-            td_loss = F.huber_loss(q_taken.mean(-1), joint_targets.expand(K, -1))
-        else:
-            td_loss = F.huber_loss(q_taken, per_dimension_targets.expand(K, -1, -1))
-        ctx = UpdateContext(obs, action, action_values, q_taken, per_dimension_targets)
-        extra = [term(ctx) for term in self.extra_losses]
-        critic_loss = td_loss + sum(extra) if extra else td_loss
+        with self.autocast():
+            q = self.critic(obs, action_values if self.critic.needs_actions else None)  # [K, B, N, bins]
+            q_taken = q.gather(-1, action.expand(K, -1, -1).unsqueeze(-1)).squeeze(-1)  # [K, B, N]
+            if self.loss_mode == "joint":
+                td_loss = F.huber_loss(q_taken.mean(-1), joint_targets.expand(K, -1))
+            else:
+                td_loss = F.huber_loss(q_taken, per_dimension_targets.expand(K, -1, -1))
+            ctx = UpdateContext(obs, action, action_values, q_taken, per_dimension_targets)
+            extra = [term(ctx) for term in self.extra_losses]
+            critic_loss = td_loss + sum(extra) if extra else td_loss
 
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
@@ -117,7 +125,8 @@ class Agent:
         actor_loss = None
         self.updates += 1
         if self.actor is not None and self.updates % self.cfg.actor_freq == 0:
-            actor_loss = self.rule.actor_loss(obs)
+            with self.autocast():
+                actor_loss = self.rule.actor_loss(obs)
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_opt.step()

@@ -32,6 +32,9 @@ def run_cli(*args, cwd=None, timeout=300):
     (["strategy=knn", "k=-1"], "k must be"),
     (["threads=0"], "threads"),
     (["actor.hidden=0"], "actor.hidden"),
+    (["precision=fp16"], "precision"),
+    (["compile=maybe"], "compile"),
+    (["algo=td3", "precision=bf16"], "precision=bf16"),
     (["-m", "seed=0,-1"], "seed"),  # every point of a sweep is checked before the first runs
 ])
 def test_config_errors_name_the_key(args, key):

@@ -14,6 +14,10 @@ k: 0                   # |C_i| (excluding i) for strategies that take a size: kn
 show_mask: false       # print each dimension's conditioning set C_i and exit
 device: auto           # auto | cpu | cuda
 threads: null          # torch CPU threads; null keeps torch's default (one per core)
+precision: fp32        # fp32 | bf16: the update's network passes under bf16 autocast (matmuls in bf16;
+                       # weights, gradients, Adam and the losses stay fp32). Template agents only.
+compile: false         # torch.compile the critic, target critic and actor (the first updates compile:
+                       # tens of seconds on a CPU). Template agents only.
 total_steps: 1000000   # environment steps
 eval_every: 10000      # environment steps between evaluations (paper: 10k)
 eval_episodes: 10      # greedy episodes per evaluation (paper: 10)
