@@ -134,7 +134,7 @@ from torch import nn
 
 from framework import allocator
 from framework.bench_baseline import BaselineAgent, BaselineMismatch, check_agreement
-from framework.nets.ensemble import EnsembleLinear
+from framework.nets import EnsembleInputLinear, EnsembleLinear
 
 # The paper's Table 6 (state dim, action dim); the default four span it.
 PAPER_SHAPES = {"finger_spin": (9, 2), "fish_swim": (24, 5), "cheetah_run": (17, 6), "walker_walk": (24, 6),
@@ -286,10 +286,14 @@ def make_batches(n: int, batch: int, obs_dim: int, n_dims: int, bins: int, disco
 
 # -- FLOP counting -----------------------------------------------------------------------------------
 def linear_shapes(module: nn.Module) -> list[tuple[int, int, int]]:
-    """(members, in, out) of every EnsembleLinear and nn.Linear inside `module`."""
+    """(members, in, out) of every EnsembleLinear, EnsembleInputLinear and nn.Linear inside
+    `module` (an EnsembleInputLinear counts its whole input, masked action features included:
+    its GEMM multiplies them too)."""
     shapes = []
     for m in module.modules():
-        if isinstance(m, EnsembleLinear):
+        if isinstance(m, EnsembleInputLinear):
+            shapes.append((m.members, m.in_features, m.out_features))
+        elif isinstance(m, EnsembleLinear):
             shapes.append(tuple(m.weight.shape))
         elif isinstance(m, nn.Linear):
             shapes.append((1, m.in_features, m.out_features))

@@ -23,9 +23,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from framework.critic import MaskContext
-from framework.nets import EnsembleMLP
-from framework.nets.ensemble import EnsembleLayerNorm, EnsembleLinear
+from framework.nets import EnsembleInputLinear, EnsembleLayerNorm, EnsembleLinear, EnsembleMLP
 
 
 class BaselineMismatch(RuntimeError):
@@ -36,7 +34,14 @@ def sequential_from_member(mlp: EnsembleMLP, member: int) -> nn.Sequential:
     """Member `member` of a batched EnsembleMLP as an ordinary nn.Sequential with the same weights."""
     layers: list[nn.Module] = []
     for block in mlp.net:
-        if isinstance(block, EnsembleLinear):
+        if isinstance(block, EnsembleInputLinear):  # its parts stacked: [member, state, masked actions]
+            rows = block.member_rows(member)
+            linear = nn.Linear(*rows.shape, device=rows.device, dtype=rows.dtype)
+            with torch.no_grad():
+                linear.weight.copy_(rows.T)
+                linear.bias.copy_(block.bias[member, 0])
+            layers.append(linear)
+        elif isinstance(block, EnsembleLinear):
             _, n_in, n_out = block.weight.shape
             linear = nn.Linear(n_in, n_out, device=block.weight.device, dtype=block.weight.dtype)
             with torch.no_grad():
@@ -62,7 +67,7 @@ class BaselineCritic(nn.Module):
 
     def __init__(self, critic):
         super().__init__()
-        if not isinstance(critic.context, MaskContext):
+        if critic.context is not None:
             raise NotImplementedError("baseline: only fixed-mask strategies (no learned context) are implemented")
         K, N = critic.ensemble, critic.n_dims
         self.backbone, self.ensemble, self.n_dims, self.bins = critic.backbone, K, N, critic.bins

@@ -3,7 +3,8 @@
 Dimension i's critic sees the state and a context c_i built from the actions of the
 dimensions in C_i, and outputs one value per choice of a_i. The context is either
 - fixed: `a_values * M[i]` for a boolean conditioning mask M (row i = C_i; the others pinned
-  to zero), or
+  to zero). The first layer applies M to its weights instead (`EnsembleInputLinear`): the same
+  numbers, without a masked copy of the actions per (member, dimension); or
 - learned: a module from the strategy (e.g. attention) returning c_i of its own width.
 Backbones, all batched (no loop over members or dimensions):
 - `shared`: one MLP per member with N*bins outputs on `[s, a_values[:, C]]`; exact only when
@@ -21,25 +22,13 @@ import torch
 from torch import nn
 
 from framework.errors import ConfigError
-from framework.nets import EnsembleMLP
+from framework.nets import EnsembleInputLinear, EnsembleMLP
 
 BACKBONES = ("auto", "shared", "per_dimension", "torso_heads")
 
 
 def rows_all_equal(mask: torch.Tensor) -> bool:
     return bool((mask == mask[:1]).all())
-
-
-class MaskContext(nn.Module):
-    """c_i = a_values * M[i]: the same for every member, so its member axis has size 1."""
-
-    def __init__(self, mask: torch.Tensor):
-        super().__init__()
-        self.register_buffer("mask_values", mask.float())
-        self.context_dim = mask.shape[0]
-
-    def forward(self, obs: torch.Tensor, action_values: torch.Tensor) -> torch.Tensor:
-        return (action_values.unsqueeze(0) * self.mask_values.unsqueeze(1)).unsqueeze(0)  # [1, N, B, N]
 
 
 class Critic(nn.Module):
@@ -50,14 +39,13 @@ class Critic(nn.Module):
         super().__init__()
         if backbone not in BACKBONES:
             raise ConfigError(f"critic.backbone must be one of {', '.join(BACKBONES)}, got '{backbone}'")
-        if isinstance(conditioning, nn.Module):
+        if isinstance(conditioning, nn.Module):  # learned: c_i = context(s, a) [K or 1, N, B, C]
             self.context, mask = conditioning, conditioning.mask
         else:
-            mask = torch.as_tensor(conditioning, dtype=torch.bool)
-            self.context = MaskContext(mask)
+            self.context, mask = None, torch.as_tensor(conditioning, dtype=torch.bool)
         if mask.shape != (n_dims, n_dims):
             raise ValueError(f"conditioning mask must be [{n_dims}, {n_dims}], got {tuple(mask.shape)}")
-        fixed = isinstance(self.context, MaskContext)
+        fixed = self.context is None
         if backbone == "auto":
             backbone = "shared" if fixed and rows_all_equal(mask) else "per_dimension"
         if backbone == "shared" and not (fixed and rows_all_equal(mask)):
@@ -65,18 +53,24 @@ class Critic(nn.Module):
                               "(empty, full); use per_dimension, torso_heads or auto")
         self.backbone, self.ensemble, self.n_dims, self.bins = backbone, ensemble, n_dims, bins
         self.register_buffer("mask", mask.clone())
-        context_dim = self.context.context_dim
+        member_masks = mask.repeat(ensemble, 1)  # row k*N + i is M[i]: (member k, dimension i) reads C_i
         if backbone == "shared":
             # Columns of the action vector every dimension conditions on (the common row of M).
             self.register_buffer("context_columns", mask[0].nonzero().flatten())
             self.net = EnsembleMLP(ensemble, obs_dim + len(self.context_columns), n_dims * bins,
                                    hidden, layers, layer_norm)
         elif backbone == "per_dimension":
-            self.net = EnsembleMLP(ensemble * n_dims, obs_dim + context_dim, bins, hidden, layers, layer_norm)
+            first = EnsembleInputLinear(ensemble * n_dims, hidden, state_features=obs_dim,
+                                        **(dict(action_mask=member_masks) if fixed
+                                           else dict(member_features=self.context.context_dim)))
+            self.net = EnsembleMLP(ensemble * n_dims, first, bins, hidden, layers, layer_norm)
         else:
             self.embed_dim = embed_dim
             self.torso = EnsembleMLP(ensemble, obs_dim, n_dims * embed_dim, hidden, layers - 1, layer_norm)
-            self.heads = EnsembleMLP(ensemble * n_dims, embed_dim + context_dim, bins, head_hidden, 1, layer_norm)
+            first = (EnsembleInputLinear(ensemble * n_dims, head_hidden, member_features=embed_dim,
+                                         action_mask=member_masks) if fixed
+                     else embed_dim + self.context.context_dim)
+            self.heads = EnsembleMLP(ensemble * n_dims, first, bins, head_hidden, 1, layer_norm)
 
     @property
     def needs_actions(self) -> bool:
@@ -92,12 +86,15 @@ class Critic(nn.Module):
             return self.net(x).view(K, B, N, self.bins).float()  # fp32 out under bf16 autocast too
         if action_values is None:
             action_values = obs.new_zeros(B, N)
-        context = self.context(obs, action_values)  # [K or 1, N, B, C]
-        context = context.expand(K, -1, -1, -1)
+        context = None
+        if self.context is not None:
+            context = self.context(obs, action_values).expand(K, -1, -1, -1).reshape(K * N, B, -1)
         if self.backbone == "per_dimension":
-            state = obs.expand(K, N, -1, -1)
+            q = (self.net(state=obs, actions=action_values) if context is None
+                 else self.net(state=obs, member=context))
         else:
-            state = self.torso(obs).view(K, B, N, self.embed_dim).transpose(1, 2)  # e_i(s): [K, N, B, E]
-        x = torch.cat([state, context], dim=-1).reshape(K * N, B, -1)
-        q = (self.net if self.backbone == "per_dimension" else self.heads)(x)
+            embedding = self.torso(obs).view(K, B, N, self.embed_dim).transpose(1, 2)  # e_i(s): [K, N, B, E]
+            embedding = embedding.reshape(K * N, B, self.embed_dim)
+            q = (self.heads(member=embedding, actions=action_values) if context is None
+                 else self.heads(torch.cat([embedding, context], dim=-1)))
         return q.view(K, N, B, self.bins).transpose(1, 2).float()

@@ -15,7 +15,7 @@ import torch.nn.functional as F
 from framework import rules  # noqa: F401  (registers rules and losses)
 from framework.actor import FactorisedActor
 from framework.critic import Critic
-from framework.nets import autocast, compile_modules
+from framework.nets import adam, autocast, compile_modules
 from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
 from framework.rules.base import UpdateContext
 
@@ -48,13 +48,13 @@ class Agent:
                              layers=c.layers, layer_norm=c.layer_norm, backbone=c.backbone,
                              embed_dim=c.embed_dim, head_hidden=c.head_hidden).to(device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=c.lr)
+        self.critic_opt = adam(self.critic.parameters(), c.lr)
         rule_class = ACTOR_RULES.get(cfg.actor.rule)
         self.actor = self.actor_opt = None
         if rule_class.has_actor:
             a = cfg.actor
             self.actor = FactorisedActor(obs_dim, self.n_dims, self.bins, a.hidden, a.layers).to(device)
-            self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=a.lr)
+            self.actor_opt = adam(self.actor.parameters(), a.lr)
         self.rule = rule_class(cfg, self)
         self.extra_losses = [EXTRA_LOSSES.get(name)(cfg, self) for name in cfg.extra_losses]
         self.loss_mode = c.loss_mode

@@ -6,7 +6,7 @@ from torch import nn
 
 from framework.critic import Critic
 from framework.envs import make_env
-from framework.nets import EnsembleLayerNorm, EnsembleLinear
+from framework.nets import EnsembleInputLinear, EnsembleLayerNorm, EnsembleLinear
 from framework.train import build_conditioning
 from tests.conftest import make_cfg
 
@@ -65,9 +65,10 @@ def test_per_dimension_backbone_equals_a_loop_over_plain_modules(cheetah):
             member = k * N + i
             plain = []
             for layer in layers:
-                if isinstance(layer, EnsembleLinear):
-                    lin = nn.Linear(*layer.weight.shape[1:])
-                    lin.weight.data, lin.bias.data = layer.weight[member].T.clone(), layer.bias[member, 0].clone()
+                if isinstance(layer, (EnsembleLinear, EnsembleInputLinear)):
+                    w = layer.member_rows(member) if isinstance(layer, EnsembleInputLinear) else layer.weight[member]
+                    lin = nn.Linear(*w.shape)
+                    lin.weight.data, lin.bias.data = w.T.detach().clone(), layer.bias[member, 0].detach().clone()
                     plain.append(lin)
                 elif isinstance(layer, EnsembleLayerNorm):
                     ln = nn.LayerNorm(layer.weight.shape[-1])
@@ -92,7 +93,11 @@ def test_shared_and_per_dimension_agree_on_equal_rows_with_tied_weights(cheetah)
             for k in range(K):
                 for i in range(N):
                     m = k * N + i
-                    if last:  # dimension i's output rows of the shared head
+                    if isinstance(p_layer, EnsembleInputLinear):  # [obs, a] rows split into its two parts
+                        p_layer.state_weight[:, m] = s_layer.weight[k][:OBS_DIM]
+                        p_layer.action_weight[:, m] = s_layer.weight[k][OBS_DIM:]
+                        p_layer.bias[m] = s_layer.bias[k]
+                    elif last:  # dimension i's output rows of the shared head
                         p_layer.weight[m] = s_layer.weight[k][:, i * BINS:(i + 1) * BINS]
                         p_layer.bias[m] = s_layer.bias[k][:, i * BINS:(i + 1) * BINS]
                     else:

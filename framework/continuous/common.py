@@ -10,7 +10,7 @@ import copy
 import torch
 from torch import nn
 
-from framework.nets import EnsembleMLP, frozen
+from framework.nets import EnsembleMLP, adam, frozen
 from framework.template import scalar_diagnostics
 
 
@@ -55,7 +55,7 @@ class ContinuousAgent:
         c = cfg.critic
         self.critic = QEnsemble(obs_dim, n_dims, c.ensemble, c.hidden, c.layers, c.layer_norm).to(device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=c.lr)
+        self.critic_opt = adam(self.critic.parameters(), c.lr)
         self.tau = c.tau
         self.updates = 0
 

@@ -24,6 +24,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from framework.continuous.common import ContinuousAgent, mlp
+from framework.nets import adam
 from framework.registry import AGENTS
 
 LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
@@ -92,9 +93,9 @@ class SACAgent(ContinuousAgent):
         a, s = cfg.actor, cfg.sac
         self.actor = SquashedGaussianActor(obs_dim, n_dims, a.hidden, a.layers, s.log_std_min,
                                            s.log_std_max).to(device)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=a.lr)
+        self.actor_opt = adam(self.actor.parameters(), a.lr)
         self.temperature = Temperature(s.init_alpha).to(device)
-        self.alpha_opt = torch.optim.Adam(self.temperature.parameters(), lr=s.alpha_lr)
+        self.alpha_opt = adam(self.temperature.parameters(), s.alpha_lr)
         self.target_entropy = float(-n_dims if s.target_entropy is None else s.target_entropy)
         self.actor_freq = cfg.actor_freq
         self._critic_pairs = self.polyak_pairs(self.critic_target, self.critic)

@@ -19,6 +19,7 @@ import torch
 from torch import nn
 
 from framework.continuous.common import ContinuousAgent, mlp
+from framework.nets import adam
 from framework.registry import AGENTS
 
 
@@ -47,7 +48,7 @@ class TD3Agent(ContinuousAgent):
         a = cfg.actor
         self.actor = DeterministicActor(obs_dim, n_dims, a.hidden, a.layers).to(device)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=a.lr)
+        self.actor_opt = adam(self.actor.parameters(), a.lr)
         t = cfg.td3
         self.explore_noise, self.policy_noise, self.noise_clip = t.explore_noise, t.policy_noise, t.noise_clip
         self.actor_freq = cfg.actor_freq

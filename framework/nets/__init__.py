@@ -1,5 +1,6 @@
-from framework.nets.ensemble import EnsembleLayerNorm, EnsembleLinear, EnsembleMLP, frozen
+from framework.nets.ensemble import EnsembleInputLinear, EnsembleLayerNorm, EnsembleLinear, EnsembleMLP, frozen
+from framework.nets.optim import adam
 from framework.nets.precision import PRECISIONS, autocast, compile_modules
 
-__all__ = ["EnsembleLinear", "EnsembleLayerNorm", "EnsembleMLP", "frozen", "PRECISIONS", "autocast",
+__all__ = ["adam", "EnsembleInputLinear", "EnsembleLinear", "EnsembleLayerNorm", "EnsembleMLP", "frozen", "PRECISIONS", "autocast",
            "compile_modules"]
