@@ -8,7 +8,7 @@ on Cheetah-Run and Humanoid) from a `python -m framework.bench` run, beside the 
 Measured seconds per 10k gradient steps are 1e4 / (the row's median updates/s): one gradient
 step is one critic update, with the actor updated on every `actor_freq`-th (as in training).
 Measured memory is the bench's peak MiB (persistent tensors plus the growth over one update
-cycle; see framework/bench.py); the paper's is the GPU memory of the whole process, CUDA context
+cycle; see framework.bench); the paper's is the GPU memory of the whole process, CUDA context
 included, so only the differences between methods compare. The paper's numbers are from one
 A100 (REFERENCES.md). Methods without a bench row (TD3 and SAC: the bench times the
 discrete-action template's configurations) show "—" in the measured cells.

@@ -5,9 +5,9 @@ import json
 import pytest
 import torch
 
-from framework.bench import (BenchSettings, build_agent, compose_cfg, loop_overhead, make_batches, parse_algo,
-                             quick_settings, row_overrides, run_benchmark, update_flop, write_json)
-from framework.bench_baseline import BaselineAgent, BaselineMismatch, check_agreement
+from framework.bench import (BaselineAgent, BaselineMismatch, BenchSettings, build_agent, check_agreement, compose_cfg,
+                             loop_overhead, make_batches, parse_algo, quick_settings, row_overrides, run_benchmark,
+                             update_flop, write_json)
 
 CPU = torch.device("cpu")
 OBS, N, K, B, HIDDEN = 5, 2, 2, 16, 4

@@ -1,0 +1,67 @@
+"""A row's config, agent and batches, built without an environment: the config is composed
+exactly as the command line composes it, the agent sees only the shape (obs_dim, n_dims)."""
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import torch
+
+from framework.bench.settings import AlgoSpec, BenchSettings
+
+
+def compose_cfg(overrides):
+    """The config `python -m framework <overrides>` would run."""
+    from hydra import compose, initialize_config_dir
+
+    from framework.cli import CONF_DIR
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose("config", overrides=list(overrides))
+
+
+def row_overrides(settings: BenchSettings, spec: AlgoSpec, device: torch.device, fp32_eager: bool = False) -> list[str]:
+    """The row's config overrides; `fp32_eager` drops the bench's precision and compile choice."""
+    o = [*spec.overrides, f"batch_size={settings.batch}", f"critic.ensemble={settings.ensemble}",
+         f"device={device.type}", f"seed={settings.seed}"]
+    if not fp32_eager:
+        o += [f"precision={settings.dtype}", f"compile={str(settings.compile).lower()}"]
+    if settings.hidden is not None:
+        o += [f"critic.hidden={settings.hidden}", f"actor.hidden={settings.hidden}"]
+    if settings.layers is not None:
+        o += [f"critic.layers={settings.layers}", f"actor.layers={settings.layers}"]
+    return o + list(settings.overrides)
+
+
+def resolve_bench_device(name: str) -> torch.device:
+    from framework.config import resolve_device
+
+    return resolve_device(name)
+
+
+def build_agent(cfg, obs_dim: int, n_dims: int, bins: int, device: torch.device, seed: int):
+    from framework.envs.structure import EnvStructure
+    from framework.template import Agent
+    from framework.train import build_conditioning
+
+    torch.manual_seed(seed)
+    shape_env = SimpleNamespace(obs_dim=obs_dim, n_dims=n_dims,
+                                structure=EnvStructure(actuator_names=tuple(f"a{i}" for i in range(n_dims))))
+    conditioning = build_conditioning(cfg, shape_env)
+    bin_values = np.tile(np.linspace(-1.0, 1.0, bins, dtype=np.float32), (n_dims, 1))
+    return Agent(cfg, obs_dim, bin_values, conditioning, device)
+
+
+def make_batches(n: int, batch: int, obs_dim: int, n_dims: int, bins: int, discount: float,
+                 device: torch.device, seed: int) -> list[dict]:
+    """`n` fixed random batches (seeded, the same for every row of a shape), on `device`."""
+    g = torch.Generator().manual_seed(seed)
+    out = []
+    for _ in range(n):
+        b = {"obs": torch.randn(batch, obs_dim, generator=g),
+             "action": torch.randint(0, bins, (batch, n_dims), generator=g),
+             "reward": torch.randn(batch, generator=g),
+             "discount": torch.full((batch,), discount),
+             "next_obs": torch.randn(batch, obs_dim, generator=g)}
+        out.append({k: v.to(device) for k, v in b.items()})
+    return out

@@ -1,0 +1,85 @@
+"""The command line, `python -m framework.bench`: its options and `main`."""
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+
+import framework.bench
+from framework import allocator
+from framework.bench.report import format_table, write_json
+from framework.bench.run import run_benchmark
+from framework.bench.settings import (DEFAULT_ALGOS, DEFAULT_SHAPES, QUICK_SHAPES, BenchSettings, parse_algo,
+                                      parse_shape, quick_settings)
+
+
+def parse_args(argv=None) -> tuple[BenchSettings, str]:
+    p = argparse.ArgumentParser(prog="python -m framework.bench",
+                                description=framework.bench.__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--algos", nargs="+", help=f"presets, optionally with a backbone or overrides in brackets "
+                   f"(default: {' '.join(DEFAULT_ALGOS)})")
+    p.add_argument("--shapes", nargs="+", help=f"paper task names or NAME=OBSxN (default: {' '.join(DEFAULT_SHAPES)}; "
+                   f"--quick: {' '.join(QUICK_SHAPES)})")
+    p.add_argument("--dtype", choices=("fp32", "bf16"), help="bf16: rows run precision=bf16 (default fp32)")
+    p.add_argument("--compile", action=argparse.BooleanOptionalAction,
+                   help="rows run compile=true (torch.compile of the critics and actor)")
+    p.add_argument("--threads", type=int, help="torch intra-op threads (default: torch's, one per core)")
+    p.add_argument("--repeats", type=int, help="timed repeats per row (default 5; --quick 3)")
+    p.add_argument("--min-time", type=float, help="seconds per timed repeat at least (default 0.5; --quick 0.1)")
+    p.add_argument("--batch", type=int, help="batch size (default 256)")
+    p.add_argument("--ensemble", type=int, help="critic ensemble size K (default 10)")
+    p.add_argument("--hidden", type=int, help="critic and actor hidden width (default: the config's, 256)")
+    p.add_argument("--layers", type=int, help="critic and actor hidden layers (default: the config's, 3)")
+    p.add_argument("--bins", type=int, help="bins per action dimension (default 3)")
+    p.add_argument("--set", dest="overrides", nargs="+", metavar="KEY=VALUE", help="config overrides for every row")
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="default auto: cuda if available")
+    p.add_argument("--baseline", action=argparse.BooleanOptionalAction, help="time the straightforward baseline")
+    p.add_argument("--allocator", choices=("tuned", "default"), help="glibc malloc tuning (default: tuned)")
+    p.add_argument("--thp", action=argparse.BooleanOptionalAction,
+                   help="THP_MEM_ALLOC_ENABLE=1: torch allocates large tensors 2 MiB-aligned on transparent huge "
+                        "pages (read once when torch starts, so the bench re-executes itself with it set)")
+    p.add_argument("--overhead", action=argparse.BooleanOptionalAction,
+                   help="loop-overhead training runs (default: on; off with --quick)")
+    p.add_argument("--overhead-algos", nargs="+", help="configs for the overhead runs (default decqn)")
+    p.add_argument("--overhead-steps", type=int, help="measured env steps per overhead run (default 300)")
+    p.add_argument("--overhead-warmup", type=int, help="random steps before them (default 300, at least the batch)")
+    p.add_argument("--gemm-n", type=int, help="size of the peak-rate GEMM (default 2048; --quick 1024)")
+    p.add_argument("--drift-updates", type=int, help="with bf16/compile: compare losses to fp32 over N updates")
+    p.add_argument("--profile", action=argparse.BooleanOptionalAction,
+                   help="profile one actor cycle per row (time per op category, top ops)")
+    p.add_argument("--seed", type=int, help="weights and batches (default 0)")
+    p.add_argument("--quick", action="store_true", help="small shapes, few repeats, no overhead runs")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--out", default="bench.json", help="where to write the json (default bench.json)")
+    a = p.parse_args(argv)
+    given = {k: v for k, v in vars(a).items() if v is not None and k not in ("quick", "quiet", "out")}
+    settings = quick_settings(**given) if a.quick else BenchSettings(**given)
+    settings.verbose = not a.quiet
+    args = sys.argv[1:] if argv is None else list(argv)
+    settings.command = " ".join(["python -m framework.bench", *(shlex.quote(x) for x in args)])
+    return settings, a.out
+
+
+def main(argv=None) -> int:
+    settings, out = parse_args(argv)
+    try:
+        for text in settings.algos:
+            parse_algo(text)
+        for text in settings.shapes:
+            parse_shape(text)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if settings.thp and os.environ.get(allocator.THP_ENV) != "1":
+        if argv is not None:
+            raise SystemExit("--thp needs a fresh process: run python -m framework.bench --thp ...")
+        os.environ[allocator.THP_ENV] = "1"
+        os.execv(sys.executable, [sys.executable, "-m", "framework.bench", *sys.argv[1:]])
+    doc = run_benchmark(settings)
+    print(format_table(doc))
+    write_json(doc, out)
+    print(f"wrote {out}")
+    failed = [r for r in doc["rows"] if r["status"] != "ok"] + [o for o in doc["overhead"] if "status" in o]
+    return 1 if failed else 0

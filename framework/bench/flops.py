@@ -1,0 +1,59 @@
+"""Matmul FLOP per update, counted from the layer shapes (the counting rule in
+`framework.bench`'s docstring)."""
+from __future__ import annotations
+
+from torch import nn
+
+from framework.nets import EnsembleInputLinear, EnsembleLinear
+
+
+def linear_shapes(module: nn.Module) -> list[tuple[int, int, int]]:
+    """(members, in, out) of every EnsembleLinear, EnsembleInputLinear and nn.Linear inside
+    `module` (an EnsembleInputLinear counts its whole input, masked action features included:
+    its GEMM multiplies them too)."""
+    shapes = []
+    for m in module.modules():
+        if isinstance(m, EnsembleInputLinear):
+            shapes.append((m.members, m.in_features, m.out_features))
+        elif isinstance(m, EnsembleLinear):
+            shapes.append(tuple(m.weight.shape))
+        elif isinstance(m, nn.Linear):
+            shapes.append((1, m.in_features, m.out_features))
+    return shapes
+
+
+def forward_flop(module: nn.Module | None, rows: int) -> int:
+    """Matmul FLOP of one forward pass of `module` on `rows` rows: sum of 2*M*rows*in*out."""
+    if module is None:
+        return 0
+    return sum(2 * m * rows * i * o for m, i, o in linear_shapes(module))
+
+
+def update_flop(agent, batch: int) -> dict:
+    """Matmul FLOP of one update, averaged over an actor cycle (the rule in `framework.bench`'s docstring)."""
+    cfg = agent.cfg
+    C = forward_flop(agent.critic, batch)
+    A = forward_flop(agent.actor, batch)
+    needs_actions = agent.critic.needs_actions
+    rule = cfg.actor.rule
+    parts = {"critic_train": 3 * C, "target_next": C}
+    if rule == "none" and needs_actions:
+        parts["best_response"] = (1 + int(getattr(agent.rule, "rounds", 0))) * C
+    if agent.actor is not None and needs_actions:
+        parts["next_actions"] = A
+    uncounted = []
+    for name in cfg.extra_losses:
+        if name == "revalued":
+            parts["revalued_target"] = C
+        else:
+            uncounted.append(name)
+    if agent.actor is not None:
+        f = 1.0 / cfg.actor_freq
+        if rule == "imitation":
+            parts["actor_update"] = f * (A + C + 3 * A)
+        elif rule == "gumbel":
+            parts["actor_update"] = f * (3 * A + 2 * C)
+        else:
+            uncounted.append(f"actor rule {rule}")
+    total = sum(parts.values())
+    return {"critic_forward": C, "actor_forward": A, "parts": parts, "total": total, "uncounted": uncounted}

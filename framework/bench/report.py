@@ -1,0 +1,95 @@
+"""Output: the progress line per row, the table, and the json file."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+
+def format_row_line(row: dict) -> str:
+    if "updates_per_s" not in row:
+        return f"{row['shape']:>15} {row['algo']:<24} {row['status']}"
+    u = row["updates_per_s"]
+    s = f"{row['shape']:>15} {row['algo']:<24} {u['median']:8.2f} upd/s"
+    if row.get("speedup"):
+        s += f"  x{row['speedup']:.2f} vs baseline"
+    return s + f"  ({row['row_s']:.0f} s)"
+
+
+def _mib(x: float) -> str:
+    return f"{x:.0f}" if x >= 10 else f"{x:.1f}"
+
+
+def _fp32_cells(row: dict) -> str:
+    f = row.get("fp32") or {}
+    if "updates_per_s" not in f:
+        return f" {'-':>10} {'-':>7}"
+    speedup = f"{f['speedup']:.2f}x" if f.get("speedup") else "-"
+    return f" {f['updates_per_s']['median']:>10.2f} {speedup:>7}"
+
+
+def format_table(doc: dict) -> str:
+    m, p = doc["machine"], doc["peak"]
+    w = max([22] + [len(str(r.get("algo", ""))) for r in doc["rows"] + doc.get("overhead", [])])
+    lines = [f"device: {m['device_name']}; torch {m['torch']}; allocator {doc['allocator']['mode']}"
+             f"{' + THP' if doc['allocator'].get('thp') else ''}; "
+             f"dtype {doc['settings']['dtype']}; compile {doc['settings']['compile']}",
+             f"peak matmul ({p['gemm_n']}^3 GEMM, best of {doc['settings']['gemm_repeats']}): fp32 "
+             f"{p['fp32_gflops']:.1f} GFLOP/s" + (f", bf16 {p['bf16_gflops']:.1f} GFLOP/s" if p["bf16_gflops"] else "")]
+    variant = any(r.get("fp32") for r in doc["rows"])
+    head = (f"{'shape':<15} {'algo':<{w}} {'upd/s (min-max)':>22} {'s/10k':>8} {'GFLOP/upd':>9} {'GFLOP/s':>8} "
+            f"{'%peak':>6} {'MiB':>7} {'base upd/s':>10} {'base MiB':>8} {'speed-up':>8}"
+            + (f" {'fp32 upd/s':>10} {'fp32 x':>7}" if variant else ""))
+    lines += [head, "-" * len(head)]
+    for r in doc["rows"]:
+        if "updates_per_s" not in r:
+            lines.append(f"{r['shape']:<15} {r['algo']:<{w}} {r['status']}")
+            continue
+        u = r["updates_per_s"]
+        rate = f"{u['median']:.2f} ({u['min']:.2f}-{u['max']:.2f})"
+        b = r.get("baseline") or {}
+        bu = f"{b['updates_per_s']['median']:.2f}" if "updates_per_s" in b else "-"
+        bm = _mib(b["memory"]["peak_mib"]) if "memory" in b else "-"
+        sp = f"{r['speedup']:.2f}x" if r.get("speedup") else ("mismatch" if "mismatch" in r["status"] else "-")
+        lines.append(f"{r['shape']:<15} {r['algo']:<{w}} {rate:>22} {r['s_per_10k_updates']:>8.0f} "
+                     f"{r['gflop_per_update']:>9.3g} {r['gflops']:>8.3g} {100 * r['peak_fraction']:>5.1f}% "
+                     f"{_mib(r['memory']['peak_mib']):>7} {bu:>10} {bm:>8} {sp:>8}" + (_fp32_cells(r) if variant else ""))
+        notes = []
+        if r.get("compile_s"):
+            notes.append(f"compile {r['compile_s']:.0f} s")
+        if r.get("drift"):
+            d = r["drift"]
+            notes.append(f"drift over {d['updates']} updates: max {100 * d['max_rel']:.2f}% "
+                         f"({'ok' if d['ok'] else 'over 1%'})")
+        if r.get("profile"):
+            pr = r["profile"]
+            notes.append("profile: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in pr["share"].items())
+                         + f"; top {pr['top_ops'][0]['op']} {100 * pr['top_ops'][0]['share']:.0f}%")
+        if b.get("profile"):
+            pr = b["profile"]
+            notes.append("baseline profile: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in pr["share"].items()))
+        if b.get("status", "ok") != "ok":
+            notes.append(f"baseline {b['status']}")
+        if notes:
+            lines.append(f"{'':<15}   " + "; ".join(notes))
+    if doc.get("overhead"):
+        lines += ["", "loop overhead (real training, 1 update per env step; % of loop wall time)"]
+        head = (f"{'task':<15} {'algo':<{w}} {'steps':>6} {'wall s':>7} {'update':>7} {'env':>7} {'act':>7} "
+                f"{'sample':>7} {'other':>7} {'update+env':>10}")
+        lines += [head, "-" * len(head)]
+        for o in doc["overhead"]:
+            if "inside_frac" not in o:
+                lines.append(f"{o['task']:<15} {o['algo']:<{w}} {o['status']}")
+                continue
+            pct = " ".join(f"{100 * o[k + '_frac']:>6.1f}%" for k in ("update", "env", "act", "sample", "other"))
+            lines.append(f"{o['task']:<15} {o['algo']:<{w}} {o['steps']:>6} {o['wall_s']:>7.1f} {pct} "
+                         f"{100 * o['inside_frac']:>9.1f}%")
+    lines.append(f"\ntotal {doc['total_s']:.0f} s")
+    return "\n".join(lines)
+
+
+def write_json(doc: dict, path: str | os.PathLike) -> None:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1))
+    os.replace(tmp, path)

@@ -1,0 +1,113 @@
+"""One row of the table: an algorithm on a shape, timed beside the baseline (and the fp32 eager
+agent for a bf16/compile variant), with its FLOP, memory, and optionally profile and drift."""
+from __future__ import annotations
+
+import gc
+import math
+
+import torch
+
+from framework.bench.baseline import BaselineAgent, BaselineMismatch, check_agreement
+from framework.bench.build import build_agent, compose_cfg, make_batches, row_overrides
+from framework.bench.drift import loss_drift
+from framework.bench.flops import update_flop
+from framework.bench.memory import MemoryProbe, memory_record, persistent_bytes
+from framework.bench.profiling import profile_cycle
+from framework.bench.settings import AlgoSpec, BenchSettings, is_variant
+from framework.bench.timing import Timed
+
+WARMUP_UPDATES = 4  # untimed updates per implementation and row, besides the agreement check
+
+
+def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.device, peak: dict) -> dict:
+    name, obs_dim, n_dims = shape
+    from framework.config import validate
+
+    cfg = compose_cfg(row_overrides(settings, spec, device))
+    validate(cfg)
+    variant = is_variant(settings)
+    agent = build_agent(cfg, obs_dim, n_dims, settings.bins, device, settings.seed)
+    # The fp32 eager agent (the agent itself unless the row is a bf16/compile variant): same
+    # seed, so the same weights. The baseline is checked against it and copies its weights.
+    fp32_agent = (build_agent(compose_cfg(row_overrides(settings, spec, device, fp32_eager=True)), obs_dim, n_dims,
+                              settings.bins, device, settings.seed) if variant else agent)
+    batches = make_batches(settings.n_batches, settings.batch, obs_dim, n_dims, settings.bins,
+                           cfg.gamma ** cfg.n_step, device, settings.seed + 1)
+    cycle = int(cfg.actor_freq) if agent.actor is not None else 1
+    flop = update_flop(fp32_agent, settings.batch)
+    row = {"algo": spec.name, "preset": spec.preset, "backbone": agent.critic.backbone,
+           "overrides": row_overrides(settings, spec, device), "shape": name, "obs_dim": obs_dim, "n_dims": n_dims,
+           "bins": settings.bins, "ensemble": int(cfg.critic.ensemble), "batch": settings.batch,
+           "hidden": int(cfg.critic.hidden), "layers": int(cfg.critic.layers), "dtype": settings.dtype,
+           "compile": settings.compile, "compile_s": None, "status": "ok",
+           "gflop_per_update": flop["total"] / 1e9,
+           "flop_breakdown": {k: v / 1e9 for k, v in flop["parts"].items()}, "flop_uncounted": flop["uncounted"],
+           "baseline": None, "speedup": None, "fp32": None, "drift": None}
+
+    # The baseline, checked against the fp32 eager agent on the same weights and batches.
+    baseline = None
+    if settings.baseline:
+        try:
+            baseline = BaselineAgent.from_agent(fp32_agent)
+        except NotImplementedError as e:
+            row["baseline"] = {"status": f"n/a: {e}"}
+        if baseline is not None:
+            try:
+                agreement = check_agreement(fp32_agent, baseline, batches[:cycle] if cycle <= len(batches)
+                                            else [batches[i % len(batches)] for i in range(cycle)],
+                                            seed=settings.seed)
+                row["baseline"] = {"status": "ok", "agreement": agreement}
+            except BaselineMismatch as e:
+                row["status"] = f"baseline mismatch: {e}"
+                row["baseline"] = {"status": f"mismatch: {e}"}
+                baseline = None
+
+    batched = Timed(agent.update, batches, device, cycle)
+    if settings.compile:  # the first cycle compiles (forward and backward graphs, every module)
+        row["compile_s"] = batched.run(cycle)
+    # Untimed warm-up to the allocator's steady state (it takes a few updates for the heap to
+    # stop growing), then one timed cycle sets each repeat's length; repeats alternate.
+    fp32 = Timed(fp32_agent.update, batches, device, cycle) if variant else None
+    base = Timed(baseline.update, batches, device, cycle) if baseline is not None else None
+    timings = [t for t in (batched, fp32, base) if t is not None]
+    for timed in timings:
+        timed.run(cycle * max(1, math.ceil(WARMUP_UPDATES / cycle)))
+        timed.warm(settings.min_time)
+    for _ in range(settings.repeats):
+        for timed in timings:
+            timed.repeat()
+    # Memory last (the probe hands free heap back to the OS first, which would disturb timing).
+    with MemoryProbe(device) as probe:
+        batched.run(cycle)
+    row["memory"] = memory_record(persistent_bytes([agent.critic, agent.critic_target, agent.actor],
+                                                   [agent.critic_opt, agent.actor_opt]), probe.growth, probe.method)
+    if base is not None:
+        with MemoryProbe(device) as probe:
+            base.run(cycle)
+        row["baseline"]["memory"] = memory_record(
+            persistent_bytes([baseline.critic, baseline.critic_target, baseline.actor],
+                             [baseline.critic_opt, baseline.actor_opt]), probe.growth, probe.method)
+
+    ups = batched.summary()
+    row["updates_per_s"] = ups
+    row["s_per_10k_updates"] = 1e4 / ups["median"]
+    row["gflops"] = row["gflop_per_update"] * ups["median"]
+    peak_rate = peak["bf16_gflops"] if settings.dtype == "bf16" and peak.get("bf16_gflops") else peak["fp32_gflops"]
+    row["peak_fraction"] = row["gflops"] / peak_rate
+    row["peak_fraction_fp32"] = row["gflops"] / peak["fp32_gflops"]
+    if base is not None:
+        row["baseline"]["updates_per_s"] = base.summary()
+        row["speedup"] = ups["median"] / base.summary()["median"]
+    if fp32 is not None:
+        f = fp32.summary()
+        row["fp32"] = {"updates_per_s": f, "speedup": f["median"] / base.summary()["median"] if base else None,
+                       "variant_over_fp32": ups["median"] / f["median"]}
+    if settings.profile:
+        row["profile"] = profile_cycle(batched)
+        if base is not None:
+            row["baseline"]["profile"] = profile_cycle(base)
+    del agent, fp32_agent, baseline, batched, fp32, base, timings
+    gc.collect()
+    if settings.drift_updates and variant:
+        row["drift"] = loss_drift(settings, spec, shape, device, settings.drift_updates)
+    return row
