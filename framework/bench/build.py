@@ -44,6 +44,11 @@ def build_agent(cfg, obs_dim: int, n_dims: int, bins: int, device: torch.device,
     from framework.template import Agent
     from framework.train import build_conditioning
 
+    if cfg.compile:
+        # One process builds many agents; Dynamo caches compiled code per function (all critics
+        # share Critic.forward) and falls back to eager past its recompile limit. A training run
+        # has one agent and stays well under it. The on-disk graph cache keeps recompiling quick.
+        torch._dynamo.reset()
     torch.manual_seed(seed)
     shape_env = SimpleNamespace(obs_dim=obs_dim, n_dims=n_dims,
                                 structure=EnvStructure(actuator_names=tuple(f"a{i}" for i in range(n_dims))))
