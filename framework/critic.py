@@ -4,7 +4,7 @@ Dimension i's critic sees the state and a context c_i built from the actions of 
 dimensions in C_i, and outputs one value per choice of a_i. The context is either
 - fixed: `a_values * M[i]` for a boolean conditioning mask M (row i = C_i; the others pinned
   to zero). The first layer applies M to its weights instead (`EnsembleInputLinear`): the same
-  numbers, without a masked copy of the actions per (member, dimension); or
+  numbers, without a masked copy of state and actions per (member, dimension); or
 - learned: a module from the strategy (e.g. attention) returning c_i of its own width.
 Backbones, all batched (no loop over members or dimensions):
 - `shared`: one MLP per member with N*bins outputs on `[s, a_values[:, C]]`; exact only when
@@ -53,22 +53,26 @@ class Critic(nn.Module):
                               "(empty, full); use per_dimension, torso_heads or auto")
         self.backbone, self.ensemble, self.n_dims, self.bins = backbone, ensemble, n_dims, bins
         self.register_buffer("mask", mask.clone())
-        member_masks = mask.repeat(ensemble, 1)  # row k*N + i is M[i]: (member k, dimension i) reads C_i
+        member_masks = mask.repeat(ensemble, 1)  # row k*N + i is M[i]: (member k, dimension i) reads a_{C_i}
         if backbone == "shared":
             # Columns of the action vector every dimension conditions on (the common row of M).
             self.register_buffer("context_columns", mask[0].nonzero().flatten())
             self.net = EnsembleMLP(ensemble, obs_dim + len(self.context_columns), n_dims * bins,
                                    hidden, layers, layer_norm)
         elif backbone == "per_dimension":
-            first = EnsembleInputLinear(ensemble * n_dims, hidden, state_features=obs_dim,
-                                        **(dict(action_mask=member_masks) if fixed
-                                           else dict(member_features=self.context.context_dim)))
+            if fixed:  # shared input [s, a], member (k, i) masked to [s, a_{C_i}]
+                reads = torch.cat([torch.ones(ensemble * n_dims, obs_dim, dtype=torch.bool), member_masks], 1)
+                first = EnsembleInputLinear(ensemble * n_dims, hidden, shared_features=obs_dim + n_dims,
+                                            shared_mask=reads)
+            else:  # shared s, learned per-member context c_i
+                first = EnsembleInputLinear(ensemble * n_dims, hidden, member_features=self.context.context_dim,
+                                            shared_features=obs_dim)
             self.net = EnsembleMLP(ensemble * n_dims, first, bins, hidden, layers, layer_norm)
         else:
             self.embed_dim = embed_dim
             self.torso = EnsembleMLP(ensemble, obs_dim, n_dims * embed_dim, hidden, layers - 1, layer_norm)
             first = (EnsembleInputLinear(ensemble * n_dims, head_hidden, member_features=embed_dim,
-                                         action_mask=member_masks) if fixed
+                                         shared_features=n_dims, shared_mask=member_masks) if fixed
                      else embed_dim + self.context.context_dim)
             self.heads = EnsembleMLP(ensemble * n_dims, first, bins, head_hidden, 1, layer_norm)
 
@@ -90,11 +94,11 @@ class Critic(nn.Module):
         if self.context is not None:
             context = self.context(obs, action_values).expand(K, -1, -1, -1).reshape(K * N, B, -1)
         if self.backbone == "per_dimension":
-            q = (self.net(state=obs, actions=action_values) if context is None
-                 else self.net(state=obs, member=context))
+            q = (self.net(shared=torch.cat([obs, action_values], dim=-1)) if context is None
+                 else self.net(shared=obs, member=context))
         else:
             embedding = self.torso(obs).view(K, B, N, self.embed_dim).transpose(1, 2)  # e_i(s): [K, N, B, E]
             embedding = embedding.reshape(K * N, B, self.embed_dim)
-            q = (self.heads(member=embedding, actions=action_values) if context is None
+            q = (self.heads(member=embedding, shared=action_values) if context is None
                  else self.heads(torch.cat([embedding, context], dim=-1)))
         return q.view(K, N, B, self.bins).transpose(1, 2).float()

@@ -93,10 +93,8 @@ def test_shared_and_per_dimension_agree_on_equal_rows_with_tied_weights(cheetah)
             for k in range(K):
                 for i in range(N):
                     m = k * N + i
-                    if isinstance(p_layer, EnsembleInputLinear):  # [obs, a] rows split into its two parts
-                        p_layer.state_weight[:, m] = s_layer.weight[k][:OBS_DIM]
-                        p_layer.action_weight[:, m] = s_layer.weight[k][OBS_DIM:]
-                        p_layer.bias[m] = s_layer.bias[k]
+                    if isinstance(p_layer, EnsembleInputLinear):  # the same [obs, a] input, shared
+                        p_layer.shared_weight[m], p_layer.bias[m] = s_layer.weight[k], s_layer.bias[k]
                     elif last:  # dimension i's output rows of the shared head
                         p_layer.weight[m] = s_layer.weight[k][:, i * BINS:(i + 1) * BINS]
                         p_layer.bias[m] = s_layer.bias[k][:, i * BINS:(i + 1) * BINS]

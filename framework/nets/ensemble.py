@@ -32,71 +32,64 @@ class EnsembleLinear(nn.Module):
 
 
 class EnsembleInputLinear(nn.Module):
-    """A first layer whose input comes in parts, each handled by its cheapest matmul:
+    """A first layer whose input comes in two parts:
 
-        y_m = x_m W_m  +  s W^s_m  +  (a * mask_m) W^a_m  +  b_m
+        y_m = x_m W_m  +  (u * mask_m) U_m  +  b_m
 
-    - `member` x [M, B, P]: a different input per member (a batched matmul);
-    - `state` s [B, S]: one input for all members, one GEMM against [S, M * out];
-    - `actions` a [B, A]: one input for all members, each member reading only the features its
-      mask row allows; the mask zeroes weight rows rather than inputs (exactly the same result),
-      so the input is never copied per member: one GEMM against [A, M * out].
-    For a per-dimension critic (M = K*N members, K ensemble members x N dimensions) this avoids
-    building a [K*N, B, features] concatenation of state and masked actions in every pass.
-    The member dimension of the weights is in the middle ([features, M, out]) so each part is one
-    GEMM without copies; `member_weight` is [M, P, out] like `EnsembleLinear`.
+    - `member` x [M, B, P]: a different input per member;
+    - `shared` u [B, F]: one input for all members, each member reading only the features its
+      mask row allows. The mask multiplies the weights, not the input (the same result), and
+      the input enters every member's batched matmul as a stride-0 view: no per-member copy.
+    For a per-dimension critic (M = K*N members: K ensemble members x N dimensions) `shared` is
+    `[s, a]` with member (k, i) masked to `[s, a_{C_i}]`, so no [K*N, B, features] concatenation
+    of state and masked actions is ever built. Under compile=true the mask multiply fuses with
+    the weights' bf16 cast.
     """
 
-    def __init__(self, members: int, out_features: int, *, member_features: int = 0, state_features: int = 0,
-                 action_mask: torch.Tensor | None = None):
+    def __init__(self, members: int, out_features: int, *, member_features: int = 0, shared_features: int = 0,
+                 shared_mask: torch.Tensor | None = None):
+        """`shared_mask` [members, shared_features] (bool): which shared features each member reads
+        (None: all)."""
         super().__init__()
+        if not member_features and not shared_features:
+            raise ValueError("EnsembleInputLinear needs member_features or shared_features")
         self.members, self.out_features = members, out_features
-        self.member_features, self.state_features = member_features, state_features
-        self.action_features = 0 if action_mask is None else action_mask.shape[1]
-        self.in_features = member_features + state_features + self.action_features
+        self.member_features, self.shared_features = member_features, shared_features
+        self.in_features = member_features + shared_features
         bound = 1.0 / math.sqrt(self.in_features)  # nn.Linear's default over the whole input
 
         def weight(*shape):
             return nn.Parameter(torch.empty(*shape).uniform_(-bound, bound))
 
         self.member_weight = weight(members, member_features, out_features) if member_features else None
-        self.state_weight = weight(state_features, members, out_features) if state_features else None
-        self.action_weight = weight(self.action_features, members, out_features) if self.action_features else None
-        if action_mask is not None:
-            if action_mask.shape[0] != members:
-                raise ValueError(f"action_mask must be [{members}, A], got {tuple(action_mask.shape)}")
-            self.register_buffer("action_mask", action_mask.T.float().unsqueeze(-1).contiguous())  # [A, M, 1]
+        self.shared_weight = weight(members, shared_features, out_features) if shared_features else None
+        if shared_mask is not None and shared_mask.shape != (members, shared_features):
+            raise ValueError(f"shared_mask must be [{members}, {shared_features}], got {tuple(shared_mask.shape)}")
+        self.register_buffer("shared_mask", None if shared_mask is None else shared_mask.float().unsqueeze(-1))  # [M, F, 1]
         self.bias = weight(members, 1, out_features)
 
-    def forward(self, member: torch.Tensor | None = None, state: torch.Tensor | None = None,
-                actions: torch.Tensor | None = None) -> torch.Tensor:
-        M, out = self.members, self.out_features
-        shared = None  # [B, M * out]: the parts every member reads from the same input
-        if self.state_weight is not None:
-            shared = state @ self.state_weight.view(self.state_features, M * out)
-        if self.action_weight is not None:
-            w = (self.action_weight * self.action_mask).view(self.action_features, M * out)
-            shared = actions @ w if shared is None else torch.addmm(shared, actions, w)
-        y = self.bias if self.member_weight is None else torch.baddbmm(self.bias, member, self.member_weight)
-        if shared is not None:
-            y = y + shared.view(-1, M, out).transpose(0, 1)
+    def effective_shared_weight(self) -> torch.Tensor:
+        return self.shared_weight if self.shared_mask is None else self.shared_weight * self.shared_mask
+
+    def forward(self, member: torch.Tensor | None = None, shared: torch.Tensor | None = None) -> torch.Tensor:
+        y = self.bias
+        if self.member_weight is not None:
+            y = torch.baddbmm(y, member, self.member_weight)
+        if self.shared_weight is not None:
+            y = torch.baddbmm(y, shared.expand(self.members, -1, -1), self.effective_shared_weight())
         return y
 
     def member_rows(self, m: int) -> torch.Tensor:
-        """Member m's weight [in, out] over its whole input in the order [member, state, actions],
-        mask applied: the nn.Linear it equals on `cat([x_m, s, a * mask_m])`."""
-        parts = []
-        if self.member_weight is not None:
-            parts.append(self.member_weight[m])
-        if self.state_weight is not None:
-            parts.append(self.state_weight[:, m])
-        if self.action_weight is not None:
-            parts.append(self.action_weight[:, m] * self.action_mask[:, m])
+        """Member m's weight [in, out] over its whole input `cat([x_m, u])`, mask applied: the
+        nn.Linear it equals."""
+        parts = [] if self.member_weight is None else [self.member_weight[m]]
+        if self.shared_weight is not None:
+            parts.append(self.effective_shared_weight()[m])
         return torch.cat(parts)
 
     def extra_repr(self) -> str:
         return (f"members={self.members}, member_features={self.member_features}, "
-                f"state_features={self.state_features}, action_features={self.action_features}, "
+                f"shared_features={self.shared_features}, masked={self.shared_mask is not None}, "
                 f"out_features={self.out_features}")
 
 
@@ -140,7 +133,7 @@ class EnsembleMLP(nn.Module):
 
     def forward(self, x: torch.Tensor | None = None, **parts: torch.Tensor) -> torch.Tensor:
         """x: [members, B, in] (or [B, in], shared by all members) -> [members, B, out]; or, with
-        an EnsembleInputLinear first layer, its parts (member=, state=, actions=)."""
+        an EnsembleInputLinear first layer, its parts (member=, shared=)."""
         if parts:
             first, *rest = self.net
             x = first(**parts)

@@ -44,18 +44,17 @@ def test_members_are_initialised_independently_and_shared_input_broadcasts():
 
 def test_input_linear_equals_a_linear_per_member_on_its_masked_concatenation():
     torch.manual_seed(0)
-    M, B, P, S, A, O = 4, 5, 2, 3, 3, 6
+    M, B, P, F, O = 4, 5, 2, 3, 6
     mask = torch.tensor([[1, 0, 1], [0, 0, 0], [1, 1, 1], [0, 1, 0]], dtype=torch.bool)
-    layer = EnsembleInputLinear(M, O, member_features=P, state_features=S, action_mask=mask)
-    x, s, a = torch.randn(M, B, P), torch.randn(B, S), torch.randn(B, A)
-    out = layer(member=x, state=s, actions=a)
+    layer = EnsembleInputLinear(M, O, member_features=P, shared_features=F, shared_mask=mask)
+    x, u = torch.randn(M, B, P), torch.randn(B, F)
+    out = layer(member=x, shared=u)
     assert out.shape == (M, B, O)
     for m in range(M):
-        # the member's own linear map, written out from the three weight parts
-        w = torch.cat([layer.member_weight[m], layer.state_weight[:, m], layer.action_weight[:, m]])
-        expected = torch.cat([x[m], s, a * mask[m].float()], -1) @ w + layer.bias[m]
+        w = torch.cat([layer.member_weight[m], layer.shared_weight[m]])  # the member's own map
+        expected = torch.cat([x[m], u * mask[m].float()], -1) @ w + layer.bias[m]
         assert torch.allclose(out[m], expected, atol=1e-6)
-        assert torch.allclose(layer.member_rows(m) @ torch.eye(O), w * torch.cat([torch.ones(P + S), mask[m].float()])[:, None])
+        assert torch.allclose(torch.cat([x[m], u], -1) @ layer.member_rows(m) + layer.bias[m], expected, atol=1e-6)
     out.square().sum().backward()
-    grad = layer.action_weight.grad  # [A, M, O]: zero exactly where a member may not read the action
-    assert torch.equal(grad.abs().sum(-1) > 0, mask.T)
+    grad = layer.shared_weight.grad  # [M, F, O]: zero exactly where a member may not read the feature
+    assert torch.equal(grad.abs().sum(-1) > 0, mask)
