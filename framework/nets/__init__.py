@@ -2,5 +2,5 @@ from framework.nets.ensemble import EnsembleInputLinear, EnsembleLayerNorm, Ense
 from framework.nets.optim import adam
 from framework.nets.precision import PRECISIONS, autocast, compile_modules
 
-__all__ = ["adam", "EnsembleInputLinear", "EnsembleLinear", "EnsembleLayerNorm", "EnsembleMLP", "frozen", "PRECISIONS", "autocast",
-           "compile_modules"]
+__all__ = ["EnsembleInputLinear", "EnsembleLayerNorm", "EnsembleLinear", "EnsembleMLP", "frozen",
+           "adam", "PRECISIONS", "autocast", "compile_modules"]

@@ -84,7 +84,8 @@ class EnsembleInputLinear(nn.Module):
         nn.Linear it equals."""
         parts = [] if self.member_weight is None else [self.member_weight[m]]
         if self.shared_weight is not None:
-            parts.append(self.effective_shared_weight()[m])
+            shared = self.shared_weight[m]
+            parts.append(shared if self.shared_mask is None else shared * self.shared_mask[m])
         return torch.cat(parts)
 
     def extra_repr(self) -> str:
@@ -116,6 +117,8 @@ class EnsembleMLP(nn.Module):
     def __init__(self, members: int, in_features, out_features: int,
                  hidden: int, layers: int, layer_norm: bool):
         super().__init__()
+        if isinstance(in_features, EnsembleInputLinear) and layers < 1:
+            raise ValueError("an EnsembleInputLinear first layer needs layers >= 1")
         blocks: list[nn.Module] = []
         width = in_features
         for j in range(layers):
