@@ -105,3 +105,17 @@ def test_loop_overhead_splits_a_real_run():
     assert out["steps"] == 20 and out["total_updates"] > 20
     parts = sum(out[f"{k}_frac"] for k in ("update", "env", "act", "sample", "other"))
     assert parts == pytest.approx(1.0) and 0 < out["inside_frac"] <= 1 and out["other_s"] >= 0
+
+
+def test_a_bf16_compile_variant_row_also_times_fp32_and_checks_drift():
+    settings = quick_settings(**{**TINY, "algos": ["decqn"], "dtype": "bf16", "compile": True, "drift_updates": 6})
+    (row,) = run_benchmark(settings)["rows"]
+    assert row["status"] == "ok", row["status"]
+    assert "precision=bf16" in row["overrides"] and "compile=true" in row["overrides"]
+    assert row["compile_s"] > 0  # the first cycle compiled
+    fp32 = row["fp32"]  # our fp32 eager agent, timed in the same repeats
+    assert fp32["updates_per_s"]["median"] > 0
+    assert fp32["variant_over_fp32"] == pytest.approx(row["updates_per_s"]["median"] / fp32["updates_per_s"]["median"])
+    assert row["baseline"]["agreement"]["max_rel_diff"] <= 1e-4  # checked in fp32 against the fp32 agent
+    drift = row["drift"]
+    assert drift["updates"] == 6 and 0 < drift["max_rel"] < 0.05  # bf16 rounding: not zero, but small
