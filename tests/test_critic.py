@@ -66,7 +66,7 @@ def test_per_dimension_backbone_equals_a_loop_over_plain_modules(cheetah):
             plain = []
             for layer in layers:
                 if isinstance(layer, (EnsembleLinear, EnsembleInputLinear)):
-                    w = layer.member_rows(member) if isinstance(layer, EnsembleInputLinear) else layer.weight[member]
+                    w = layer.member_rows(member)
                     lin = nn.Linear(*w.shape)
                     lin.weight.data, lin.bias.data = w.T.detach().clone(), layer.bias[member, 0].detach().clone()
                     plain.append(lin)

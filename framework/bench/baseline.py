@@ -34,18 +34,11 @@ def sequential_from_member(mlp: EnsembleMLP, member: int) -> nn.Sequential:
     """Member `member` of a batched EnsembleMLP as an ordinary nn.Sequential with the same weights."""
     layers: list[nn.Module] = []
     for block in mlp.net:
-        if isinstance(block, EnsembleInputLinear):  # its parts stacked: [member, state, masked actions]
-            rows = block.member_rows(member)
-            linear = nn.Linear(*rows.shape, device=rows.device, dtype=rows.dtype)
+        if isinstance(block, (EnsembleLinear, EnsembleInputLinear)):  # an input layer's parts stacked, masked
             with torch.no_grad():
+                rows = block.member_rows(member)
+                linear = nn.Linear(*rows.shape, device=rows.device, dtype=rows.dtype)
                 linear.weight.copy_(rows.T)
-                linear.bias.copy_(block.bias[member, 0])
-            layers.append(linear)
-        elif isinstance(block, EnsembleLinear):
-            _, n_in, n_out = block.weight.shape
-            linear = nn.Linear(n_in, n_out, device=block.weight.device, dtype=block.weight.dtype)
-            with torch.no_grad():
-                linear.weight.copy_(block.weight[member].T)
                 linear.bias.copy_(block.bias[member, 0])
             layers.append(linear)
         elif isinstance(block, EnsembleLayerNorm):

@@ -26,6 +26,10 @@ class EnsembleLinear(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.baddbmm(self.bias, x, self.weight)
 
+    def member_rows(self, m: int) -> torch.Tensor:
+        """Member m's weight [in, out]: the nn.Linear it equals (as EnsembleInputLinear's)."""
+        return self.weight[m]
+
     def extra_repr(self) -> str:
         m, i, o = self.weight.shape
         return f"members={m}, in_features={i}, out_features={o}"
