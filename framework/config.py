@@ -9,7 +9,7 @@ from framework.nets import PRECISIONS
 
 POSITIVE_INTS = ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_step", "replay_capacity",
                  "checkpoint_every", "log_every", "critic.ensemble", "critic.hidden", "critic.layers",
-                 "critic.embed_dim", "critic.head_hidden", "actor.hidden", "actor.layers", "actor_freq")
+                 "critic.head_hidden", "actor.hidden", "actor.layers", "actor_freq")
 NON_NEGATIVE_INTS = ("warmup_steps", "seed", "k")
 
 

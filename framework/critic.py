@@ -11,9 +11,12 @@ Backbones, all batched (no loop over members or dimensions):
   every row of M is the same C (empty, full). With C empty this is DecQN's network.
 - `per_dimension`: K*N MLPs, one per (member, dimension), each on `[s, c_i]`; exact for any
   context (the paper's DAC critic), at K*N times the hidden-layer work.
-- `torso_heads`: per member, a state torso (layers-1 hidden layers) ending in a small embedding
-  e_i(s) per dimension, then per (member, dimension) a one-hidden-layer head on `[e_i(s), c_i]`.
-  Exact for any context too (head i sees only c_i), at about the cost of the shared network.
+- `torso_heads`: per member, a state torso (layers-1 hidden layers) whose output layer gives
+  each dimension's head the state part of its hidden layer, `head_hidden` units; head i adds
+  the part from its context c_i (a masked matmul), then ReLU -> bins outputs (LayerNorm, where
+  on, is in the torso's hidden layers). The heads
+  together are one more hidden layer, N*head_hidden wide, block-structured so that head i sees
+  only c_i (`EnsembleBlockHeads`): exact for any context, at about the cost of `shared`.
 `auto` picks `shared` where it is exact and `per_dimension` otherwise.
 """
 from __future__ import annotations
@@ -22,7 +25,7 @@ import torch
 from torch import nn
 
 from framework.errors import ConfigError
-from framework.nets import EnsembleInputLinear, EnsembleMLP
+from framework.nets import EnsembleBlockHeads, EnsembleInputLinear, EnsembleLinear, EnsembleMLP
 
 BACKBONES = ("auto", "shared", "per_dimension", "torso_heads")
 
@@ -33,7 +36,7 @@ def rows_all_equal(mask: torch.Tensor) -> bool:
 
 class Critic(nn.Module):
     def __init__(self, obs_dim: int, n_dims: int, bins: int, conditioning, *, ensemble: int, hidden: int,
-                 layers: int, layer_norm: bool, backbone: str = "auto", embed_dim: int = 8, head_hidden: int = 32):
+                 layers: int, layer_norm: bool, backbone: str = "auto", head_hidden: int = 8):
         """`conditioning`: a boolean mask [N, N], or a learned context module (with `context_dim`
         and `mask`, the C_i it may read) from the strategy."""
         super().__init__()
@@ -69,12 +72,16 @@ class Critic(nn.Module):
                                             shared_features=obs_dim)
             self.net = EnsembleMLP(ensemble * n_dims, first, bins, hidden, layers, layer_norm)
         else:
-            self.embed_dim = embed_dim
-            self.torso = EnsembleMLP(ensemble, obs_dim, n_dims * embed_dim, hidden, layers - 1, layer_norm)
-            first = (EnsembleInputLinear(ensemble * n_dims, head_hidden, member_features=embed_dim,
-                                         shared_features=n_dims, shared_mask=member_masks) if fixed
-                     else embed_dim + self.context.context_dim)
-            self.heads = EnsembleMLP(ensemble * n_dims, first, bins, head_hidden, 1, layer_norm)
+            width = n_dims * head_hidden  # all heads' hidden units side by side: column i*head_hidden + h
+            self.head_hidden = head_hidden
+            self.torso = EnsembleMLP(ensemble, obs_dim, width, hidden, layers - 1, layer_norm)
+            if fixed:  # a [B, N] -> [K, B, N*head_hidden] matmul; head i's columns read only a_{C_i}
+                reads = mask.T.repeat_interleave(head_hidden, dim=1).repeat(ensemble, 1, 1)  # [K, N_j, width]
+                self.head_context = EnsembleInputLinear(ensemble, width, shared_features=n_dims, shared_mask=reads,
+                                                        bias=False)
+            else:  # per (member, dimension): c_i -> head i's hidden units
+                self.head_context = EnsembleLinear(ensemble * n_dims, self.context.context_dim, head_hidden, bias=False)
+            self.heads = EnsembleBlockHeads(ensemble, n_dims, head_hidden, bins)
 
     @property
     def needs_actions(self) -> bool:
@@ -96,9 +103,10 @@ class Critic(nn.Module):
         if self.backbone == "per_dimension":
             q = (self.net(shared=torch.cat([obs, action_values], dim=-1)) if context is None
                  else self.net(shared=obs, member=context))
+            return q.view(K, N, B, self.bins).transpose(1, 2).float()
+        # torso_heads: head i's hidden units = f(state part from the torso, context part from c_i).
+        if context is None:
+            context_part = self.head_context(shared=action_values)  # [K, B, N*head_hidden]
         else:
-            embedding = self.torso(obs).view(K, B, N, self.embed_dim).transpose(1, 2)  # e_i(s): [K, N, B, E]
-            embedding = embedding.reshape(K * N, B, self.embed_dim)
-            q = (self.heads(member=embedding, shared=action_values) if context is None
-                 else self.heads(torch.cat([embedding, context], dim=-1)))
-        return q.view(K, N, B, self.bins).transpose(1, 2).float()
+            context_part = self.head_context(context).view(K, N, B, self.head_hidden).transpose(1, 2).reshape(K, B, -1)
+        return self.heads(self.torso(obs) + context_part).view(K, B, N, self.bins).float()

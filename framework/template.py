@@ -46,7 +46,7 @@ class Agent:
         c = cfg.critic
         self.critic = Critic(obs_dim, self.n_dims, self.bins, conditioning, ensemble=c.ensemble, hidden=c.hidden,
                              layers=c.layers, layer_norm=c.layer_norm, backbone=c.backbone,
-                             embed_dim=c.embed_dim, head_hidden=c.head_hidden).to(device)
+                             head_hidden=c.head_hidden).to(device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.critic_opt = adam(self.critic.parameters(), c.lr)
         rule_class = ACTOR_RULES.get(cfg.actor.rule)

@@ -7,13 +7,13 @@ import torch
 
 from framework.bench import (BaselineAgent, BaselineMismatch, BenchSettings, build_agent, check_agreement, compose_cfg,
                              loop_overhead, make_batches, parse_algo, quick_settings, row_overrides, run_benchmark,
-                             update_flop, write_json)
+                             format_table, update_flop, write_json)
 
 CPU = torch.device("cpu")
 OBS, N, K, B, HIDDEN = 5, 2, 2, 16, 4
 TINY = dict(shapes=[f"tiny={OBS}x{N}"], ensemble=K, batch=B, hidden=HIDDEN, layers=1, threads=1,
             allocator="default", gemm_n=64, repeats=2, min_time=0.0, verbose=False,
-            overrides=["critic.embed_dim=2", "critic.head_hidden=3"])
+            overrides=["critic.head_hidden=3"])
 
 
 def tiny_agent(algo: str):
@@ -69,7 +69,8 @@ def test_flop_count_matches_hand_computation():
     actor = 2 * B * (OBS * 4 + 4 * (N * 3))                  # actor [5 -> 4 -> 6] = 1408
     per_dim = 2 * (K * N) * B * ((OBS + N) * 4 + 4 * 3)      # [7 -> 4 -> 3] per (member, dim) = 5120
     full = 2 * K * B * ((OBS + N) * 4 + 4 * (N * 3))         # DAC-DDPG shared on [s, a] = 3328
-    torso_heads = 2 * K * B * (OBS * (N * 2)) + 2 * (K * N) * B * ((2 + N) * 3 + 3 * 3)  # 1280 + 2688
+    # torso [5 -> N*3 head units], masked actions [N -> N*3], block-diagonal heads [N*3 -> N*3] per member = 4992
+    torso_heads = 2 * K * B * (OBS * (N * 3) + N * (N * 3) + (N * 3) * (N * 3))
     expected = {
         "decqn": 3 * shared + shared,                                           # train + target
         "revalued": 3 * shared + shared + shared,                               # + regulariser's target pass
@@ -119,3 +120,14 @@ def test_a_bf16_compile_variant_row_also_times_fp32_and_checks_drift():
     assert row["baseline"]["agreement"]["max_rel_diff"] <= 1e-4  # checked in fp32 against the fp32 agent
     drift = row["drift"]
     assert drift["updates"] == 6 and 0 < drift["max_rel"] < 0.05  # bf16 rounding: not zero, but small
+
+
+def test_pair_times_the_reference_beside_every_other_row():
+    doc = run_benchmark(quick_settings(**TINY, algos=["decqn", "dac_ac[torso_heads]"],
+                                       pair="decqn", baseline=False))
+    rows = {r["algo"]: r for r in doc["rows"]}
+    assert rows["decqn"]["pair"] is None  # the reference itself
+    pair = rows["dac_ac[torso_heads]"]["pair"]
+    assert pair["algo"] == "decqn" and len(pair["updates_per_s"]["repeats"]) == 2
+    assert 0 < pair["time_ratio_min"] <= pair["time_ratio"] <= pair["time_ratio_max"]
+    assert "x pair" in format_table(doc)

@@ -25,7 +25,7 @@ def build(strategy, backbone, cheetah, k=2):
                                                             "obs_dim": OBS_DIM}))
     torch.manual_seed(0)
     critic = Critic(OBS_DIM, cheetah.n_dims, BINS, conditioning, ensemble=K, hidden=16, layers=3, layer_norm=True,
-                    backbone=backbone, embed_dim=4, head_hidden=8)
+                    backbone=backbone, head_hidden=4)
     with torch.no_grad():  # generic weights: perturb LayerNorm scales away from 1 and shifts from 0
         for p in critic.parameters():
             p.add_(0.1 * torch.randn_like(p))

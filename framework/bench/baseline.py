@@ -3,8 +3,8 @@
 The same losses as `framework.template.Agent.update`, written the obvious way:
 - the critic is a Python list of `nn.Sequential` MLPs (`nn.Linear`, `nn.LayerNorm`, `nn.ReLU`):
   one per ensemble member for the `shared` backbone, one per (member, dimension) for
-  `per_dimension`, and for `torso_heads` one torso per member plus one head per (member,
-  dimension); Q[K, B, N, bins] is built by looping over members and dimensions and stacking;
+  `per_dimension`, and for `torso_heads` one torso per member plus, per (member, dimension),
+  a context `nn.Linear` and an output `nn.Linear`; Q[K, B, N, bins] is built by looping over members and dimensions and stacking;
 - plain `torch.optim.Adam` over all those parameters, `clip_grad_norm_`, and a Python loop over
   parameter pairs for the Polyak update;
 - the actor is the same plain MLP (`FactorisedActor`) as the batched agent's: only the critic
@@ -55,6 +55,25 @@ def sequential_from_member(mlp: EnsembleMLP, member: int) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+def heads_from_member(critic, member: int) -> tuple[nn.ModuleList, nn.ModuleList]:
+    """Member `member`'s heads of a torso_heads critic as plain modules: per dimension the
+    nn.Linear from its masked actions to its hidden units (no bias: the torso's output layer
+    holds it) and its output nn.Linear."""
+    h, heads = critic.head_hidden, critic.heads
+    contexts, outs = nn.ModuleList(), nn.ModuleList()
+    with torch.no_grad():
+        for i in range(critic.n_dims):
+            rows = critic.head_context.member_rows(member)[:, i * h:(i + 1) * h]  # [N, h], the mask applied
+            context = nn.Linear(*rows.shape, bias=False, device=rows.device, dtype=rows.dtype)
+            context.weight.copy_(rows.T)
+            out = nn.Linear(h, heads.out_features, device=rows.device, dtype=rows.dtype)
+            out.weight.copy_(heads.weight[member, i].T)
+            out.bias.copy_(heads.bias[member, 0, i * heads.out_features:(i + 1) * heads.out_features])
+            contexts.append(context)
+            outs.append(out)
+    return contexts, outs
+
+
 class BaselineCritic(nn.Module):
     """Q[K, B, N, bins] from loops over nn.Sequential members (and dimensions)."""
 
@@ -74,10 +93,11 @@ class BaselineCritic(nn.Module):
             self.members = nn.ModuleList(
                 nn.ModuleList(sequential_from_member(critic.net, k * N + i) for i in range(N)) for k in range(K))
         elif self.backbone == "torso_heads":
-            self.embed_dim = critic.embed_dim
+            self.head_hidden = critic.head_hidden
             self.torsos = nn.ModuleList(sequential_from_member(critic.torso, k) for k in range(K))
-            self.heads = nn.ModuleList(
-                nn.ModuleList(sequential_from_member(critic.heads, k * N + i) for i in range(N)) for k in range(K))
+            heads = [heads_from_member(critic, k) for k in range(K)]
+            self.head_contexts = nn.ModuleList(contexts for contexts, _ in heads)
+            self.heads = nn.ModuleList(outs for _, outs in heads)
         else:
             raise ValueError(f"baseline: unknown backbone {self.backbone}")
 
@@ -97,8 +117,9 @@ class BaselineCritic(nn.Module):
             if self.backbone == "per_dimension":
                 q_dims = [self.members[k][i](torch.cat([obs, contexts[i]], dim=-1)) for i in range(N)]
             else:
-                embedding = self.torsos[k](obs).view(B, N, self.embed_dim)
-                q_dims = [self.heads[k][i](torch.cat([embedding[:, i], contexts[i]], dim=-1)) for i in range(N)]
+                state_part = self.torsos[k](obs).view(B, N, self.head_hidden)
+                q_dims = [self.heads[k][i](torch.relu(state_part[:, i] + self.head_contexts[k][i](contexts[i])))
+                          for i in range(N)]
             q_members.append(torch.stack(q_dims, dim=1))  # [B, N, bins]
         return torch.stack(q_members)  # [K, B, N, bins]
 

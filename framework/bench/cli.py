@@ -36,6 +36,8 @@ def parse_args(argv=None) -> tuple[BenchSettings, str]:
     p.add_argument("--set", dest="overrides", nargs="+", metavar="KEY=VALUE", help="config overrides for every row")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="default auto: cuda if available")
     p.add_argument("--baseline", action=argparse.BooleanOptionalAction, help="time the straightforward baseline")
+    p.add_argument("--pair", metavar="ALGO", help="time ALGO (e.g. decqn) beside every other row, repeats "
+                   "alternating, and report each row's update time over ALGO's (column 'x pair')")
     p.add_argument("--allocator", choices=("tuned", "default"), help="glibc malloc tuning (default: tuned)")
     p.add_argument("--thp", action=argparse.BooleanOptionalAction,
                    help="THP_MEM_ALLOC_ENABLE=1: torch allocates large tensors 2 MiB-aligned on transparent huge "
@@ -65,7 +67,7 @@ def parse_args(argv=None) -> tuple[BenchSettings, str]:
 def main(argv=None) -> int:
     settings, out = parse_args(argv)
     try:
-        for text in settings.algos:
+        for text in settings.algos + ([settings.pair] if settings.pair else []):
             parse_algo(text)
         for text in settings.shapes:
             parse_shape(text)

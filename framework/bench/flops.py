@@ -4,16 +4,19 @@ from __future__ import annotations
 
 from torch import nn
 
-from framework.nets import EnsembleInputLinear, EnsembleLinear
+from framework.nets import EnsembleBlockHeads, EnsembleInputLinear, EnsembleLinear
 
 
 def linear_shapes(module: nn.Module) -> list[tuple[int, int, int]]:
-    """(members, in, out) of every EnsembleLinear, EnsembleInputLinear and nn.Linear inside
-    `module` (an EnsembleInputLinear counts its whole input, masked action features included:
-    its GEMM multiplies them too)."""
+    """(members, in, out) of every matmul layer inside `module`, as its GEMM runs: an
+    EnsembleInputLinear counts its whole input, masked action features included, and
+    EnsembleBlockHeads its whole block-diagonal weight, the zero blocks included."""
     shapes = []
     for m in module.modules():
-        if isinstance(m, EnsembleInputLinear):
+        if isinstance(m, EnsembleBlockHeads):
+            members, heads, width, out = m.weight.shape
+            shapes.append((members, heads * width, heads * out))
+        elif isinstance(m, EnsembleInputLinear):
             shapes.append((m.members, m.in_features, m.out_features))
         elif isinstance(m, EnsembleLinear):
             shapes.append(tuple(m.weight.shape))

@@ -28,6 +28,11 @@ def _fp32_cells(row: dict) -> str:
     return f" {f['updates_per_s']['median']:>10.2f} {speedup:>7}"
 
 
+def _pair_cell(r: dict) -> str:
+    """This row's update time over the --pair algorithm's (median of neighbouring repeats)."""
+    return f"{r['pair']['time_ratio']:.2f}x" if r.get("pair") else "-"
+
+
 def format_table(doc: dict) -> str:
     m, p = doc["machine"], doc["peak"]
     w = max([22] + [len(str(r.get("algo", ""))) for r in doc["rows"] + doc.get("overhead", [])])
@@ -37,9 +42,10 @@ def format_table(doc: dict) -> str:
              f"peak matmul ({p['gemm_n']}^3 GEMM, best of {doc['settings']['gemm_repeats']}): fp32 "
              f"{p['fp32_gflops']:.1f} GFLOP/s" + (f", bf16 {p['bf16_gflops']:.1f} GFLOP/s" if p["bf16_gflops"] else "")]
     variant = any(r.get("fp32") for r in doc["rows"])
+    paired = doc["settings"].get("pair")
     head = (f"{'shape':<15} {'algo':<{w}} {'upd/s (min-max)':>22} {'s/10k':>8} {'GFLOP/upd':>9} {'GFLOP/s':>8} "
             f"{'%peak':>6} {'MiB':>7} {'base upd/s':>10} {'base MiB':>8} {'speed-up':>8}"
-            + (f" {'fp32 upd/s':>10} {'fp32 x':>7}" if variant else ""))
+            + (f" {'fp32 upd/s':>10} {'fp32 x':>7}" if variant else "") + (f" {'x pair':>7}" if paired else ""))
     lines += [head, "-" * len(head)]
     for r in doc["rows"]:
         if "updates_per_s" not in r:
@@ -53,10 +59,15 @@ def format_table(doc: dict) -> str:
         sp = f"{r['speedup']:.2f}x" if r.get("speedup") else ("mismatch" if "mismatch" in r["status"] else "-")
         lines.append(f"{r['shape']:<15} {r['algo']:<{w}} {rate:>22} {r['s_per_10k_updates']:>8.0f} "
                      f"{r['gflop_per_update']:>9.3g} {r['gflops']:>8.3g} {100 * r['peak_fraction']:>5.1f}% "
-                     f"{_mib(r['memory']['peak_mib']):>7} {bu:>10} {bm:>8} {sp:>8}" + (_fp32_cells(r) if variant else ""))
+                     f"{_mib(r['memory']['peak_mib']):>7} {bu:>10} {bm:>8} {sp:>8}" + (_fp32_cells(r) if variant else "")
+                     + (f" {_pair_cell(r):>7}" if paired else ""))
         notes = []
         if r.get("compile_s"):
             notes.append(f"compile {r['compile_s']:.0f} s")
+        if r.get("pair"):
+            pr = r["pair"]
+            notes.append(f"{pr['algo']} beside it: {pr['updates_per_s']['median']:.2f} upd/s, time ratio "
+                         f"{pr['time_ratio']:.2f}x ({pr['time_ratio_min']:.2f}-{pr['time_ratio_max']:.2f})")
         if r.get("drift"):
             d = r["drift"]
             notes.append(f"drift over {d['updates']} updates: max {100 * d['max_rel']:.2f}% "

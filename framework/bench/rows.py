@@ -1,9 +1,11 @@
 """One row of the table: an algorithm on a shape, timed beside the baseline (and the fp32 eager
-agent for a bf16/compile variant), with its FLOP, memory, and optionally profile and drift."""
+agent for a bf16/compile variant, and the `--pair` algorithm), with its FLOP, memory, and
+optionally profile and drift."""
 from __future__ import annotations
 
 import gc
 import math
+import statistics
 
 import torch
 
@@ -13,7 +15,7 @@ from framework.bench.drift import loss_drift
 from framework.bench.flops import update_flop
 from framework.bench.memory import MemoryProbe, memory_record, persistent_bytes
 from framework.bench.profiling import profile_cycle
-from framework.bench.settings import AlgoSpec, BenchSettings, is_variant
+from framework.bench.settings import AlgoSpec, BenchSettings, is_variant, parse_algo
 from framework.bench.timing import Timed
 
 WARMUP_UPDATES = 4  # untimed updates per implementation and row, besides the agreement check
@@ -34,6 +36,12 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
     batches = make_batches(settings.n_batches, settings.batch, obs_dim, n_dims, settings.bins,
                            cfg.gamma ** cfg.n_step, device, settings.seed + 1)
     cycle = int(cfg.actor_freq) if agent.actor is not None else 1
+    # The --pair algorithm on the same shape, options and batches, timed alternately with this row.
+    pair_agent = None
+    if settings.pair and settings.pair != spec.name:
+        pair_spec = parse_algo(settings.pair)
+        pair_agent = build_agent(compose_cfg(row_overrides(settings, pair_spec, device)), obs_dim, n_dims,
+                                 settings.bins, device, settings.seed)
     flop = update_flop(fp32_agent, settings.batch)
     row = {"algo": spec.name, "preset": spec.preset, "backbone": agent.critic.backbone,
            "overrides": row_overrides(settings, spec, device), "shape": name, "obs_dim": obs_dim, "n_dims": n_dims,
@@ -42,7 +50,7 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
            "compile": settings.compile, "compile_s": None, "status": "ok",
            "gflop_per_update": flop["total"] / 1e9,
            "flop_breakdown": {k: v / 1e9 for k, v in flop["parts"].items()}, "flop_uncounted": flop["uncounted"],
-           "baseline": None, "speedup": None, "fp32": None, "drift": None}
+           "baseline": None, "speedup": None, "fp32": None, "pair": None, "drift": None}
 
     # The baseline, checked against the fp32 eager agent on the same weights and batches.
     baseline = None
@@ -69,7 +77,12 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
     # stop growing), then one timed cycle sets each repeat's length; repeats alternate.
     fp32 = Timed(fp32_agent.update, batches, device, cycle) if variant else None
     base = Timed(baseline.update, batches, device, cycle) if baseline is not None else None
-    timings = [t for t in (batched, fp32, base) if t is not None]
+    pair = None
+    if pair_agent is not None:
+        pair = Timed(pair_agent.update, batches, device, int(pair_agent.cfg.actor_freq) if pair_agent.actor else 1)
+        if settings.compile:
+            pair.run(pair.cycle)
+    timings = [t for t in (batched, fp32, base, pair) if t is not None]
     for timed in timings:
         timed.run(cycle * max(1, math.ceil(WARMUP_UPDATES / cycle)))
         timed.warm(settings.min_time)
@@ -102,11 +115,16 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
         f = fp32.summary()
         row["fp32"] = {"updates_per_s": f, "speedup": f["median"] / base.summary()["median"] if base else None,
                        "variant_over_fp32": ups["median"] / f["median"]}
+    if pair is not None:
+        # Ratios of neighbouring repeats, then their median: robust to the machine's slow drifts.
+        ratios = [p / r for p, r in zip(pair.rates, batched.rates)]
+        row["pair"] = {"algo": settings.pair, "updates_per_s": pair.summary(), "time_ratio": statistics.median(ratios),
+                       "time_ratio_min": min(ratios), "time_ratio_max": max(ratios)}
     if settings.profile:
         row["profile"] = profile_cycle(batched)
         if base is not None:
             row["baseline"]["profile"] = profile_cycle(base)
-    del agent, fp32_agent, baseline, batched, fp32, base, timings
+    del agent, fp32_agent, baseline, batched, fp32, base, pair, pair_agent, timings
     gc.collect()
     if settings.drift_updates and variant:
         row["drift"] = loss_drift(settings, spec, shape, device, settings.drift_updates)

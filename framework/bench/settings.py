@@ -29,6 +29,7 @@ class BenchSettings:
     overrides: list = field(default_factory=list)  # extra config overrides for every row
     device: str = "auto"
     baseline: bool = True
+    pair: str | None = None          # an algo spec timed beside every other row (alternating): time ratios to it
     allocator: str = "tuned"         # tuned | default
     thp: bool = False                # THP_MEM_ALLOC_ENABLE=1 (torch's huge-page allocations; set before torch starts)
     overhead: bool = True

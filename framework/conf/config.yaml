@@ -43,8 +43,7 @@ critic:
   tau: 1.0e-3          # Polyak target update rate
   grad_clip: 40.0      # global gradient-norm clip; null disables
   loss_mode: joint     # joint (Huber on mean_i TD, DecQN) | per_dimension (Algorithm 1)
-  embed_dim: 8         # torso_heads: width of each dimension's state embedding e_i(s)
-  head_hidden: 32      # torso_heads: hidden width of each (member, dimension) head
+  head_hidden: 8       # torso_heads: hidden units of each (member, dimension) head (N*head_hidden in all)
 
 actor:
   rule: none           # none (greedy on utilities) | imitation (DAC-AC) | gumbel (DAC-DDPG)

@@ -14,17 +14,18 @@ from torch import nn
 
 
 class EnsembleLinear(nn.Module):
-    def __init__(self, members: int, in_features: int, out_features: int):
+    def __init__(self, members: int, in_features: int, out_features: int, bias: bool = True):
         super().__init__()
         self.weight = nn.Parameter(torch.empty(members, in_features, out_features))
-        self.bias = nn.Parameter(torch.empty(members, 1, out_features))
+        self.bias = nn.Parameter(torch.empty(members, 1, out_features)) if bias else None
         # nn.Linear's default initialisation, drawn independently for every member.
         bound = 1.0 / math.sqrt(in_features)
         nn.init.uniform_(self.weight, -bound, bound)
-        nn.init.uniform_(self.bias, -bound, bound)
+        if bias:
+            nn.init.uniform_(self.bias, -bound, bound)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.baddbmm(self.bias, x, self.weight)
+        return torch.bmm(x, self.weight) if self.bias is None else torch.baddbmm(self.bias, x, self.weight)
 
     def member_rows(self, m: int) -> torch.Tensor:
         """Member m's weight [in, out]: the nn.Linear it equals (as EnsembleInputLinear's)."""
@@ -51,9 +52,9 @@ class EnsembleInputLinear(nn.Module):
     """
 
     def __init__(self, members: int, out_features: int, *, member_features: int = 0, shared_features: int = 0,
-                 shared_mask: torch.Tensor | None = None):
-        """`shared_mask` [members, shared_features] (bool): which shared features each member reads
-        (None: all)."""
+                 shared_mask: torch.Tensor | None = None, bias: bool = True):
+        """`shared_mask` (bool): which shared features each member reads, [members, shared_features],
+        or [members, shared_features, out_features] where outputs read different features (None: all)."""
         super().__init__()
         if not member_features and not shared_features:
             raise ValueError("EnsembleInputLinear needs member_features or shared_features")
@@ -67,10 +68,14 @@ class EnsembleInputLinear(nn.Module):
 
         self.member_weight = weight(members, member_features, out_features) if member_features else None
         self.shared_weight = weight(members, shared_features, out_features) if shared_features else None
-        if shared_mask is not None and shared_mask.shape != (members, shared_features):
-            raise ValueError(f"shared_mask must be [{members}, {shared_features}], got {tuple(shared_mask.shape)}")
-        self.register_buffer("shared_mask", None if shared_mask is None else shared_mask.float().unsqueeze(-1))  # [M, F, 1]
-        self.bias = weight(members, 1, out_features)
+        if shared_mask is not None:
+            if shared_mask.shape not in ((members, shared_features), (members, shared_features, out_features)):
+                raise ValueError(f"shared_mask must be [{members}, {shared_features}] or "
+                                 f"[{members}, {shared_features}, {out_features}], got {tuple(shared_mask.shape)}")
+            shared_mask = shared_mask.float()
+            shared_mask = shared_mask.unsqueeze(-1) if shared_mask.dim() == 2 else shared_mask  # [M, F, 1 or O]
+        self.register_buffer("shared_mask", shared_mask)
+        self.bias = weight(members, 1, out_features) if bias else None
 
     def effective_shared_weight(self) -> torch.Tensor:
         return self.shared_weight if self.shared_mask is None else self.shared_weight * self.shared_mask
@@ -78,9 +83,10 @@ class EnsembleInputLinear(nn.Module):
     def forward(self, member: torch.Tensor | None = None, shared: torch.Tensor | None = None) -> torch.Tensor:
         y = self.bias
         if self.member_weight is not None:
-            y = torch.baddbmm(y, member, self.member_weight)
+            y = torch.bmm(member, self.member_weight) if y is None else torch.baddbmm(y, member, self.member_weight)
         if self.shared_weight is not None:
-            y = torch.baddbmm(y, shared.expand(self.members, -1, -1), self.effective_shared_weight())
+            shared, weight = shared.expand(self.members, -1, -1), self.effective_shared_weight()
+            y = torch.bmm(shared, weight) if y is None else torch.baddbmm(y, shared, weight)
         return y
 
     def member_rows(self, m: int) -> torch.Tensor:
@@ -150,6 +156,43 @@ class EnsembleMLP(nn.Module):
         if x.dim() == 2:
             x = x.unsqueeze(0).expand(self.members, -1, -1)
         return self.net(x)
+
+
+class EnsembleBlockHeads(nn.Module):
+    """`heads` small output heads per member, side by side: head h owns the hidden units
+    h*width ... (h+1)*width - 1 of its input and nothing else.
+
+        x [members, B, heads*width] (pre-activations) -> ReLU -> head h: Linear(width, out_features)
+          -> [members, B, heads*out_features]
+
+    The heads' linear layers run as one block-diagonal matmul per member: `heads` times the
+    FLOPs of one small matmul per head, but one well-shaped GEMM instead of members*heads tiny
+    ones, and no transposes. (No LayerNorm here: a per-head one over `width` units, or one over
+    the state part of all heads' units, measured 1.5-2.5x slower critic passes under compile=true
+    on CPU at N=38, for a layer whose inputs come from LayerNorm-ed torso features anyway.)
+    """
+
+    def __init__(self, members: int, heads: int, width: int, out_features: int):
+        super().__init__()
+        self.heads, self.width, self.out_features = heads, width, out_features
+        bound = 1.0 / math.sqrt(width)  # nn.Linear's default, per head
+        self.weight = nn.Parameter(torch.empty(members, heads, width, out_features).uniform_(-bound, bound))
+        self.bias = nn.Parameter(torch.empty(members, 1, heads * out_features).uniform_(-bound, bound))
+
+    def block_diagonal_weight(self) -> torch.Tensor:
+        """[members, heads*width, heads*out]: head h's weight in block (h, h), zeros elsewhere.
+        (diag_embed, not a multiply by an identity: the latter's backward is a reduction over
+        heads, which Inductor's CPU code runs as thousands of tiny parallel regions.)"""
+        M, H, W, O = self.weight.shape
+        blocks = torch.diag_embed(self.weight.permute(0, 2, 3, 1))  # [M, W, O, H, H]: (i, j) = weight[i] iff i == j
+        return blocks.permute(0, 3, 1, 4, 2).reshape(M, H * W, H * O)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(self.bias, torch.relu(x), self.block_diagonal_weight())
+
+    def extra_repr(self) -> str:
+        M, H, W, O = self.weight.shape
+        return f"members={M}, heads={H}, width={W}, out_features={O}"
 
 
 @contextlib.contextmanager

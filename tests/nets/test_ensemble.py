@@ -1,7 +1,7 @@
 import torch
 from torch import nn
 
-from framework.nets import EnsembleInputLinear, EnsembleLinear, EnsembleMLP
+from framework.nets import EnsembleBlockHeads, EnsembleInputLinear, EnsembleLinear, EnsembleMLP
 
 
 def test_ensemble_mlp_equals_a_loop_of_plain_modules_with_the_same_weights():
@@ -58,3 +58,42 @@ def test_input_linear_equals_a_linear_per_member_on_its_masked_concatenation():
     out.square().sum().backward()
     grad = layer.shared_weight.grad  # [M, F, O]: zero exactly where a member may not read the feature
     assert torch.equal(grad.abs().sum(-1) > 0, mask)
+
+
+def test_input_linear_with_a_mask_per_output_and_no_bias():
+    # Output column o of member m reads shared feature f only where mask[m, f, o]: the torso_heads
+    # critic's context layer, where head i's columns read a_{C_i}.
+    torch.manual_seed(0)
+    M, B, F, O = 2, 4, 3, 5
+    mask = torch.rand(M, F, O) > 0.5
+    layer = EnsembleInputLinear(M, O, shared_features=F, shared_mask=mask, bias=False)
+    assert layer.bias is None
+    u = torch.randn(B, F)
+    out = layer(shared=u)
+    for m in range(M):
+        for o in range(O):
+            expected = (u * mask[m, :, o].float()) @ layer.shared_weight[m, :, o]
+            assert torch.allclose(out[m, :, o], expected, atol=1e-6)
+    out.square().sum().backward()
+    assert torch.equal(layer.shared_weight.grad != 0, mask)
+
+
+def test_block_heads_equal_one_linear_per_head_on_its_own_units():
+    torch.manual_seed(0)
+    M, B, H, W, O = 2, 5, 3, 4, 2
+    heads = EnsembleBlockHeads(M, H, W, O)
+    x = torch.randn(M, B, H * W, requires_grad=True)
+    out = heads(x)
+    assert out.shape == (M, B, H * O)
+    block = heads.block_diagonal_weight()
+    for m in range(M):
+        for h in range(H):
+            own = slice(h * W, (h + 1) * W)
+            expected = torch.relu(x[m, :, own]) @ heads.weight[m, h] + heads.bias[m, 0, h * O:(h + 1) * O]
+            assert torch.allclose(out[m, :, h * O:(h + 1) * O], expected, atol=1e-6)
+            off_block = torch.ones(H * W, dtype=torch.bool)
+            off_block[own] = False
+            assert not block[m, off_block, h * O:(h + 1) * O].any()  # no other head's units reach head h
+    # Head h's outputs move only its own units' inputs.
+    (g,) = torch.autograd.grad(out[..., :O].sum(), x)
+    assert g[..., W:].abs().sum() == 0 and g[..., :W].abs().sum() > 0
