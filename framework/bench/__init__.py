@@ -16,9 +16,11 @@ What a row measures
 - updates/s: the median over `--repeats` timed repeats (and their min and max). A repeat is a
   whole number of actor cycles (`actor_freq` updates: critic every update, actor on every
   `actor_freq`-th), at least `--min-time` seconds long, after a few untimed updates that bring
-  the allocator to its steady state. Batched and baseline repeats alternate, so load changes on
-  a shared machine hit both alike; the speed-up is the ratio of the medians. Minor page faults
-  per timed update (getrusage) are recorded too: they show what the allocator costs.
+  the allocator to its steady state. Batched and baseline repeats alternate (and the fp32
+  eager agent's, and the `--pair` algorithm's), so load changes on a shared machine hit them
+  alike; every ratio (speed-up, fp32 x, x pair) is the median of the ratios of neighbouring
+  repeats. Minor page faults per timed update (getrusage) are recorded too: they show what
+  the allocator costs.
 - GFLOP/update: matmul work counted from the layer shapes (below), nothing else (LayerNorm,
   ReLU, copies, Adam are not counted). GFLOP/s = GFLOP/update x updates/s, and its fraction of
   the peak matmul rate measured in the same run: the best of several `--gemm-n` square GEMMs
@@ -97,7 +99,9 @@ bench.json
            "gflops", "peak_fraction", "peak_fraction_fp32",
            "memory": {"peak_mib", "static_mib", "dynamic_mib", "method"},
            "baseline": null | {"updates_per_s": {...}, "memory": {...}, "agreement": {"losses", "max_rel_diff"}},
-           "speedup", "fp32": null | {"updates_per_s": {...}, "speedup", "variant_over_fp32"}, "drift": null | {"updates", "max_rel", "median_rel", "mean_loss_rel", "ok"},
+           "speedup", "fp32": null | {"updates_per_s": {...}, "speedup", "variant_over_fp32"},
+           "pair": null | {"algo", "updates_per_s": {...}, "time_ratio", "time_ratio_min", "time_ratio_max"},
+           "drift": null | {"updates", "max_rel", "median_rel", "mean_loss_rel", "ok"},
            "profile" (with --profile): {"clock", "ms_per_update", "share": {category: fraction},
                                         "top_ops": [{"op", "ms_per_update", "calls_per_update", "share"}]},
            "row_s"}],

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import gc
 import math
-import statistics
 
 import torch
 
@@ -16,7 +15,7 @@ from framework.bench.flops import update_flop
 from framework.bench.memory import MemoryProbe, memory_record, persistent_bytes
 from framework.bench.profiling import profile_cycle
 from framework.bench.settings import AlgoSpec, BenchSettings, is_variant, parse_algo
-from framework.bench.timing import Timed
+from framework.bench.timing import Timed, paired_ratio
 
 WARMUP_UPDATES = 4  # untimed updates per implementation and row, besides the agreement check
 
@@ -108,18 +107,17 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
     peak_rate = peak["bf16_gflops"] if settings.dtype == "bf16" and peak.get("bf16_gflops") else peak["fp32_gflops"]
     row["peak_fraction"] = row["gflops"] / peak_rate
     row["peak_fraction_fp32"] = row["gflops"] / peak["fp32_gflops"]
+    # Every ratio is the median over neighbouring repeats (timing.paired_ratio).
     if base is not None:
         row["baseline"]["updates_per_s"] = base.summary()
-        row["speedup"] = ups["median"] / base.summary()["median"]
+        row["speedup"] = paired_ratio(batched, base)["median"]
     if fp32 is not None:
-        f = fp32.summary()
-        row["fp32"] = {"updates_per_s": f, "speedup": f["median"] / base.summary()["median"] if base else None,
-                       "variant_over_fp32": ups["median"] / f["median"]}
-    if pair is not None:
-        # Ratios of neighbouring repeats, then their median: robust to the machine's slow drifts.
-        ratios = [p / r for p, r in zip(pair.rates, batched.rates)]
-        row["pair"] = {"algo": settings.pair, "updates_per_s": pair.summary(), "time_ratio": statistics.median(ratios),
-                       "time_ratio_min": min(ratios), "time_ratio_max": max(ratios)}
+        row["fp32"] = {"updates_per_s": fp32.summary(), "speedup": paired_ratio(fp32, base)["median"] if base else None,
+                       "variant_over_fp32": paired_ratio(batched, fp32)["median"]}
+    if pair is not None:  # this row's update time over the pair's = the pair's rate over this row's
+        ratio = paired_ratio(pair, batched)
+        row["pair"] = {"algo": settings.pair, "updates_per_s": pair.summary(), "time_ratio": ratio["median"],
+                       "time_ratio_min": ratio["min"], "time_ratio_max": ratio["max"]}
     if settings.profile:
         row["profile"] = profile_cycle(batched)
         if base is not None:

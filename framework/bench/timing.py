@@ -72,3 +72,11 @@ class Timed:
         return {"median": statistics.median(r), "min": min(r), "max": max(r), "repeats": r,
                 "updates_per_repeat": self.per_repeat,
                 "page_faults_per_update": self.faults / max(1, self.timed_updates)}
+
+
+def paired_ratio(numerator: Timed, denominator: Timed) -> dict:
+    """Rate ratio of two implementations whose repeats alternated: the median (and range) of
+    the ratios of neighbouring repeats, which the machine's slow drifts in speed cancel out of."""
+    ratios = [a / b for a, b in zip(numerator.rates, denominator.rates)]
+    return {"median": statistics.median(ratios), "min": min(ratios), "max": max(ratios)}
+
