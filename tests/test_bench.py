@@ -1,6 +1,7 @@
 """The benchmark harness on one tiny shape (no timing assertions): its json, its FLOP count, and
 the baseline's agreement check."""
 import json
+import statistics
 
 import pytest
 import torch
@@ -116,7 +117,8 @@ def test_a_bf16_compile_variant_row_also_times_fp32_and_checks_drift():
     assert row["compile_s"] > 0  # the first cycle compiled
     fp32 = row["fp32"]  # our fp32 eager agent, timed in the same repeats
     assert fp32["updates_per_s"]["median"] > 0
-    assert fp32["variant_over_fp32"] == pytest.approx(row["updates_per_s"]["median"] / fp32["updates_per_s"]["median"])
+    neighbours = [a / b for a, b in zip(row["updates_per_s"]["repeats"], fp32["updates_per_s"]["repeats"])]
+    assert fp32["variant_over_fp32"] == pytest.approx(statistics.median(neighbours))  # paired repeats
     assert row["baseline"]["agreement"]["max_rel_diff"] <= 1e-4  # checked in fp32 against the fp32 agent
     drift = row["drift"]
     assert drift["updates"] == 6 and 0 < drift["max_rel"] < 0.05  # bf16 rounding: not zero, but small
