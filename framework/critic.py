@@ -56,7 +56,6 @@ class Critic(nn.Module):
                               "(empty, full); use per_dimension, torso_heads or auto")
         self.backbone, self.ensemble, self.n_dims, self.bins = backbone, ensemble, n_dims, bins
         self.register_buffer("mask", mask.clone())
-        member_masks = mask.repeat(ensemble, 1)  # row k*N + i is M[i]: (member k, dimension i) reads a_{C_i}
         if backbone == "shared":
             # Columns of the action vector every dimension conditions on (the common row of M).
             self.register_buffer("context_columns", mask[0].nonzero().flatten())
@@ -64,6 +63,7 @@ class Critic(nn.Module):
                                    hidden, layers, layer_norm)
         elif backbone == "per_dimension":
             if fixed:  # shared input [s, a], member (k, i) masked to [s, a_{C_i}]
+                member_masks = mask.repeat(ensemble, 1)  # row k*N + i is M[i]
                 reads = torch.cat([torch.ones(ensemble * n_dims, obs_dim, dtype=torch.bool), member_masks], 1)
                 first = EnsembleInputLinear(ensemble * n_dims, hidden, shared_features=obs_dim + n_dims,
                                             shared_mask=reads)
@@ -104,7 +104,7 @@ class Critic(nn.Module):
             q = (self.net(shared=torch.cat([obs, action_values], dim=-1)) if context is None
                  else self.net(shared=obs, member=context))
             return q.view(K, N, B, self.bins).transpose(1, 2).float()
-        # torso_heads: head i's hidden units = f(state part from the torso, context part from c_i).
+        # torso_heads: head i's pre-activations = its state part (the torso's output) + the part from c_i.
         if context is None:
             context_part = self.head_context(shared=action_values)  # [K, B, N*head_hidden]
         else:
