@@ -4,6 +4,7 @@ implementation and the machine's peak matmul rate.
     python -m framework.bench                       # the full table (4 shapes x 5 configs), writes bench.json
     python -m framework.bench --quick               # small shapes, few repeats (about a minute)
     python -m framework.bench --algos decqn "dac_ac[torso_heads]" --shapes humanoid_stand dog_trot
+    python -m framework.bench --algos "dac_ac[torso_heads]" --pair decqn   # update time over DecQN_N's
     python -m framework.bench --shapes tiny=5x2 --ensemble 2 --batch 16 --hidden 8 --no-overhead
     python -m framework.bench --dtype bf16 --compile --drift-updates 200
 
@@ -45,8 +46,10 @@ What a row measures
 Counting rule (matmul FLOP per update)
 --------------------------------------
 Every `EnsembleLinear` with weight [M, in, out] applied to B rows costs 2*M*B*in*out, every
-`nn.Linear(in, out)` 2*B*in*out; C is the sum over the critic's layers (its torso and heads
-for torso_heads), A over the actor's, both at the batch size B. Per update:
+`nn.Linear(in, out)` 2*B*in*out (an `EnsembleInputLinear` its whole input, masked features
+included, an `EnsembleBlockHeads` its whole block-diagonal weight: what the GEMMs multiply);
+C is the sum over the critic's layers (its torso, context layer and heads for torso_heads), A
+over the actor's, both at the batch size B. Per update:
 - critic loss: 3C (forward, gradient w.r.t. inputs, gradient w.r.t. weights);
 - target critic on the next observations: C, plus (1 + best_response_rounds) C more for the
   greedy rule when the critic conditions on actions (the best-response passes), plus A for an
