@@ -36,7 +36,7 @@ def rows_all_equal(mask: torch.Tensor) -> bool:
 
 class Critic(nn.Module):
     def __init__(self, obs_dim: int, n_dims: int, bins: int, conditioning, *, ensemble: int, hidden: int,
-                 layers: int, layer_norm: bool, backbone: str = "auto", head_hidden: int = 8):
+                 layers: int, layer_norm: bool, backbone: str = "auto", head_hidden: int = 16):
         """`conditioning`: a boolean mask [N, N], or a learned context module (with `context_dim`
         and `mask`, the C_i it may read) from the strategy."""
         super().__init__()
