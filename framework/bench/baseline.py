@@ -4,7 +4,8 @@ The same losses as `framework.template.Agent.update`, written the obvious way:
 - the critic is a Python list of `nn.Sequential` MLPs (`nn.Linear`, `nn.LayerNorm`, `nn.ReLU`):
   one per ensemble member for the `shared` backbone, one per (member, dimension) for
   `per_dimension`, and for `torso_heads` one torso per member plus, per (member, dimension),
-  a context `nn.Linear` and an output `nn.Linear`; Q[K, B, N, bins] is built by looping over members and dimensions and stacking;
+  a context `nn.Linear` and an output `nn.Linear`; Q[K, B, N, bins] is built by looping over
+  members and dimensions and stacking;
 - plain `torch.optim.Adam` over all those parameters, `clip_grad_norm_`, and a Python loop over
   parameter pairs for the Polyak update;
 - the actor is the same plain MLP (`FactorisedActor`) as the batched agent's: only the critic

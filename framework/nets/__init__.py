@@ -1,4 +1,5 @@
-from framework.nets.ensemble import EnsembleBlockHeads, EnsembleInputLinear, EnsembleLayerNorm, EnsembleLinear, EnsembleMLP, frozen
+from framework.nets.ensemble import (EnsembleBlockHeads, EnsembleInputLinear, EnsembleLayerNorm, EnsembleLinear,
+                                    EnsembleMLP, frozen)
 from framework.nets.optim import adam
 from framework.nets.precision import PRECISIONS, autocast, compile_modules
 
