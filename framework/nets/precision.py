@@ -12,6 +12,8 @@ that the losses stay within 1% of fp32 eager on the same data.
 """
 from __future__ import annotations
 
+import warnings
+
 import torch
 from torch import nn
 
@@ -25,6 +27,9 @@ def autocast(device: torch.device, precision: str):
 
 def compile_modules(*modules: nn.Module | None) -> None:
     """Compile each module's forward in place (its parameters and state_dict keys unchanged)."""
+    # Inductor's own lowering of diag_embed (torso_heads' block-diagonal heads) calls a torch
+    # helper that torch itself deprecates; the warning is about torch's code, not ours.
+    warnings.filterwarnings("ignore", message=r"`torch\._prims_common\.check` is deprecated", category=FutureWarning)
     for module in modules:
         if module is not None:
             module.compile()
