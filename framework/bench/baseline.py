@@ -63,8 +63,9 @@ def heads_from_member(critic, member: int) -> tuple[nn.ModuleList, nn.ModuleList
     h, heads = critic.head_hidden, critic.heads
     contexts, outs = nn.ModuleList(), nn.ModuleList()
     with torch.no_grad():
+        context_rows = critic.head_context.member_rows(member)  # [N, N*h], the mask applied
         for i in range(critic.n_dims):
-            rows = critic.head_context.member_rows(member)[:, i * h:(i + 1) * h]  # [N, h], the mask applied
+            rows = context_rows[:, i * h:(i + 1) * h]  # head i's columns
             context = nn.Linear(*rows.shape, bias=False, device=rows.device, dtype=rows.dtype)
             context.weight.copy_(rows.T)
             out = nn.Linear(h, heads.out_features, device=rows.device, dtype=rows.dtype)

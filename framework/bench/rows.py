@@ -20,6 +20,12 @@ from framework.bench.timing import Timed, paired_ratio
 WARMUP_UPDATES = 4  # untimed updates per implementation and row, besides the agreement check
 
 
+def actor_cycle(agent) -> int:
+    """Updates per actor cycle: `actor_freq` with an actor (critic every update, actor on the
+    last), else 1. A timed repeat is a whole number of them."""
+    return int(agent.cfg.actor_freq) if agent.actor is not None else 1
+
+
 def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.device, peak: dict) -> dict:
     name, obs_dim, n_dims = shape
     from framework.config import validate
@@ -34,7 +40,7 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
                               settings.bins, device, settings.seed) if variant else agent)
     batches = make_batches(settings.n_batches, settings.batch, obs_dim, n_dims, settings.bins,
                            cfg.gamma ** cfg.n_step, device, settings.seed + 1)
-    cycle = int(cfg.actor_freq) if agent.actor is not None else 1
+    cycle = actor_cycle(agent)
     # The --pair algorithm on the same shape, options and batches, timed alternately with this row.
     pair_agent = None
     if settings.pair and settings.pair != spec.name:
@@ -78,12 +84,12 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
     base = Timed(baseline.update, batches, device, cycle) if baseline is not None else None
     pair = None
     if pair_agent is not None:
-        pair = Timed(pair_agent.update, batches, device, int(pair_agent.cfg.actor_freq) if pair_agent.actor else 1)
+        pair = Timed(pair_agent.update, batches, device, actor_cycle(pair_agent))
         if settings.compile:
             pair.run(pair.cycle)
     timings = [t for t in (batched, fp32, base, pair) if t is not None]
     for timed in timings:
-        timed.run(cycle * max(1, math.ceil(WARMUP_UPDATES / cycle)))
+        timed.run(timed.cycle * max(1, math.ceil(WARMUP_UPDATES / timed.cycle)))
         timed.warm(settings.min_time)
     for _ in range(settings.repeats):
         for timed in timings:

@@ -79,4 +79,3 @@ def paired_ratio(numerator: Timed, denominator: Timed) -> dict:
     the ratios of neighbouring repeats, which the machine's slow drifts in speed cancel out of."""
     ratios = [a / b for a, b in zip(numerator.rates, denominator.rates)]
     return {"median": statistics.median(ratios), "min": min(ratios), "max": max(ratios)}
-
