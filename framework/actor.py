@@ -30,7 +30,10 @@ class FactorisedActor(nn.Module):
         By the inverse CDF, one uniform per dimension against the cumulative unnormalised
         probabilities: 4-6x faster than torch.multinomial over B*N rows of `bins` choices, and
         this runs in every DAC-AC / DAC-DDPG update (the others' next actions, the labels)."""
-        logits = self(obs)
+        return self.sample_from_logits(self(obs))
+
+    def sample_from_logits(self, logits: torch.Tensor) -> torch.Tensor:
+        """`sample` from logits [B, N, bins] the actor has already computed."""
         cumulative = (logits - logits.amax(-1, keepdim=True)).exp().cumsum(-1)  # [B, N, bins]
         threshold = torch.rand_like(cumulative[..., -1:]) * cumulative[..., -1:]
         return (cumulative < threshold).sum(-1).clamp_max(self.bins - 1)

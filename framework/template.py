@@ -11,6 +11,7 @@ import copy
 import numpy as np
 import torch
 import torch.nn.functional as F
+from torch.profiler import record_function
 
 from framework import rules  # noqa: F401  (registers rules and losses)
 from framework.actor import FactorisedActor
@@ -93,7 +94,8 @@ class Agent:
         # Targets: y_i = R^(n) + gamma^n * max_{a_i} Qbar_i(s_n, a'_{C_i})[a_i], Qbar the
         # ensemble-mean target critic and a' the next actions the rule picks at s_n.
         # `discount` already holds gamma^m (m <= n) or 0 at a termination.
-        with torch.no_grad(), self.autocast():
+        # (record_function names the phases for `python -m framework.bench --profile`.)
+        with record_function("targets"), torch.no_grad(), self.autocast():
             q_next = self.critic_target(next_obs, self.rule.next_action_values(next_obs)).mean(0)
             next_values = q_next.max(-1).values  # [B, N]
             if self.loss_mode == "joint":  # DecQN eq. 1-2: Q(s, a) = mean_i U_i(s, a_i)
@@ -104,7 +106,7 @@ class Agent:
 
         # Critic: Huber on the TD error, of the mean over dimensions (joint) or of each dimension.
         action_values = self.action_values(action)
-        with self.autocast():
+        with record_function("critic_loss"), self.autocast():
             q = self.critic(obs, action_values if self.critic.needs_actions else None)  # [K, B, N, bins]
             q_taken = q.gather(-1, action.expand(K, -1, -1).unsqueeze(-1)).squeeze(-1)  # [K, B, N]
             if self.loss_mode == "joint":
@@ -115,24 +117,26 @@ class Agent:
             extra = [term(ctx) for term in self.extra_losses]
             critic_loss = td_loss + sum(extra) if extra else td_loss
 
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        if self.cfg.critic.grad_clip:
-            torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.cfg.critic.grad_clip)
-        self.critic_opt.step()
+        with record_function("critic_step"):
+            self.critic_opt.zero_grad(set_to_none=True)
+            critic_loss.backward()
+            if self.cfg.critic.grad_clip:
+                torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.cfg.critic.grad_clip)
+            self.critic_opt.step()
 
         # Actor: every `actor_freq` critic updates, with the loss its rule defines.
         actor_loss = None
         self.updates += 1
         if self.actor is not None and self.updates % self.cfg.actor_freq == 0:
-            with self.autocast():
-                actor_loss = self.rule.actor_loss(obs)
-            self.actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            self.actor_opt.step()
+            with record_function("actor"):
+                with self.autocast():
+                    actor_loss = self.rule.actor_loss(obs)
+                self.actor_opt.zero_grad(set_to_none=True)
+                actor_loss.backward()
+                self.actor_opt.step()
 
         # Polyak averaging of the target critic: theta' <- (1 - tau) theta' + tau theta.
-        with torch.no_grad():
+        with record_function("polyak"), torch.no_grad():
             torch._foreach_lerp_(*self._polyak_pairs, self.cfg.critic.tau)
 
         values = {"critic_loss": critic_loss, "td_loss": td_loss, "q_mean": q_taken.mean()}

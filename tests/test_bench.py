@@ -133,3 +133,25 @@ def test_pair_times_the_reference_beside_every_other_row():
     assert pair["algo"] == "decqn" and len(pair["updates_per_s"]["repeats"]) == 2
     assert 0 < pair["time_ratio_min"] <= pair["time_ratio"] <= pair["time_ratio_max"]
     assert "x pair" in format_table(doc)
+
+
+def test_profile_splits_the_update_into_the_templates_phases():
+    doc = run_benchmark(quick_settings(**TINY, algos=["decqn", "dac_ac[torso_heads]"], profile=True))
+    decqn, dac = doc["rows"]
+    assert list(decqn["profile"]["phases_ms"]) == ["targets", "critic_loss", "critic_step", "polyak", "other"]
+    # DAC-AC's cycle (actor_freq=2 updates) holds one actor update: half an actor phase per update.
+    assert list(dac["profile"]["phases_ms"]) == ["targets", "critic_loss", "critic_step", "actor", "polyak", "other"]
+    for row in (decqn, dac):
+        pr = row["profile"]
+        assert all(v >= 0 for v in pr["phases_ms"].values())
+        assert sum(pr["phases_ms"].values()) == pytest.approx(pr["wall_ms_per_update"], rel=1e-6)
+        assert pr["phases_ms"]["critic_step"] > 0 and pr["phases_ms"]["targets"] > 0
+    assert dac["baseline"]["profile"]["phases_ms"] == {}  # the straightforward update has no phase names
+    assert "phases (ms of a" in format_table(doc)
+
+
+@pytest.mark.parametrize("spec, message", [("decqn,dac_ac", "unknown algo preset 'decqn,dac_ac'"),
+                                           ("dac_ac[torso_heads", "bad algo spec")])
+def test_a_bad_algo_spec_is_refused_by_name(spec, message):
+    with pytest.raises(ValueError, match=message):
+        parse_algo(spec)

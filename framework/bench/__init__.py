@@ -77,9 +77,11 @@ Options that change the arithmetic
   instead of returning it to the OS after every update) before anything runs, or glibc's default.
   `--thp` also sets THP_MEM_ALLOC_ENABLE=1 (torch's huge-page allocations; the bench re-executes
   itself so that torch starts with it).
-- `--profile`: one actor cycle per row under torch.profiler; self time by op category (matmul,
-  elementwise incl. LayerNorm and the single-tensor Adam arithmetic, copy/layout, foreach
-  multi-tensor kernels, other) and the top ops.
+- `--profile`: four actor cycles per row (one of the baseline's) under torch.profiler; the wall time of each phase of the
+  update (targets, critic_loss, critic_step, actor, polyak: the template's `record_function`
+  names; "other" the rest), self time by op category (matmul, elementwise incl. LayerNorm and
+  the single-tensor Adam arithmetic, copy/layout, foreach multi-tensor kernels, other) and the
+  top ops.
 
 Loop overhead (`--overhead`, on by default, off with --quick)
 --------------------------------------------------------------
@@ -105,7 +107,8 @@ bench.json
            "speedup", "fp32": null | {"updates_per_s": {...}, "speedup", "variant_over_fp32"},
            "pair": null | {"algo", "updates_per_s": {...}, "time_ratio", "time_ratio_min", "time_ratio_max"},
            "drift": null | {"updates", "max_rel", "median_rel", "mean_loss_rel", "ok"},
-           "profile" (with --profile): {"clock", "ms_per_update", "share": {category: fraction},
+           "profile" (with --profile): {"clock", "ms_per_update", "wall_ms_per_update",
+                                        "phases_ms": {phase: ms per update}, "share": {category: fraction},
                                         "top_ops": [{"op", "ms_per_update", "calls_per_update", "share"}]},
            "row_s"}],
  "overhead": [{"task", "algo", "steps", "updates", "total_updates", "wall_s", "update_s", "env_s", "act_s",

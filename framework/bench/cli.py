@@ -50,7 +50,7 @@ def parse_args(argv=None) -> tuple[BenchSettings, str]:
     p.add_argument("--gemm-n", type=int, help="size of the peak-rate GEMM (default 2048; --quick 1024)")
     p.add_argument("--drift-updates", type=int, help="with bf16/compile: compare losses to fp32 over N updates")
     p.add_argument("--profile", action=argparse.BooleanOptionalAction,
-                   help="profile one actor cycle per row (time per op category, top ops)")
+                   help="profile four actor cycles per row (each phase of the update, time per op category, top ops)")
     p.add_argument("--seed", type=int, help="weights and batches (default 0)")
     p.add_argument("--quick", action="store_true", help="small shapes, few repeats, no overhead runs")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")

@@ -76,6 +76,9 @@ def format_table(doc: dict) -> str:
             pr = r["profile"]
             notes.append("profile: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in pr["share"].items())
                          + f"; top {pr['top_ops'][0]['op']} {100 * pr['top_ops'][0]['share']:.0f}%")
+            if pr["phases_ms"]:
+                notes.append(f"phases (ms of a {pr['wall_ms_per_update']:.1f} ms profiled update): "
+                             + ", ".join(f"{k} {v:.1f}" for k, v in pr["phases_ms"].items()))
         if b.get("profile"):
             pr = b["profile"]
             notes.append("baseline profile: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in pr["share"].items()))

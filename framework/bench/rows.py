@@ -125,7 +125,7 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
         row["pair"] = {"algo": settings.pair, "updates_per_s": pair.summary(), "time_ratio": ratio["median"],
                        "time_ratio_min": ratio["min"], "time_ratio_max": ratio["max"]}
     if settings.profile:
-        row["profile"] = profile_cycle(batched)
+        row["profile"] = profile_cycle(batched, cycles=4)  # phases steadier than over one cycle
         if base is not None:
             row["baseline"]["profile"] = profile_cycle(base)
     del agent, fp32_agent, baseline, batched, fp32, base, pair, pair_agent, timings

@@ -19,16 +19,16 @@ class ImitationRule(ActorRule):
         super().__init__(cfg, agent)
         self.tau = float(cfg.actor.imitation_tau)
 
-    def labels(self, obs: torch.Tensor) -> torch.Tensor:
-        """[B, N] greedy bins (or [B, N, bins] soft labels) under the others' sampled actions."""
+    def labels(self, obs: torch.Tensor, logits: torch.Tensor) -> torch.Tensor:
+        """[B, N] greedy bins (or [B, N, bins] soft labels) under the others' actions sampled from
+        the actor's `logits` at `obs`."""
         with torch.no_grad():
-            sampled = self.agent.actor.sample(obs)
+            sampled = self.agent.actor.sample_from_logits(logits.detach())
             context = self.agent.action_values(sampled) if self.agent.critic.needs_actions else None
             q_mean = self.agent.critic(obs, context).mean(0)  # [B, N, bins]
             return q_mean.argmax(-1) if self.tau == 0 else (q_mean / self.tau).softmax(-1)
 
     def actor_loss(self, obs: torch.Tensor) -> torch.Tensor:
-        labels = self.labels(obs)
-        logits = self.agent.actor(obs).flatten(0, 1)  # [B*N, bins]
-        target = labels.flatten(0, 1)
-        return F.cross_entropy(logits, target)
+        logits = self.agent.actor(obs)  # one actor pass: the others' sampled actions and the loss
+        labels = self.labels(obs, logits)
+        return F.cross_entropy(logits.flatten(0, 1), labels.flatten(0, 1))  # over [B*N, bins]

@@ -49,7 +49,7 @@ def test_imitation_labels_are_per_dimension_argmax_of_ensemble_mean_given_sample
     agent = agent_for()
     pin_actor(agent, [0, 2])  # a = (-1, +1)
     obs = torch.zeros(4, 1)
-    labels = agent.rule.labels(obs)
+    labels = agent.rule.labels(obs, agent.actor(obs))
     # dim 0 sees a_1 = +1: mean over members [0, 5, 1] -> 1; dim 1 sees a_0 = -1: mean of
     # -table1 = [2, 0, -1] -> 0.
     assert labels.tolist() == [[1, 0]] * 4
@@ -62,7 +62,7 @@ def test_imitation_labels_are_per_dimension_argmax_of_ensemble_mean_given_sample
 def test_soft_imitation_labels():
     agent = agent_for("actor.imitation_tau=2.0")
     pin_actor(agent, [0, 2])
-    soft = agent.rule.labels(torch.zeros(1, 1))
+    soft = agent.rule.labels(torch.zeros(1, 1), agent.actor(torch.zeros(1, 1)))
     assert torch.allclose(soft[0, 0], torch.tensor([0.0, 5.0, 1.0]).div(2).softmax(-1))
 
 
