@@ -70,7 +70,9 @@ Options that change the arithmetic
   speed-up), so fp32 numbers are always reported; the row's own speed-up is the variant over
   the fp32 eager baseline. `compile_s` is the first actor cycle (compilation included).
 - `--drift-updates N` (with bf16 or compile): the variant and an fp32 eager agent start from the
-  same weights and run N updates on the same batches with the same random draws; the row records
+  same weights and run N updates on the same batches with the same random draws, a fresh batch
+  per update as replay gives (a few batches repeated would be memorised: the critic loss then
+  falls towards zero and its relative difference means nothing); the row records
   the largest relative difference, over the updates, of the total critic loss and of the actor
   loss (`drift.max_rel`; `ok` when under 1%), and of their means over the N updates.
 - `--allocator tuned|default`: `framework.allocator.tune_allocator()` (glibc keeps freed memory

@@ -27,18 +27,22 @@ def _losses_drift(ref: list[dict], var: list[dict]) -> dict:
 
 
 def loss_drift(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.device, n_updates: int) -> dict:
-    """fp32 eager vs this run's precision/compile variant: same weights, batches and random draws."""
+    """fp32 eager vs this run's precision/compile variant: same weights, batches and random draws.
+    Every update gets a fresh batch, as from replay: on a few repeated batches the critic loss
+    collapses towards zero (memorised), and the relative difference of that residual grows
+    without saying anything about the arithmetic (per_dimension, 200 updates: quadruped 0.90% on
+    4 repeated batches against 0.06% on fresh ones, dog 1.28% against 0.03%)."""
     name, obs_dim, n_dims = shape
     logs = []
     for fp32_eager in (True, False):
         cfg = compose_cfg(row_overrides(settings, spec, device, fp32_eager=fp32_eager))
-        batches = make_batches(settings.n_batches, settings.batch, obs_dim, n_dims, settings.bins,
-                               cfg.gamma ** cfg.n_step, device, settings.seed + 1)
         agent = build_agent(cfg, obs_dim, n_dims, settings.bins, device, settings.seed)
         log = []
         for u in range(n_updates):
+            (batch,) = make_batches(1, settings.batch, obs_dim, n_dims, settings.bins, cfg.gamma ** cfg.n_step,
+                                    device, settings.seed + 1 + u)
             torch.manual_seed(settings.seed + 1000 + u)
-            log.append(agent.update(batches[u % len(batches)]))
+            log.append(agent.update(batch))
         logs.append(log)
         del agent
     return _losses_drift(*logs)

@@ -38,7 +38,7 @@ critic:
   hidden: 256
   layers: 3
   layer_norm: true
-  backbone: auto       # auto | shared | per_dimension
+  backbone: auto       # auto | shared | per_dimension | torso_heads (see framework/critic.py)
   lr: 1.0e-4
   tau: 1.0e-3          # Polyak target update rate
   grad_clip: 40.0      # global gradient-norm clip; null disables
