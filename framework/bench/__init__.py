@@ -79,9 +79,9 @@ Options that change the arithmetic
   instead of returning it to the OS after every update) before anything runs, or glibc's default.
   `--thp` also sets THP_MEM_ALLOC_ENABLE=1 (torch's huge-page allocations; the bench re-executes
   itself so that torch starts with it).
-- `--profile`: four actor cycles per row (one of the baseline's) under torch.profiler; the wall time of each phase of the
-  update (targets, critic_loss, critic_step, actor, polyak: the template's `record_function`
-  names; "other" the rest), self time by op category (matmul, elementwise incl. LayerNorm and
+- `--profile`: four actor cycles per row (one of the baseline's) under torch.profiler; the wall
+  time of each phase of the update (targets, critic_loss, critic_step, actor, polyak: the
+  template's `record_function` names; "other" the rest), self time by op category (matmul, elementwise incl. LayerNorm and
   the single-tensor Adam arithmetic, copy/layout, foreach multi-tensor kernels, other) and the
   top ops.
 

@@ -1,5 +1,5 @@
-"""`--profile`: one actor cycle under torch.profiler: the wall time of each phase of the update,
-self time by op category and the top ops."""
+"""`--profile`: a row's actor cycles under torch.profiler: the wall time of each phase of the
+update, self time by op category and the top ops."""
 from __future__ import annotations
 
 from framework.bench.timing import Timed
@@ -27,8 +27,8 @@ def _op_category(name: str) -> str:
 
 
 def profile_cycle(timed: Timed, cycles: int = 1, top: int = 12) -> dict:
-    """`cycles` actor cycles under torch.profiler, per update: each phase's wall time on the host clock
-    (on CUDA that is launch time, not device time), "other" the rest of the update (batch
+    """`cycles` actor cycles under torch.profiler, per update: each phase's wall time on the host
+    clock (on CUDA that is launch time, not device time), "other" the rest of the update (batch
     transfer, action lookup, diagnostics); self time per op category and the top ops."""
     from torch.profiler import ProfilerActivity, profile
 
