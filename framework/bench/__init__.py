@@ -81,9 +81,9 @@ Options that change the arithmetic
   itself so that torch starts with it).
 - `--profile`: four actor cycles per row (one of the baseline's) under torch.profiler; the wall
   time of each phase of the update (targets, critic_loss, critic_step, actor, polyak: the
-  template's `record_function` names; "other" the rest), self time by op category (matmul, elementwise incl. LayerNorm and
-  the single-tensor Adam arithmetic, copy/layout, foreach multi-tensor kernels, other) and the
-  top ops.
+  template's `record_function` names; "other" the rest), self time by op category (matmul,
+  elementwise incl. LayerNorm and the single-tensor Adam arithmetic, copy/layout, foreach
+  multi-tensor kernels, other) and the top ops.
 
 Loop overhead (`--overhead`, on by default, off with --quick)
 --------------------------------------------------------------
