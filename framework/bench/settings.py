@@ -64,11 +64,11 @@ class AlgoSpec:
 
 def parse_algo(text: str) -> AlgoSpec:
     """`preset` or `preset[backbone]` or `preset[key=value,...]` (a bare word is a backbone)."""
-    from framework.cli import CONF_DIR
+    from framework.cli import group_options
 
     text = text.strip()
     preset, _, rest = text.partition("[")
-    presets = sorted(p.stem for p in (CONF_DIR / "algo").glob("*.yaml"))
+    presets = group_options("algo")
     if preset not in presets:
         raise ValueError(f"unknown algo preset {preset!r} in {text!r}; known: {', '.join(presets)} "
                          "(--algos takes one spec per word: --algos decqn 'dac_ac[torso_heads]')")
