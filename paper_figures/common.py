@@ -1,0 +1,305 @@
+"""What every figure script shares: the command line, the run sets at smoke and paper scale,
+launching the runs a figure is missing (skip finished, resume unfinished), tidy curve frames,
+one colour per algorithm, the seaborn panel grid, and writing PNG + PDF + CSV into --out.
+
+Only `framework.api` (and `framework.errors.ConfigError`) is used from the framework.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from framework.errors import ConfigError
+
+try:
+    from framework import api
+except ImportError:  # until framework/api.py lands: the same contract, on the loop's current entry points
+    from paper_figures import api_standin as api
+
+ROOT = Path(__file__).resolve().parent
+DEFAULT_OUT = ROOT / "out"
+
+# The paper's six online algorithms, in its legend order: preset name -> label. Colours are fixed
+# by this order, so an algorithm has the same colour in every figure.
+ALGORITHMS = {"td3": "TD3", "sac": "SAC", "decqn": "DecQN_N", "revalued": "REValueD", "dac_ac": "DAC-AC",
+              "dac_ddpg": "DAC-DDPG"}
+SCALES = ("smoke", "paper")
+
+# Budgets per scale, shared by every online figure, so fig2, fig5 and aggregate reuse one set of runs.
+# Smoke: small networks (K=2, 64 units) and 10k steps, a few minutes per task on one core. Paper: the
+# config defaults are the paper's Table 4 (K=10, 3x256, batch 256, ...); 1M steps, evaluation every 10k
+# steps over 10 episodes, 5 seeds.
+BUDGETS = {
+    "smoke": ["total_steps=10000", "warmup_steps=1000", "eval_every=2000", "eval_episodes=2",
+              "critic.ensemble=2", "critic.hidden=64", "actor.hidden=64", "batch_size=64",
+              "replay_capacity=10000", "threads=1", "progress=false"],
+    "paper": ["total_steps=1000000", "eval_every=10000", "eval_episodes=10", "progress=false"],
+}
+SEEDS = {"smoke": 2, "paper": 5}
+# Keys a finished or unfinished run may differ in from the job asking for it.
+RUN_MAY_DIFFER = ("total_steps", "progress", "device", "out_dir", "resume", "threads")
+
+
+class FigureError(Exception):
+    """Bad input to a figure script (a --runs directory, an option): one line, exit code 2."""
+
+
+def task_label(task: str) -> str:
+    """cheetah_run -> Cheetah-Run (the paper's panel titles); gym ids stay as they are."""
+    return "-".join(part.capitalize() for part in task.split("_")) if "_" in task else task
+
+
+def algorithm_palette() -> dict[str, tuple]:
+    import seaborn as sns
+
+    return dict(zip(ALGORITHMS.values(), sns.color_palette("colorblind", len(ALGORITHMS))))
+
+
+def sequential_palette(levels) -> dict:
+    """Colours for an ordered ablation variable (|C_i|, actor frequency): light to dark."""
+    import seaborn as sns
+
+    levels = list(levels)
+    return dict(zip(levels, sns.color_palette("viridis_r" if len(levels) > 1 else "dark:#1f77b4",
+                                              max(len(levels), 1))))
+
+
+# -- the command line ---------------------------------------------------------------------------
+def parser(description: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--scale", choices=SCALES, default="smoke",
+                   help="smoke: a few cheap tasks at tiny budgets (minutes on a laptop); paper: the paper's tasks, "
+                        "budgets and seeds")
+    p.add_argument("--runs", type=Path, default=None,
+                   help="plot the run directories under DIR (a multirun, study or copied folder) and launch nothing")
+    p.add_argument("--run-root", type=Path, default=None,
+                   help="where launched runs go (default: <out>/runs/<run set>_<scale>); finished runs there are "
+                        "skipped, unfinished ones resumed")
+    p.add_argument("--tasks", nargs="+", default=None, help="tasks to launch or plot instead of the scale's")
+    p.add_argument("--launcher", default=None,
+                   help="a Hydra launcher for the missing runs (e.g. submitit_slurm, joblib); default: in-process, "
+                        "one after another")
+    p.add_argument("--launcher-arg", action="append", default=[], metavar="KEY=VALUE",
+                   help="an override for the launcher, e.g. hydra.launcher.partition=gpu (repeatable)")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="where the figure files go (default %(default)s)")
+    return p
+
+
+def main_guard(main) -> None:
+    """Run a script's main(argv); bad input is one line on stderr and exit code 2."""
+    try:
+        sys.exit(main(sys.argv[1:]))
+    except (FigureError, ConfigError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+
+
+def check_runs_dir(path: Path) -> None:
+    """A --runs directory must exist and hold at least one run directory (config.yaml + metrics.csv)."""
+    if not path.exists():
+        raise FigureError(f"--runs {path}: no such directory")
+    if not path.is_dir():
+        raise FigureError(f"--runs {path}: not a directory")
+    runs = [m.parent for m in path.rglob("metrics.csv") if (m.parent / "config.yaml").is_file()]
+    if not runs:
+        raise FigureError(f"--runs {path} holds no run directories (a folder with config.yaml and metrics.csv)")
+
+
+# -- launching ----------------------------------------------------------------------------------
+@dataclass
+class Job:
+    run_dir: Path
+    overrides: list[str]
+
+    def describe(self) -> str:
+        return " ".join(o for o in self.overrides if o.split("=", 1)[0] in ("algo", "env", "seed"))
+
+
+def online_jobs(root: Path, scale: str, tasks, algorithms, extra=()) -> list[Job]:
+    """One job per (task, algorithm, seed) at `scale`'s budget, in <root>/<task>/<algorithm>/s<seed>."""
+    return [Job(root / task / algo / f"s{seed}",
+                [f"algo={algo}", f"env={task}", f"seed={seed}", *BUDGETS[scale], *extra])
+            for task in tasks for algo in algorithms for seed in range(SEEDS[scale])]
+
+
+def _flat(cfg) -> dict:
+    from omegaconf import OmegaConf
+
+    out = {}
+
+    def walk(node, prefix):
+        for key, value in node.items():
+            if isinstance(value, dict):
+                walk(value, f"{prefix}{key}.")
+            else:
+                out[f"{prefix}{key}"] = value
+    walk(OmegaConf.to_container(cfg, resolve=False) if not isinstance(cfg, dict) else cfg, "")
+    return out
+
+
+def run_state(run_dir: Path, cfg) -> str:
+    """'missing', 'finished' or 'unfinished' (resumable from its checkpoint) for the run `cfg` asks for.
+
+    A directory made with another config (beyond total_steps and the machine's keys) is refused:
+    plotting it beside the others would mix two experiments. Keys only one side has (added to the
+    framework since the run was made) are not compared.
+    """
+    from omegaconf import OmegaConf
+
+    config, metrics, checkpoint = (run_dir / n for n in ("config.yaml", "metrics.csv", "checkpoint.pt"))
+    if not config.is_file() or not checkpoint.is_file():
+        return "missing"
+    saved, wanted = _flat(OmegaConf.load(config)), _flat(cfg)
+    for key in sorted(set(saved) & set(wanted)):
+        if key not in RUN_MAY_DIFFER and saved[key] != wanted[key]:
+            raise FigureError(f"{run_dir} was made with {key}={saved[key]!r}, this job asks for "
+                              f"{wanted[key]!r}; move it away or pass another --run-root")
+    if not metrics.is_file():
+        return "unfinished"
+    import pandas as pd
+
+    steps = pd.read_csv(metrics)["step"]
+    return "finished" if len(steps) and steps.iloc[-1] >= cfg.total_steps else "unfinished"
+
+
+def ensure_run(run_dir: Path, cfg, label: str = "") -> str:
+    """Skip a finished run, resume an unfinished one, start a missing one. Returns what it did."""
+    state = run_state(run_dir, cfg)
+    print(f"{label}{run_dir}: {state}", file=sys.stderr)
+    if state == "unfinished":
+        api.resume(run_dir, overrides=[f"total_steps={cfg.total_steps}"])
+    elif state == "missing":
+        if run_dir.exists():  # started but killed before its first checkpoint: nothing to resume
+            shutil.rmtree(run_dir)
+        api.run(cfg, out_dir=run_dir)
+    return state
+
+
+def ensure_runs(jobs: list[Job], launcher: str | None = None, launcher_args=()) -> None:
+    """Every job validated first (a bad one stops before any runs), then run where missing."""
+    cfgs = api.compose_all([job.overrides for job in jobs])
+    if launcher:
+        todo = [job for job, cfg in zip(jobs, cfgs) if run_state(job.run_dir, cfg) != "finished"]
+        if todo:
+            launch_with_hydra(todo, launcher, launcher_args)
+        return
+    for i, (job, cfg) in enumerate(zip(jobs, cfgs)):
+        ensure_run(job.run_dir, cfg, label=f"[{i + 1}/{len(jobs)}] {job.describe()}: ")
+
+
+def _hydra_task(cfg) -> None:
+    """The job a Hydra launcher runs (on any machine): the same skip / resume / start as in-process."""
+    from hydra.core.hydra_config import HydraConfig
+
+    ensure_run(Path(HydraConfig.get().runtime.output_dir), cfg)
+
+
+def launch_with_hydra(jobs: list[Job], launcher: str, launcher_args=()) -> None:
+    """Hand `jobs` to the Hydra launcher `launcher` (hydra/launcher=<name>) as one batch.
+
+    Each job's run directory is its Hydra output directory, so the worker resumes or starts it there.
+    """
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.plugins import Plugins
+    from hydra.core.utils import setup_globals
+    from hydra.errors import HydraException
+    from hydra.types import HydraContext, RunMode
+    from hydra._internal.callbacks import Callbacks
+
+    import framework
+
+    conf_dir = Path(framework.__file__).parent / "conf"  # the config tree api.compose reads
+    root = Path(os.path.commonpath([str(j.run_dir.resolve()) for j in jobs])) if len(jobs) > 1 \
+        else jobs[0].run_dir.resolve().parent
+    setup_globals()
+    try:
+        with initialize_config_dir(config_dir=str(conf_dir), version_base=None):
+            hydra = GlobalHydra.instance().hydra
+            cfg = hydra.compose_config("config", overrides=[f"hydra/launcher={launcher}", f"hydra.sweep.dir={root}",
+                                                            "hydra.output_subdir=null", *launcher_args],
+                                       run_mode=RunMode.MULTIRUN)
+            context = HydraContext(config_loader=hydra.config_loader, callbacks=Callbacks(cfg))
+            plugin = Plugins.instance().instantiate_launcher(hydra_context=context, task_function=_hydra_task,
+                                                             config=cfg)
+            batch = [[*job.overrides, f"hydra.sweep.subdir={job.run_dir.resolve().relative_to(root)}"]
+                     for job in jobs]
+            plugin.launch(batch, initial_job_idx=0)
+    except HydraException as e:
+        raise ConfigError(f"--launcher {launcher}: {str(e).strip().splitlines()[0]}") from None
+
+
+# -- loading and plotting -----------------------------------------------------------------------
+def task_of(frame):
+    """The task name of each row: <domain>_<task> for dm_control, the gym id otherwise."""
+    import pandas as pd
+
+    missing = pd.Series(None, index=frame.index, dtype=object)
+    dmc = frame.get("env.domain", missing).astype(str) + "_" + frame.get("env.task", missing).astype(str)
+    return dmc.where(frame["env.suite"] != "gym", frame.get("env.id", missing))
+
+
+def load_curves(paths, algorithms=ALGORITHMS, tasks=None, keys=()):
+    """A tidy frame of the runs under `paths`: one row per (run, evaluation) with columns task,
+    algorithm (its label), seed, env_steps (logged step x action repeat), return, q_mean and the
+    config `keys` asked for. Only runs of `algorithms` and, if given, `tasks` are kept."""
+    frame = api.load_runs([Path(p) for p in paths])
+    frame = frame.assign(task=task_of(frame))
+    keep = frame["algo"].isin(list(algorithms))
+    if tasks is not None:
+        keep &= frame["task"].isin(list(tasks))
+    frame = frame[keep]
+    if frame.empty:
+        wanted = f" on {', '.join(tasks)}" if tasks is not None else ""
+        raise FigureError(f"no runs of {', '.join(algorithms)}{wanted} under {', '.join(map(str, paths))}")
+    repeat = frame["env.action_repeat"] if "env.action_repeat" in frame else 1
+    tidy = frame.assign(algorithm=frame["algo"].map(dict(algorithms)), env_steps=frame["step"] * repeat,
+                        **{"return": frame["eval_return_mean"]})
+    return tidy[["task", "algorithm", *keys, "seed", "env_steps", "return", "q_mean", "run"]].reset_index(drop=True)
+
+
+def order_tasks(found, preferred) -> list[str]:
+    """The tasks found, in the paper's order where it has one, the rest after in name order."""
+    found = set(found)
+    return [t for t in preferred if t in found] + sorted(found - set(preferred))
+
+
+def curve_grid(frame, y: str, hue: str, hue_order, palette, col: str = "task", col_order=None, col_wrap=None,
+               row: str | None = None, row_order=None, style: str | None = None, style_order=None,
+               height: float = 2.6):
+    """One panel per `col` (and `row`) value: the mean over seeds as a line, +-1 std as a band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import seaborn as sns
+
+    sns.set_theme(style="whitegrid", context="paper", font_scale=1.1)
+    grid = sns.relplot(data=frame, kind="line", x="env_steps", y=y, hue=hue, hue_order=hue_order, palette=palette,
+                       style=style, style_order=style_order, col=col, col_order=col_order, col_wrap=col_wrap,
+                       row=row, row_order=row_order, estimator="mean", errorbar="sd",
+                       height=height, aspect=1.25, facet_kws={"sharey": False, "sharex": False},
+                       err_kws={"alpha": 0.2}, linewidth=1.6)
+    grid.set_xlabels("environment steps")
+    for ax in grid.axes.flat:
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
+    sns.move_legend(grid, "lower center", bbox_to_anchor=(0.5, 1.0), ncol=min(len(hue_order) + 2, 8),
+                    title=None, frameon=False)
+    return grid
+
+
+def write_figure(fig, frame, out: Path, name: str) -> list[Path]:
+    """<out>/<name>.png, .pdf and .csv (the frame: exactly the numbers plotted), each written atomically."""
+    from framework.results import atomic_write, atomic_write_text
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"{name}.{ext}" for ext in ("png", "pdf", "csv")]
+    atomic_write(paths[0], lambda f: fig.savefig(f, format="png", dpi=110, bbox_inches="tight"))
+    atomic_write(paths[1], lambda f: fig.savefig(f, format="pdf", bbox_inches="tight"))
+    atomic_write_text(paths[2], frame.to_csv(index=False))
+    for p in paths:
+        print(f"wrote {p}", file=sys.stderr)
+    return paths

@@ -1,0 +1,100 @@
+"""The shared launching and checking of the figure scripts: skip finished runs, resume unfinished
+ones, start missing ones, refuse bad jobs and bad --runs directories before any work."""
+import pandas as pd
+import pytest
+
+from framework.errors import ConfigError
+from paper_figures import common
+from tests.paper_figures.runs import tiny_job
+from tests.test_cli import ROOT, assert_one_line_error
+
+
+def steps(run_dir):
+    return pd.read_csv(run_dir / "metrics.csv")["step"].tolist()
+
+
+def test_missing_runs_start_finished_ones_are_skipped_unfinished_ones_resume(tmp_path, capsys):
+    short = tiny_job(tmp_path, "a", "algo=decqn", "total_steps=125")
+    common.ensure_runs([short])
+    assert steps(short.run_dir) == [125]
+    full = tiny_job(tmp_path, "a", "algo=decqn")  # the same run asked for to 250 steps: resumed, not restarted
+    other = tiny_job(tmp_path, "b", "algo=decqn", "seed=1")
+    capsys.readouterr()
+    common.ensure_runs([full, other])
+    log = capsys.readouterr().err
+    assert f"{full.run_dir}: unfinished" in log and f"{other.run_dir}: missing" in log
+    assert steps(full.run_dir) == [125, 250] and steps(other.run_dir) == [125, 250]
+    before = (full.run_dir / "metrics.csv").read_text()
+    common.ensure_runs([full, other])
+    log = capsys.readouterr().err
+    assert log.count(": finished") == 2 and "run directory" not in log
+    assert (full.run_dir / "metrics.csv").read_text() == before
+
+
+def test_a_run_killed_before_its_first_checkpoint_is_started_again(tmp_path):
+    job = tiny_job(tmp_path, "a", "algo=decqn")
+    job.run_dir.mkdir()
+    (job.run_dir / "config.yaml").write_text("algo: decqn\n")  # what a run writes first
+    common.ensure_runs([job])
+    assert steps(job.run_dir) == [125, 250]
+
+
+def test_a_run_made_with_another_config_is_refused(tmp_path):
+    common.ensure_runs([tiny_job(tmp_path, "a", "algo=decqn", "total_steps=125")])
+    with pytest.raises(common.FigureError, match="critic.hidden=32.*asks for 64"):
+        common.ensure_runs([tiny_job(tmp_path, "a", "algo=decqn", "critic.hidden=64")])
+
+
+def test_every_job_is_checked_before_any_runs(tmp_path):
+    jobs = [tiny_job(tmp_path, "a", "algo=decqn"), tiny_job(tmp_path, "b", "algo=nope")]
+    with pytest.raises(ConfigError, match="nope"):
+        common.ensure_runs(jobs)
+    assert not (tmp_path / "a").exists()
+
+
+def test_a_hydra_launcher_runs_the_missing_jobs_in_their_run_directories(tmp_path):
+    done = tiny_job(tmp_path, "set/a", "algo=decqn")
+    common.ensure_runs([done])
+    before = (done.run_dir / "metrics.csv").read_text()
+    todo = tiny_job(tmp_path, "set/b", "algo=decqn", "seed=1")
+    common.ensure_runs([done, todo], launcher="basic")  # Hydra's in-process launcher: no cluster needed
+    assert steps(todo.run_dir) == [125, 250]
+    assert (done.run_dir / "metrics.csv").read_text() == before
+
+
+def test_an_unknown_launcher_is_one_line(tmp_path):
+    with pytest.raises(ConfigError, match="--launcher nope"):
+        common.ensure_runs([tiny_job(tmp_path, "a", "algo=decqn")], launcher="nope")
+
+
+def test_runs_dir_must_exist_and_hold_runs(tmp_path):
+    with pytest.raises(common.FigureError, match="no such directory"):
+        common.check_runs_dir(tmp_path / "nowhere")
+    (tmp_path / "foreign").mkdir()
+    (tmp_path / "foreign" / "metrics.csv").write_text("step\n1\n")  # no config.yaml: not a run directory
+    with pytest.raises(common.FigureError, match="holds no run directories"):
+        common.check_runs_dir(tmp_path / "foreign")
+
+
+@pytest.mark.parametrize("script", ["fig2_online", "fig5_walker_run"])
+def test_runs_errors_are_one_line_with_exit_code_2(tmp_path, script):
+    result = run_cli_module(f"paper_figures.{script}", "--runs", str(tmp_path / "nowhere"))
+    assert_one_line_error(result, "--runs", "no such directory")
+    (tmp_path / "notes.txt").write_text("not a run")
+    result = run_cli_module(f"paper_figures.{script}", "--runs", str(tmp_path))
+    assert_one_line_error(result, "holds no run directories")
+
+
+def test_task_labels_match_the_papers_panel_titles():
+    assert common.task_label("cheetah_run") == "Cheetah-Run"
+    assert common.task_label("ball_in_cup_catch") == "Ball-In-Cup-Catch"
+    assert common.task_label("Pendulum-v1") == "Pendulum-v1"
+
+
+def run_cli_module(module, *args):
+    import os
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=ROOT,
+                          env={**os.environ, "PYTHONPATH": ROOT}, timeout=120)
