@@ -11,6 +11,7 @@ POSITIVE_INTS = ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_
                  "checkpoint_every", "log_every", "critic.ensemble", "critic.hidden", "critic.layers",
                  "critic.head_hidden", "actor.hidden", "actor.layers", "actor_freq")
 NON_NEGATIVE_INTS = ("warmup_steps", "seed", "k")
+OFFLINE_PRESETS = "bc, dac_ac_bc, dac_ddpg_bc, decqn_cql, decqn_iql"
 
 
 def get(cfg: DictConfig, key: str):
@@ -81,6 +82,56 @@ def _check_action_space(cfg: DictConfig) -> None:
             _check_range(cfg, "sac.target_entropy", -float("inf"), float("inf"))
 
 
+def _check_offline(cfg: DictConfig) -> None:
+    """Offline pieces (a loss term or agent with `offline = True`) need `dataset=`, and `dataset=` needs
+    one; actor-side terms need an actor; the actor-only agent takes actor-side terms alone; the keys
+    of bc, cql and iql are in range."""
+    from framework.continuous import needed_action_space
+    from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
+
+    agent_class = AGENTS.get(cfg.agent)
+    terms = [EXTRA_LOSSES.get(name) for name in cfg.extra_losses]
+    offline = getattr(agent_class, "offline", False) or any(getattr(t, "offline", False) for t in terms)
+    which = f"algo={cfg.algo}"
+    if cfg.dataset is not None and (not isinstance(cfg.dataset, str) or not cfg.dataset):
+        raise ConfigError(f"dataset must be a dataset id or a path, got {cfg.dataset!r}")
+    if cfg.dataset is not None and needed_action_space(agent_class) == "continuous":
+        raise ConfigError(f"dataset= with {which}: TD3 and SAC learn online only; offline presets: {OFFLINE_PRESETS}")
+    if offline and cfg.dataset is None:
+        raise ConfigError(f"{which} learns from a fixed dataset: give dataset=<id or path> "
+                          "(python -m framework.datasets list)")
+    if cfg.dataset is not None and not offline:
+        raise ConfigError(f"dataset= with {which}, an online-only preset; offline presets: {OFFLINE_PRESETS}")
+    actor_only = cfg.agent == "actor_only"
+    has_actor = actor_only or ACTOR_RULES.get(cfg.actor.rule).has_actor
+    for name, term in zip(cfg.extra_losses, terms):
+        if term.adds_to == "actor" and not has_actor:
+            raise ConfigError(f"extra_losses has {name}, which adds to the actor loss; actor.rule={cfg.actor.rule} "
+                              "has no actor (use imitation, gumbel or iql, or agent=actor_only)")
+        if actor_only and term.adds_to != "actor":
+            raise ConfigError(f"agent=actor_only has no critic: extra_losses takes actor-side terms only (e.g. bc), "
+                              f"got {name}")
+    if actor_only and (cfg.actor.rule != "none" or not terms):
+        raise ConfigError("agent=actor_only trains its actor by its loss terms alone: actor.rule=none and "
+                          "extra_losses with at least one actor-side term (e.g. [bc])")
+    if cfg.actor.rule == "iql" and not {"iql", "bc"} <= set(cfg.extra_losses):
+        raise ConfigError(f"actor.rule=iql needs extra_losses with iql (its V(s)) and bc (its policy), "
+                          f"got {list(cfg.extra_losses)}")
+    if cfg.actor.rule == "iql" and cfg.strategy.name != "empty":
+        raise ConfigError(f"actor.rule=iql is DecQN-IQL's per-dimension extraction: strategy=empty, "
+                          f"got strategy={cfg.strategy.name}")
+    if cfg.bc.weight is not None:
+        _check_range(cfg, "bc.weight", 0.0, float("inf"), low_open=False)
+    _check_range(cfg, "cql.alpha", 0.0, float("inf"), low_open=False)
+    _check_range(cfg, "iql.expectile", 0.0, 1.0)
+    _check_range(cfg, "iql.temperature", 0.0, float("inf"))
+    for key in ("iql.hidden", "iql.layers"):
+        if not _is_int(get(cfg, key)) or get(cfg, key) <= 0:
+            raise ConfigError(f"{key} must be a positive integer, got {get(cfg, key)!r}")
+    if not isinstance(cfg.offline.normalise_states, bool):
+        raise ConfigError(f"offline.normalise_states must be true or false, got {cfg.offline.normalise_states!r}")
+
+
 def validate(cfg: DictConfig) -> None:
     """Value checks that Hydra's schema-free composition cannot make."""
     import strategies  # noqa: F401  (registers the strategies)
@@ -119,5 +170,6 @@ def validate(cfg: DictConfig) -> None:
     ACTOR_RULES.get(cfg.actor.rule)
     for name in cfg.extra_losses:
         EXTRA_LOSSES.get(name)
+    _check_offline(cfg)
     _check_action_space(cfg)
     resolve_device(cfg.device)

@@ -2,11 +2,14 @@
 
 Shapes: K ensemble members, B batch, N action dimensions, `bins` choices per dimension.
 The pieces come from the config: the conditioning mask M (strategy), the actor-update rule,
-the loss mode over dimensions and the extra loss terms.
+the loss mode over dimensions and the extra loss terms (each adds to the critic or the actor loss;
+framework/rules/base.py). The same update learns online and offline: offline, the batch's actions
+are the dataset's.
 """
 from __future__ import annotations
 
 import copy
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -30,7 +33,7 @@ class NonFiniteLoss(RuntimeError):
 def scalar_diagnostics(values: dict[str, torch.Tensor], updates: int) -> dict[str, float]:
     """Tensors -> floats in one device sync; a non-finite critic or actor loss raises NonFiniteLoss."""
     out = dict(zip(values, torch.stack([v.detach().float() for v in values.values()]).tolist()))
-    if not np.isfinite(out["critic_loss"]) or not np.isfinite(out.get("actor_loss", 0.0)):
+    if not np.isfinite(out.get("critic_loss", 0.0)) or not np.isfinite(out.get("actor_loss", 0.0)):
         raise NonFiniteLoss(f"non-finite loss at update {updates}: {out}")
     return out
 
@@ -41,7 +44,7 @@ class Agent:
 
     def __init__(self, cfg, obs_dim: int, bin_values: np.ndarray, conditioning, device: torch.device):
         """`conditioning`: the strategy's boolean mask [N, N] or learned context module."""
-        self.cfg, self.device = cfg, device
+        self.cfg, self.device, self.obs_dim = cfg, device, obs_dim
         self.n_dims, self.bins = bin_values.shape
         self.bin_values = torch.tensor(np.asarray(bin_values), dtype=torch.float32, device=device)  # [N, bins]
         c = cfg.critic
@@ -49,15 +52,24 @@ class Agent:
                              layers=c.layers, layer_norm=c.layer_norm, backbone=c.backbone,
                              head_hidden=c.head_hidden).to(device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.critic_opt = adam(self.critic.parameters(), c.lr)
         rule_class = ACTOR_RULES.get(cfg.actor.rule)
         self.actor = self.actor_opt = None
         if rule_class.has_actor:
             a = cfg.actor
             self.actor = FactorisedActor(obs_dim, self.n_dims, self.bins, a.hidden, a.layers).to(device)
             self.actor_opt = adam(self.actor.parameters(), a.lr)
-        self.rule = rule_class(cfg, self)
+        # Loss terms before the rule: a rule may read a term's network (IQL's V(s)).
         self.extra_losses = [EXTRA_LOSSES.get(name)(cfg, self) for name in cfg.extra_losses]
+        self.critic_terms = [t for t in self.extra_losses if t.adds_to == "critic"]
+        self.actor_terms = [t for t in self.extra_losses if t.adds_to == "actor"]
+        self.term_modules = {t.name: t.module for t in self.extra_losses if getattr(t, "module", None) is not None}
+        # The critic's optimiser also steps the critic-side terms' networks (same Adam, critic.lr).
+        self.critic_params = list(self.critic.parameters())
+        for t in self.critic_terms:
+            if t.name in self.term_modules:
+                self.critic_params += list(self.term_modules[t.name].parameters())
+        self.critic_opt = adam(self.critic_params, c.lr)
+        self.rule = rule_class(cfg, self)
         self.loss_mode = c.loss_mode
         if cfg.compile:
             compile_modules(self.critic, self.critic_target, self.actor)
@@ -92,19 +104,20 @@ class Agent:
         K = self.critic.ensemble
 
         # Targets: y_i = R^(n) + gamma^n * max_{a_i} Qbar_i(s_n, a'_{C_i})[a_i], Qbar the
-        # ensemble-mean target critic and a' the next actions the rule picks at s_n.
+        # ensemble-mean target critic and a' the next actions the rule picks at s_n (the rule's
+        # next_values; IQL's is V(s_n) instead of the max).
         # `discount` already holds gamma^m (m <= n) or 0 at a termination.
         # (record_function names the phases for `python -m framework.bench --profile`.)
         with record_function("targets"), torch.no_grad(), self.autocast():
-            q_next = self.critic_target(next_obs, self.rule.next_action_values(next_obs)).mean(0)
-            next_values = q_next.max(-1).values  # [B, N]
+            next_values = self.rule.next_values(next_obs)  # [B, N]
             if self.loss_mode == "joint":  # DecQN eq. 1-2: Q(s, a) = mean_i U_i(s, a_i)
                 joint_targets = reward + discount * next_values.mean(-1)  # [B]
                 per_dimension_targets = joint_targets.unsqueeze(-1).expand(-1, self.n_dims)
             else:  # Algorithm 1: every dimension regresses on the shared reward
                 per_dimension_targets = reward.unsqueeze(-1) + discount.unsqueeze(-1) * next_values
 
-        # Critic: Huber on the TD error, of the mean over dimensions (joint) or of each dimension.
+        # Critic: Huber on the TD error, of the mean over dimensions (joint) or of each dimension,
+        # plus the critic-side loss terms (REValueD's regulariser, CQL's penalty, IQL's expectile V).
         action_values = self.action_values(action)
         with record_function("critic_loss"), self.autocast():
             q = self.critic(obs, action_values if self.critic.needs_actions else None)  # [K, B, N, bins]
@@ -113,24 +126,29 @@ class Agent:
                 td_loss = F.huber_loss(q_taken.mean(-1), joint_targets.expand(K, -1))
             else:
                 td_loss = F.huber_loss(q_taken, per_dimension_targets.expand(K, -1, -1))
-            ctx = UpdateContext(obs, action, action_values, q_taken, per_dimension_targets)
-            extra = [term(ctx) for term in self.extra_losses]
+            ctx = UpdateContext(b, action_values, q, q_taken, per_dimension_targets)
+            extra = [term(ctx) for term in self.critic_terms]
             critic_loss = td_loss + sum(extra) if extra else td_loss
 
         with record_function("critic_step"):
             self.critic_opt.zero_grad(set_to_none=True)
             critic_loss.backward()
             if self.cfg.critic.grad_clip:
-                torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.cfg.critic.grad_clip)
+                torch.nn.utils.clip_grad_norm_(self.critic_params, self.cfg.critic.grad_clip)
             self.critic_opt.step()
 
-        # Actor: every `actor_freq` critic updates, with the loss its rule defines.
-        actor_loss = None
+        # Actor: every `actor_freq` critic updates, with the loss its rule defines plus the actor-side
+        # terms (BC's lambda * CE(pi, a_D)); they see this update's Q as it was before the critic step.
+        actor_loss, actor_extra = None, []
         self.updates += 1
         if self.actor is not None and self.updates % self.cfg.actor_freq == 0:
             with record_function("actor"):
                 with self.autocast():
-                    actor_loss = self.rule.actor_loss(obs)
+                    logits = self.actor(obs)  # [B, N, bins]
+                    actor_loss = self.rule.actor_loss(obs, logits)
+                    actor_ctx = replace(ctx, q=q.detach(), q_taken=q_taken.detach(), logits=logits)
+                    actor_extra = [term(actor_ctx) for term in self.actor_terms]
+                    actor_loss = actor_loss + sum(actor_extra) if actor_extra else actor_loss
                 self.actor_opt.zero_grad(set_to_none=True)
                 actor_loss.backward()
                 self.actor_opt.step()
@@ -140,7 +158,8 @@ class Agent:
             torch._foreach_lerp_(*self._polyak_pairs, self.cfg.critic.tau)
 
         values = {"critic_loss": critic_loss, "td_loss": td_loss, "q_mean": q_taken.mean()}
-        values |= {f"{term.name}_loss": e for term, e in zip(self.extra_losses, extra)}
+        values |= {f"{term.name}_loss": e for term, e in zip(self.critic_terms, extra)}
+        values |= {f"{term.name}_loss": e for term, e in zip(self.actor_terms, actor_extra)}
         if actor_loss is not None:
             values["actor_loss"] = actor_loss
         return scalar_diagnostics(values, self.updates)
@@ -151,6 +170,8 @@ class Agent:
                  "critic_opt": self.critic_opt.state_dict(), "updates": self.updates}
         if self.actor is not None:
             state |= {"actor": self.actor.state_dict(), "actor_opt": self.actor_opt.state_dict()}
+        if self.term_modules:
+            state["terms"] = {name: m.state_dict() for name, m in self.term_modules.items()}
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -161,3 +182,5 @@ class Agent:
         if self.actor is not None:
             self.actor.load_state_dict(state["actor"])
             self.actor_opt.load_state_dict(state["actor_opt"])
+        for name, module in self.term_modules.items():
+            module.load_state_dict(state["terms"][name])

@@ -103,8 +103,7 @@ def test_revalued_regulariser_formula_and_detached_weights():
     table = agent2.critic.tables[agent2.critic.keys.index(OBS)]
     from framework.rules.base import UpdateContext
     q_taken = table[:, :, [0, 1], [2, 0]]  # [K, 1, N]
-    ctx = UpdateContext(batch2["obs"], batch2["action"], torch.zeros(1, 2), q_taken,
-                        torch.full((1, 2), y))
+    ctx = UpdateContext(batch2, torch.zeros(1, 2), None, q_taken, torch.full((1, 2), y))
     (g,) = torch.autograd.grad(agent2.extra_losses[0](ctx), table)
     assert g[0, 0, 1, 0].item() == pytest.approx(0.5 * w(1.25) * 2 * (3 - 2) / 4)
     assert g[0, 0, 0, 2].item() == 0.0  # U equals its target there: no pull, whatever w is

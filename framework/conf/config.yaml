@@ -31,6 +31,11 @@ checkpoint_every: 50000  # env steps; the checkpoint is written at the next epis
 log_every: 1000          # env steps between train.jsonl / TensorBoard rows
 progress: true           # progress bar on stderr
 resume: null             # a run directory: continue it from its checkpoint
+dataset: null            # offline: a dataset id (python -m framework.datasets list) or a Minari dataset directory;
+                         # batches come from it, total_steps and eval_every count gradient steps
+offline:
+  data_path: null        # where dataset ids live; null: $MINARI_DATASETS_PATH, else Minari's ~/.minari/datasets
+  normalise_states: true # Beeson: states (dataset and evaluation) normalised by the dataset's mean and std + 1e-3
 out_dir: ${hydra:runtime.output_dir}
 
 critic:
@@ -60,9 +65,20 @@ explore:
   epsilon_min: 0.05
   epsilon_decay: 0.99995   # multiplied in every env step
 
-extra_losses: []       # registered extra loss terms, e.g. [revalued]
+extra_losses: []       # registered loss terms, e.g. [revalued]; each adds to the critic or the actor loss
 revalued:
   beta: 0.5            # weight of the REValueD regulariser (the paper's value is not public; a guess)
+# Offline pieces (framework/rules/{bc,cql,iql}.py; framework/datasets/README.md).
+bc:
+  weight: null         # lambda of lambda * CE(pi(.|s), a_D); null: the paper's Table 5 for dac_ac_bc / dac_ddpg_bc
+                       # by task and dataset level (0.5 / 0.07 where it lists none)
+cql:
+  alpha: 0.25          # weight of DecQN-CQL's per-dimension penalty (Beeson et al. 2024, DMC)
+iql:
+  expectile: 0.5       # tau of V(s)'s expectile loss (Beeson, DMC)
+  temperature: 1.0     # lambda in the extraction argmax_b [U_i(s, b) / lambda + log pi_BC,i(b|s)] (Beeson)
+  hidden: 512          # V(s): iql.layers ReLU layers of iql.hidden (Beeson: 2x512)
+  layers: 2
 # Continuous baselines (agent=td3 / agent=sac). They also read critic.{ensemble,hidden,layers,
 # layer_norm,lr,tau,grad_clip}, actor.{hidden,layers,lr} and actor_freq; actions in normalised units.
 td3:

@@ -1,2 +1,2 @@
-"""Actor-update rules and extra loss terms; importing this package registers them all."""
-from framework.rules import greedy, gumbel, imitation, revalued  # noqa: F401  (registration side effects)
+"""Actor-update rules, loss terms and the actor-only agent; importing this package registers them all."""
+from framework.rules import actor_only, bc, cql, greedy, gumbel, imitation, iql, revalued  # noqa: F401  (registration)

@@ -3,8 +3,10 @@ from __future__ import annotations
 
 import torch
 
+from framework.rules.base import Rule
 
-class ActorRule:
+
+class ActorRule(Rule):
     has_actor = True
 
     def __init__(self, cfg, agent):

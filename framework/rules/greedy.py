@@ -10,11 +10,11 @@ from __future__ import annotations
 import torch
 
 from framework.registry import ACTOR_RULES
+from framework.rules.base import Rule
 
 
 @ACTOR_RULES.register("none")
-class GreedyRule:
-    has_actor = False
+class GreedyRule(Rule):
 
     def __init__(self, cfg, agent):
         self.agent = agent

@@ -26,7 +26,8 @@ class GumbelRule(ActorRule):
         q = self.agent.critic(obs, values if self.agent.critic.needs_actions else None)  # [K, B, N, bins]
         return -(soft_sample * q).sum((-1, -2)).mean()
 
-    def actor_loss(self, obs: torch.Tensor) -> torch.Tensor:
-        soft_sample = F.gumbel_softmax(self.agent.actor(obs), tau=self.temperature, hard=False)
+    def actor_loss(self, obs: torch.Tensor, logits: torch.Tensor | None = None) -> torch.Tensor:
+        logits = self.agent.actor(obs) if logits is None else logits
+        soft_sample = F.gumbel_softmax(logits, tau=self.temperature, hard=False)
         with frozen(self.agent.critic):
             return self.loss_from_sample(obs, soft_sample)

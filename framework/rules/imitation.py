@@ -28,7 +28,9 @@ class ImitationRule(ActorRule):
             q_mean = self.agent.critic(obs, context).mean(0)  # [B, N, bins]
             return q_mean.argmax(-1) if self.tau == 0 else (q_mean / self.tau).softmax(-1)
 
-    def actor_loss(self, obs: torch.Tensor) -> torch.Tensor:
-        logits = self.agent.actor(obs)  # one actor pass: the others' sampled actions and the loss
+    def actor_loss(self, obs: torch.Tensor, logits: torch.Tensor | None = None) -> torch.Tensor:
+        """`logits`: the actor's at `obs` when already computed (one actor pass: the others' sampled
+        actions and the loss)."""
+        logits = self.agent.actor(obs) if logits is None else logits
         labels = self.labels(obs, logits)
         return F.cross_entropy(logits.flatten(0, 1), labels.flatten(0, 1))  # over [B*N, bins]

@@ -17,6 +17,7 @@ from framework.rules.base import UpdateContext
 @EXTRA_LOSSES.register("revalued")
 class REValueDRegulariser:
     name = "revalued"
+    adds_to = "critic"
 
     def __init__(self, cfg, agent):
         self.beta = float(cfg.revalued.beta)
