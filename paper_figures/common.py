@@ -30,12 +30,12 @@ ALGORITHMS = {"td3": "TD3", "sac": "SAC", "decqn": "DecQN_N", "revalued": "REVal
 SCALES = ("smoke", "paper")
 
 # Budgets per scale, shared by every online figure, so fig2, fig5 and aggregate reuse one set of runs.
-# Smoke: small networks (K=2, 64 units) and 10k steps, a few minutes per task on one core. Paper: the
-# config defaults are the paper's Table 4 (K=10, 3x256, batch 256, ...); 1M steps, evaluation every 10k
-# steps over 10 episodes, 5 seeds.
+# Smoke: small networks (K=2, 64 units), 10k steps, an update every second step (as the ablation
+# studies' smoke scale), under a minute a run on one core. Paper: the config defaults are the paper's
+# Table 4 (K=10, 3x256, batch 256, ...); 1M steps, evaluation every 10k steps over 10 episodes, 5 seeds.
 BUDGETS = {
     "smoke": ["total_steps=10000", "warmup_steps=1000", "eval_every=2000", "eval_episodes=2",
-              "critic.ensemble=2", "critic.hidden=64", "actor.hidden=64", "batch_size=64",
+              "updates_per_step=0.5", "critic.ensemble=2", "critic.hidden=64", "actor.hidden=64", "batch_size=64",
               "replay_capacity=10000", "threads=1", "progress=false"],
     "paper": ["total_steps=1000000", "eval_every=10000", "eval_episodes=10", "progress=false"],
 }

@@ -9,13 +9,13 @@ TINY = ["env.action_repeat=8", "critic.ensemble=2", "critic.hidden=32", "actor.h
 TINY_ENV_STEPS = [1000, 2000]
 
 
-def tiny_job(root: Path, name: str, *overrides: str) -> common.Job:
-    return common.Job(root / name, ["env=cartpole_swingup", *TINY, *overrides])
+def tiny_job(root: Path, name: str, *overrides: str, env: str = "cartpole_swingup") -> common.Job:
+    return common.Job(root / name, [f"env={env}", *TINY, *overrides])
 
 
-def make_runs(root: Path, variants: dict[str, list[str]], seeds=(0, 1)) -> Path:
+def make_runs(root: Path, variants: dict[str, list[str]], seeds=(0, 1), env: str = "cartpole_swingup") -> Path:
     """One run per (variant, seed) under root/<variant>/s<seed>; returns root."""
-    jobs = [tiny_job(root, f"{name}/s{seed}", *overrides, f"seed={seed}")
+    jobs = [tiny_job(root, f"{name}/s{seed}", *overrides, f"seed={seed}", env=env)
             for name, overrides in variants.items() for seed in seeds]
     common.ensure_runs(jobs)
     return root

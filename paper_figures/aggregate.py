@@ -1,0 +1,189 @@
+"""Aggregate statistics over figure 2's runs (not in the paper; after Agarwal et al. 2021, "Deep RL
+at the edge of the statistical precipice"): per algorithm, the interquartile mean (IQM) and the
+mean of normalised final returns across tasks and seeds with stratified bootstrap 95% intervals,
+and performance profiles (the fraction of runs scoring above tau) with their intervals.
+
+    python -m paper_figures.aggregate                      # smoke: figure 2's smoke runs
+    python -m paper_figures.aggregate --scale paper        # the 13 tasks x 6 algorithms x 5 seeds
+    python -m paper_figures.aggregate --runs DIR --normalise dmc
+
+A run's score is its final evaluation return (the last row of metrics.csv) over a per-task
+reference: `best` (default), the best mean final return of any algorithm on that task in the
+data, so the best algorithm of each task scores 1; or `dmc`, 1000, the most a DeepMind Control
+episode can return (1000 steps of reward at most 1).
+
+rliable 1.2 is not used: its `library` module (bootstrap intervals, profiles) imports `arch`,
+which fails to import under pandas 3 (arch 7.2: "deprecate_kwarg() missing 1 required positional
+argument"), so the few functions are written here with numpy and scipy. The IQM is rliable's
+definition (scipy's trim_mean cutting 25% from each end of all runs pooled), the bootstrap
+resamples the runs of each task with replacement (stratified by task), and intervals are percentile
+intervals, as rliable's defaults are.
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from scipy import stats
+
+from paper_figures import common, fig2_online, online
+
+NAME = "aggregate"
+DMC_MAX_RETURN = 1000.0
+NORMALISATIONS = ("best", "dmc")
+
+
+# -- the statistics (each takes runs along the last axis) ----------------------------------------
+def iqm(scores: np.ndarray, axis: int = -1):
+    """Interquartile mean: the mean of the middle 50% (int(n/4) cut from each end, as scipy and rliable)."""
+    return stats.trim_mean(scores, proportiontocut=0.25, axis=axis)
+
+
+def mean(scores: np.ndarray, axis: int = -1):
+    return np.mean(scores, axis=axis)
+
+
+def stratified_bootstrap(per_task: list[np.ndarray], statistic, reps: int, rng: np.random.Generator) -> np.ndarray:
+    """`reps` values of `statistic` over all runs pooled, each from the runs of every task resampled
+    with replacement within that task (so every replicate keeps each task's number of runs)."""
+    samples = [scores[rng.integers(0, len(scores), size=(reps, len(scores)))] for scores in per_task]
+    return statistic(np.concatenate(samples, axis=1), axis=1)
+
+
+def interval(per_task: list[np.ndarray], statistic, reps: int = 2000, confidence: float = 0.95,
+             seed: int = 0) -> tuple[float, float, float]:
+    """(point estimate on all runs, lower, upper): the percentile interval of the stratified bootstrap."""
+    point = float(statistic(np.concatenate(per_task)))
+    replicates = stratified_bootstrap(per_task, statistic, reps, np.random.default_rng(seed))
+    tail = 100 * (1 - confidence) / 2
+    low, high = np.percentile(replicates, [tail, 100 - tail], axis=0)
+    return point, float(low), float(high)
+
+
+def profile_statistic(taus: np.ndarray):
+    """A statistic giving, per tau, the fraction of runs scoring strictly above tau."""
+    def fraction_above(scores, axis=-1):
+        return np.mean(np.expand_dims(scores, -1) > taus, axis=axis)
+    return fraction_above
+
+
+def performance_profile(per_task: list[np.ndarray], taus: np.ndarray, reps: int = 2000, confidence: float = 0.95,
+                        seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(fraction of runs above each tau, lower, upper) with stratified bootstrap percentile intervals."""
+    statistic = profile_statistic(taus)
+    point = statistic(np.concatenate(per_task), axis=0)
+    replicates = stratified_bootstrap(per_task, statistic, reps, np.random.default_rng(seed))
+    tail = 100 * (1 - confidence) / 2
+    low, high = np.percentile(replicates, [tail, 100 - tail], axis=0)
+    return point, low, high
+
+
+# -- from runs to scores ----------------------------------------------------------------------------
+def final_scores(curves, normalise: str):
+    """One row per run: task, algorithm, seed, final_return (its last evaluation), reference, score, run.
+    Only tasks every algorithm has runs on are kept (an aggregate over different tasks would not compare)."""
+    last = curves.sort_values("env_steps").groupby("run", as_index=False).last()
+    tasks_per_algorithm = last.groupby("algorithm")["task"].agg(set)
+    common_tasks = set.intersection(*tasks_per_algorithm)
+    dropped = sorted(set(last["task"]) - common_tasks)
+    if not common_tasks:
+        raise common.FigureError("no task has runs of every algorithm; nothing to aggregate")
+    if dropped:
+        print(f"aggregate: left out {', '.join(dropped)} (not every algorithm has runs there)", file=sys.stderr)
+    last = last[last["task"].isin(common_tasks)].rename(columns={"return": "final_return"})
+    if normalise == "dmc":
+        reference = last["task"].map(lambda _: DMC_MAX_RETURN)
+    else:
+        best = last.groupby(["task", "algorithm"])["final_return"].mean().groupby("task").max()
+        bad = sorted(best[best <= 0].index)
+        if bad:
+            raise common.FigureError(f"--normalise best: the best mean final return on {', '.join(bad)} is not "
+                                     "positive, so it cannot scale scores; use --normalise dmc or leave the task out")
+        reference = last["task"].map(best)
+    out = last.assign(reference=reference.astype(float))
+    out["score"] = out["final_return"] / out["reference"]
+    return out[["task", "algorithm", "seed", "final_return", "reference", "score", "run"]].sort_values(
+        ["task", "algorithm", "seed"]).reset_index(drop=True)
+
+
+def per_task(scores, algorithm: str) -> list[np.ndarray]:
+    rows = scores[scores["algorithm"] == algorithm]
+    return [group["score"].to_numpy() for _, group in rows.groupby("task")]
+
+
+def summarise(scores, reps: int, taus: np.ndarray):
+    """The interval table (algorithm, metric, estimate, low, high) and the profile table
+    (algorithm, tau, fraction, low, high), algorithms in the paper's order."""
+    import pandas as pd
+
+    intervals, profiles = [], []
+    for algorithm in [a for a in common.ALGORITHMS.values() if a in set(scores["algorithm"])]:
+        runs = per_task(scores, algorithm)
+        for metric, statistic in (("IQM", iqm), ("Mean", mean)):
+            point, low, high = interval(runs, statistic, reps)
+            intervals.append({"algorithm": algorithm, "metric": metric, "estimate": point, "low": low, "high": high})
+        point, low, high = performance_profile(runs, taus, reps)
+        profiles += [{"algorithm": algorithm, "tau": t, "fraction": p, "low": lo, "high": hi}
+                     for t, p, lo, hi in zip(taus, point, low, high)]
+    return pd.DataFrame(intervals), pd.DataFrame(profiles)
+
+
+def plot(intervals, profiles, normalise: str):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import seaborn as sns
+
+    sns.set_theme(style="whitegrid", context="paper", font_scale=1.1)
+    palette = common.algorithm_palette()
+    algorithms = list(dict.fromkeys(intervals["algorithm"]))
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.2), gridspec_kw={"width_ratios": [1, 1, 1.4]})
+    unit = "normalised score" + (" (/ best mean on the task)" if normalise == "best" else " (/ 1000)")
+    for ax, metric in zip(axes[:2], ("IQM", "Mean")):
+        rows = intervals[intervals["metric"] == metric].set_index("algorithm").loc[algorithms]
+        for y, (algorithm, r) in enumerate(rows.iterrows()):
+            ax.barh(y, r["high"] - r["low"], left=r["low"], height=0.6, color=palette[algorithm], alpha=0.75)
+            ax.plot([r["estimate"]] * 2, [y - 0.3, y + 0.3], color="black", lw=1.5)
+        ax.set_yticks(range(len(algorithms)), algorithms if metric == "IQM" else [""] * len(algorithms))
+        ax.invert_yaxis()
+        ax.set_title(metric)
+        ax.set_xlabel(unit if metric == "IQM" else "")
+    ax = axes[2]
+    for algorithm in algorithms:
+        rows = profiles[profiles["algorithm"] == algorithm]
+        ax.plot(rows["tau"], rows["fraction"], color=palette[algorithm], label=algorithm, lw=1.6)
+        ax.fill_between(rows["tau"], rows["low"], rows["high"], color=palette[algorithm], alpha=0.2, lw=0)
+    ax.set(xlabel="normalised score tau", ylabel="fraction of runs with score > tau", title="Performance profile",
+           ylim=(0, 1.02))
+    ax.legend(loc="upper right", frameon=False, fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def main(argv=None) -> int:
+    p = common.parser(__doc__.split("\n\n")[0])
+    p.add_argument("--normalise", choices=NORMALISATIONS, default="best",
+                   help="per-task reference: best = the best mean final return of any algorithm on the task, "
+                        "dmc = 1000 (default %(default)s)")
+    p.add_argument("--reps", type=int, default=2000, help="bootstrap replicates (default %(default)s)")
+    args = p.parse_args(argv)
+    if args.reps < 1:
+        raise common.FigureError(f"--reps must be a positive integer, got {args.reps}")
+    curves, _ = online.curves(args, fig2_online.TASKS, any_task=True)
+    scores = final_scores(curves, args.normalise)
+    taus = np.linspace(0.0, max(1.0, float(scores["score"].max())), 101)
+    intervals, profiles = summarise(scores, args.reps, taus)
+    common.write_figure(plot(intervals, profiles, args.normalise), intervals, args.out, NAME)
+    from framework.results import atomic_write_text
+
+    for suffix, frame in (("profile", profiles), ("scores", scores)):
+        path = args.out / f"{NAME}_{suffix}.csv"
+        atomic_write_text(path, frame.to_csv(index=False))
+        print(f"wrote {path}", file=sys.stderr)
+    print(intervals.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+    return 0
+
+
+if __name__ == "__main__":
+    common.main_guard(main)

@@ -1,0 +1,62 @@
+"""The ablation figures (3, 4 and 6) read the runs of `ablations` studies: one study directory per
+task, `studies/<study>_<task>[_smoke]` (the directory `python -m ablations` uses, so the figure and
+the study command share their runs), launched or resumed through `ablations.run_study`."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from paper_figures import common
+
+METRICS = {"return": "evaluation return", "q_mean": "critic value (mean Q)"}
+
+
+def parser(description: str):
+    p = common.parser(description)
+    p.add_argument("--study-arg", action="append", default=[], metavar="KEY=VALUE",
+                   help="an override for the study (seeds=, workers=, storage=, or a framework key for every "
+                        "trial), as `python -m ablations` takes it (repeatable)")
+    return p
+
+
+def study_runs(args, study: str, tasks: dict[str, tuple]) -> list[Path]:
+    """--runs as given, or each task's study directory after running what it is missing."""
+    if args.runs is not None:
+        common.check_runs_dir(args.runs)
+        return [args.runs]
+    if args.launcher:
+        raise common.FigureError(f"--launcher: this figure runs the {study} study, which fans out through its own "
+                                 "storage: pass --study-arg storage=<url> and start the same command (or "
+                                 "`python -m ablations`) on each cluster worker")
+    import ablations  # only here: the figure imports and plots --runs without the studies package
+
+    jobs = []
+    for task in args.tasks or tasks[args.scale]:
+        overrides = [f"env={task}", f"scale={args.scale}", *args.study_arg]
+        if args.run_root:
+            overrides.append(f"out_dir={args.run_root / f'{study}_{task}_{args.scale}'}")
+        ablations.study_dir(study, overrides)  # checks every task's study before any of them runs
+        jobs.append(overrides)
+    return [ablations.run_study(study, overrides) for overrides in jobs]
+
+
+def curves(args, study: str, tasks: dict[str, tuple], algorithms, keys, paper_order):
+    """The tidy frame of the study runs (task labels in the paper's order) and that order."""
+    paths = study_runs(args, study, tasks)
+    frame = common.load_curves(paths, algorithms=algorithms, tasks=args.tasks, keys=keys)
+    order = [common.task_label(t) for t in common.order_tasks(frame["task"].unique(), paper_order)]
+    frame["task"] = frame["task"].map(common.task_label)
+    return frame, order
+
+
+def long_metrics(frame, ids, metrics=METRICS):
+    """One row per (run, evaluation, metric): the layout for a grid with a row or column per metric."""
+    return frame.melt(id_vars=[*ids, "seed", "env_steps"], value_vars=list(metrics), var_name="metric",
+                      value_name="value").assign(metric=lambda f: f["metric"].map(metrics))
+
+
+def symlog_critic_axes(grid, metric_label=METRICS["q_mean"]) -> None:
+    """Critic values on a symmetric log axis (the paper plots log critic values; Q may be negative)."""
+    for (row, col, _), data in grid.facet_data():
+        ax = grid.axes[row, col]
+        if len(data) and (data["metric"] == metric_label).all():
+            ax.set_yscale("symlog", linthresh=1.0)
