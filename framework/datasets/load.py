@@ -1,0 +1,67 @@
+"""A dataset for one env: read, checked against the env, actions as bin indices, in replay layout."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from framework.datasets.store import Episodes, data_root, read, resolve, to_bins
+from framework.errors import ConfigError
+from framework.replay import ReplayBuffer
+
+NORMALISATION_EPS = 1e-3  # Beeson: std + 1e-3
+
+
+@dataclass
+class Dataset:
+    name: str           # as given (an id or a path)
+    data_dir: Path
+    episodes: Episodes  # actions as int64 bin indices
+    checksum: str       # of the content as read (verified against the stored one where it has one)
+    reference: tuple[float, float] | None  # (ref_min_score, ref_max_score) as stored
+
+    @property
+    def meta(self) -> dict:
+        return self.episodes.metadata.get("framework", {})
+
+    def state_statistics(self) -> tuple[np.ndarray, np.ndarray]:
+        """(mean, std + 1e-3) of the dataset's states, per feature (Beeson's normalisation)."""
+        obs = self.episodes.obs
+        return obs.mean(0), obs.std(0) + NORMALISATION_EPS
+
+
+def load(name: str, env, data_path: str | None = None) -> Dataset:
+    """Dataset `name` (an id under offline.data_path / MINARI_DATASETS_PATH, or a path) for `env`
+    (a FactorisedEnv): its observation and action shapes must be the env's, its actions on the env's
+    bin grid. Every problem is a one-line ConfigError."""
+    data_dir = resolve(name, data_root(data_path))
+    episodes = read(data_dir)
+    if episodes.obs.shape[1] != env.obs_dim:
+        raise ConfigError(f"dataset {name}: observations have {episodes.obs.shape[1]} features, the env "
+                          f"({env.name}) has {env.obs_dim}")
+    episodes.action = to_bins(episodes.action, np.asarray(env.bin_values, np.float64), name)
+    meta = episodes.metadata
+    reference = None
+    if meta.get("ref_min_score") is not None and meta.get("ref_max_score") is not None:
+        reference = (float(meta["ref_min_score"]), float(meta["ref_max_score"]))
+    return Dataset(name, data_dir, episodes, episodes.checksum, reference)
+
+
+def fill_replay(episodes: Episodes, n_step: int, gamma: float, obs_mean: np.ndarray | None = None,
+                obs_std: np.ndarray | None = None) -> ReplayBuffer:
+    """A ReplayBuffer holding every transition of `episodes` in n-step form, built by the online
+    replay's own `add` (episode by episode, terminations and truncations as stored), so the n-step
+    returns and discounts are the online code's. States normalised by (mean, std) when given."""
+    obs, next_obs = episodes.obs, episodes.next_obs
+    if obs_mean is not None:
+        obs, next_obs = (obs - obs_mean) / obs_std, (next_obs - obs_mean) / obs_std
+    obs, next_obs = obs.astype(np.float32, copy=False), next_obs.astype(np.float32, copy=False)
+    buffer = ReplayBuffer(len(episodes), obs.shape[1], episodes.action.shape[1], n_step, gamma,
+                          action_dtype=episodes.action.dtype)
+    for start, end in zip(np.concatenate([[0], episodes.ends[:-1]]), episodes.ends):
+        for t in range(start, end):
+            buffer.add(obs[t], episodes.action[t], episodes.reward[t], next_obs[t],
+                       episodes.terminated[t], episodes.truncated[t])
+        buffer.flush()  # an episode stored without an end flag (cut short) still ends here
+    return buffer

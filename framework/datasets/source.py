@@ -1,0 +1,68 @@
+"""The dataset source: the learner loop's batches from a fixed dataset (framework/sources.py).
+
+A step is one gradient step: nothing is collected, every step is a point a checkpoint resumes
+exactly, and `total_steps`, `eval_every`, `log_every`, `checkpoint_every` count gradient steps.
+The dataset is loaded once into the online replay's layout (n-step returns through
+`ReplayBuffer.add`, terminations and truncations as stored; framework/datasets/load.py) and is
+never copied into a checkpoint: the checkpoint names the dataset and its content checksum, and a
+resume refuses a dataset whose content changed. With `offline.normalise_states` the replay's
+states and the evaluation's observations are normalised by the dataset's mean and std + 1e-3.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from framework.datasets.load import fill_replay, load
+from framework.datasets.references import normalised_score
+from framework.errors import ConfigError
+
+
+class DatasetSource:
+    counts = "gradient steps"
+    updates_per_step = 1.0
+    episodes = 0  # no env episodes offline
+
+    def __init__(self, cfg, env, agent):
+        self.cfg = cfg
+        self.dataset = load(cfg.dataset, env, cfg.offline.data_path)
+        self.obs_mean = self.obs_std = None
+        if cfg.offline.normalise_states:
+            self.obs_mean, self.obs_std = self.dataset.state_statistics()
+        self.buffer = fill_replay(self.dataset.episodes, cfg.n_step, cfg.gamma, self.obs_mean, self.obs_std)
+        self.replay_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 3]))
+
+    def advance(self, step: int) -> bool:
+        return True  # nothing to collect; any step resumes exactly
+
+    def can_update(self, step: int) -> bool:
+        return True
+
+    def sample(self, batch_size: int) -> dict[str, torch.Tensor]:
+        return self.buffer.sample(batch_size, self.replay_rng)
+
+    def eval_obs(self, obs: np.ndarray) -> np.ndarray:
+        """An evaluation observation as the agent learnt them (normalised like the dataset's states)."""
+        if self.obs_mean is None:
+            return obs
+        return ((obs - self.obs_mean) / self.obs_std).astype(np.float32)
+
+    def eval_columns(self, returns: np.ndarray) -> dict:
+        """`normalised_score` of the evaluation's mean return, with the dataset's reference returns."""
+        ref = self.dataset.reference
+        return {"normalised_score": normalised_score(float(returns.mean()), *ref) if ref else float("nan")}
+
+    def log_row(self, step: int) -> dict:
+        return {"dataset_size": len(self.buffer)}
+
+    def state_dict(self) -> dict:
+        return {"dataset": {"name": self.cfg.dataset, "checksum": self.dataset.checksum},
+                "rng": {"replay": self.replay_rng.bit_generator.state}}
+
+    def load_state_dict(self, state: dict) -> None:
+        saved = state["dataset"]
+        if saved["checksum"] != self.dataset.checksum:
+            raise ConfigError(f"dataset {self.cfg.dataset} changed since the checkpoint was written (content "
+                              f"checksum {saved['checksum'][:12]}... then, {self.dataset.checksum[:12]}... now)")
+        self.replay_rng.bit_generator.state = state["rng"]["replay"]
+

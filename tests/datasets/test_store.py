@@ -1,0 +1,203 @@
+"""Datasets as Minari datasets: write -> Minari -> load round trip, the checks on load, n-step replay."""
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from framework.datasets import store
+from framework.datasets.load import fill_replay, load
+from framework.datasets.references import PUBLISHED, normalised_score
+from framework.envs import make_env
+from framework.errors import ConfigError
+from framework.replay import ReplayBuffer
+from tests.conftest import make_cfg
+
+ENV_KEYS = ["env=cartpole_swingup", "env.action_repeat=8"]  # 5-d obs, 1 dim; 125-step episodes
+
+
+def collect(env, episodes, rng, cut_last=0):
+    """Random play as the online loop stores it -> (per-episode obs, Episodes with bin values, online buffer)."""
+    online = ReplayBuffer(10_000, env.obs_dim, env.n_dims, 3, 0.9)
+    episode_obs, parts = [], {k: [] for k in ("action", "reward", "terminated", "truncated")}
+    lengths = []
+    for e in range(episodes):
+        obs, _ = env.reset(seed=e)
+        seq, done, n = [obs], False, 0
+        while not done:
+            action = env.random_action(rng)
+            next_obs, reward, terminated, truncated, _ = env.step(action)
+            online.add(obs, action, reward, next_obs, terminated, truncated)
+            parts["action"].append(env.bin_values[np.arange(env.n_dims), action])
+            parts["reward"].append(reward)
+            parts["terminated"].append(terminated)
+            parts["truncated"].append(truncated)
+            seq.append(next_obs)
+            obs, n = next_obs, n + 1
+            done = terminated or truncated or (e == episodes - 1 and cut_last and n == cut_last)
+        online.flush()
+        episode_obs.append(np.array(seq, np.float32))
+        lengths.append(n)
+    arrays = {k: np.array(v) for k, v in parts.items()}
+    episodes_ = store.Episodes(obs=np.concatenate([o[:-1] for o in episode_obs]),
+                               next_obs=np.concatenate([o[1:] for o in episode_obs]),
+                               action=arrays["action"].astype(np.float32), reward=arrays["reward"].astype(np.float64),
+                               terminated=arrays["terminated"], truncated=arrays["truncated"],
+                               lengths=np.array(lengths, np.int64))
+    return episode_obs, episodes_, online
+
+
+@pytest.fixture(scope="module")
+def env():
+    return make_env(make_cfg(*ENV_KEYS).env, 0)
+
+
+@pytest.fixture
+def made(env, tmp_path):
+    episode_obs, episodes, online = collect(env, 3, np.random.default_rng(0), cut_last=40)
+    data_dir = store.write("cartpole_swingup-medium-v0", tmp_path, episode_obs, episodes, obs_dim=env.obs_dim,
+                           action_low=env.action_low, action_high=env.action_high, ref_min_score=1.0,
+                           ref_max_score=200.0, framework_meta={"env": "cartpole_swingup", "level": "medium",
+                                                                "bins": 3}, description="test")
+    return tmp_path, data_dir, episodes, online
+
+
+def test_round_trip_gives_the_same_arrays_boundaries_and_flags(env, made):
+    root, data_dir, episodes, _ = made
+    assert data_dir == root / "cartpole_swingup-medium-v0" / "data"
+    ds = load("cartpole_swingup-medium-v0", env, str(root))
+    got = ds.episodes
+    np.testing.assert_array_equal(got.obs, episodes.obs)
+    np.testing.assert_array_equal(got.next_obs, episodes.next_obs)
+    np.testing.assert_array_equal(got.reward, episodes.reward)
+    np.testing.assert_array_equal(got.terminated, episodes.terminated)
+    np.testing.assert_array_equal(got.truncated, episodes.truncated)
+    np.testing.assert_array_equal(got.lengths, [125, 125, 40])  # the last episode was cut without a flag
+    assert got.truncated.sum() == 2 and not got.truncated[-1]
+    bins = np.rint((episodes.action + 1)).astype(np.int64)  # {-1, 0, 1} -> {0, 1, 2}
+    np.testing.assert_array_equal(got.action, bins)
+    assert ds.reference == (1.0, 200.0) and ds.meta["level"] == "medium" and len(ds.checksum) == 64
+    assert ds.meta["framework_version"] == store.framework_version()
+
+
+def test_minari_itself_reads_it(made, monkeypatch):
+    import minari
+
+    root, _, episodes, _ = made
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = minari.load_dataset("cartpole_swingup-medium-v0")
+    assert ds.total_steps == len(episodes) and ds.total_episodes == 3
+    assert ds.storage.metadata["ref_max_score"] == 200.0
+    first = next(iter(ds.iterate_episodes()))
+    np.testing.assert_array_equal(first.actions, episodes.action[:125])
+
+
+def test_nstep_replay_from_the_dataset_equals_the_online_replay(env, made):
+    root, _, _, online = made
+    ds = load("cartpole_swingup-medium-v0", env, str(root))
+    offline = fill_replay(ds.episodes, 3, 0.9)
+    assert len(offline) == len(online) == 290
+    for key in ("obs", "next_obs", "action", "reward", "discount"):
+        np.testing.assert_array_equal(getattr(offline, key)[:290], getattr(online, key)[:290])
+
+
+def test_state_normalisation_uses_dataset_mean_and_std_plus_1e3(env, made):
+    root, _, episodes, _ = made
+    ds = load("cartpole_swingup-medium-v0", env, str(root))
+    mean, std = ds.state_statistics()
+    np.testing.assert_allclose(std, episodes.obs.std(0) + 1e-3, rtol=1e-6)
+    buffer = fill_replay(ds.episodes, 1, 0.9, mean, std)
+    np.testing.assert_allclose(buffer.obs[:len(buffer)], (episodes.obs - mean) / std, rtol=1e-5, atol=1e-6)
+
+
+def test_overwrite_is_refused_unless_asked(env, made):
+    root, _, episodes, _ = made
+    meta = json.loads((root / "cartpole_swingup-medium-v0/data/metadata.json").read_text())
+    args = dict(obs_dim=env.obs_dim, action_low=env.action_low, action_high=env.action_high, ref_min_score=0.0,
+                ref_max_score=1.0, framework_meta={"level": "medium"}, description="again")
+    obs = [np.concatenate([episodes.obs[:125], episodes.next_obs[124:125]])]
+    one = store.Episodes(episodes.obs[:125], episodes.next_obs[:125], episodes.action[:125], episodes.reward[:125],
+                         episodes.terminated[:125], episodes.truncated[:125], np.array([125]))
+    with pytest.raises(ConfigError, match="already exists .* overwrite=true"):
+        store.write("cartpole_swingup-medium-v0", root, obs, one, **args)
+    assert json.loads((root / "cartpole_swingup-medium-v0/data/metadata.json").read_text()) == meta
+    store.write("cartpole_swingup-medium-v0", root, obs, one, overwrite=True, **args)
+    assert load("cartpole_swingup-medium-v0", env, str(root)).episodes.lengths.tolist() == [125]
+    assert not list(root.glob(".staging-*"))
+
+
+def test_list_shows_ids_sizes_and_reference_returns(made):
+    root, *_ = made
+    (row,) = store.list_datasets(root)
+    assert row["id"] == "cartpole_swingup-medium-v0" and row["transitions"] == 290 and row["episodes"] == 3
+    assert row["level"] == "medium" and (row["ref_min_score"], row["ref_max_score"]) == (1.0, 200.0)
+    assert row["MiB"] > 0
+
+
+def test_data_root_key_then_environment_then_minari_default(monkeypatch, tmp_path):
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "env"))
+    assert store.data_root(str(tmp_path / "key")) == tmp_path / "key"
+    assert store.data_root(None) == tmp_path / "env"
+    monkeypatch.delenv("MINARI_DATASETS_PATH")
+    assert store.data_root(None).parts[-2:] == (".minari", "datasets")
+
+
+# -- bad inputs: one line each ----------------------------------------------------------------------
+def one_line(excinfo):
+    assert "\n" not in str(excinfo.value)
+    return str(excinfo.value)
+
+
+def test_missing_dataset_id_or_path(env, tmp_path):
+    with pytest.raises(ConfigError, match="dataset=nope-medium-v0: no such dataset under") as e:
+        load("nope-medium-v0", env, str(tmp_path))
+    one_line(e)
+
+
+def test_truncated_file_is_refused(env, made):
+    root, data_dir, *_ = made
+    h5 = data_dir / "main_data.hdf5"
+    h5.write_bytes(h5.read_bytes()[: h5.stat().st_size // 2])
+    with pytest.raises(ConfigError, match="cannot read .* \\(corrupt or truncated\\? OSError") as e:
+        load("cartpole_swingup-medium-v0", env, str(root))
+    one_line(e)
+
+
+def test_changed_content_fails_the_checksum(env, made):
+    root, data_dir, *_ = made
+    meta = json.loads((data_dir / "metadata.json").read_text())
+    meta["framework"]["checksum"] = "0" * 64
+    (data_dir / "metadata.json").write_text(json.dumps(meta))
+    with pytest.raises(ConfigError, match="checksum does not match"):
+        load("cartpole_swingup-medium-v0", env, str(root))
+
+
+def test_shape_mismatches_are_refused(made):
+    root, *_ = made
+    other = make_env(make_cfg("env=finger_spin").env, 0)  # 9-d obs, 2 dims
+    with pytest.raises(ConfigError, match="observations have 5 features, the env .* has 9") as e:
+        load("cartpole_swingup-medium-v0", other, str(root))
+    one_line(e)
+    with pytest.raises(ConfigError, match="actions have shape \\(1,\\), the env has 2 dimensions"):
+        store.to_bins(np.zeros((4, 1)), other.bin_values, "d")
+
+
+def test_off_grid_actions_are_refused_naming_env_bins(env, made):
+    root, *_ = made
+    five = make_env(make_cfg(*ENV_KEYS, "env.bins=5").env, 0)
+    ds = load("cartpole_swingup-medium-v0", five, str(root))  # {-1, 0, 1} lie on the 5-bin grid too
+    assert set(np.unique(ds.episodes.action)) <= {0, 2, 4}
+    two = make_env(make_cfg(*ENV_KEYS, "env.bins=2").env, 0)
+    with pytest.raises(ConfigError, match="action value 0 .* off the grid of env.bins=2 \\[-1.0, 1.0\\]") as e:
+        load("cartpole_swingup-medium-v0", two, str(root))
+    one_line(e)
+
+
+def test_normalised_score_formula():
+    assert normalised_score(5.39, *PUBLISHED["cheetah_run"]) == 0.0
+    assert normalised_score(664.57, *PUBLISHED["cheetah_run"]) == pytest.approx(100.0)
+    assert normalised_score(50.0, 10.0, 110.0) == 40.0
+    with pytest.raises(ValueError):
+        normalised_score(1.0, 2.0, 2.0)
