@@ -56,7 +56,7 @@ def test_quick_run_writes_every_documented_field(doc):
 
 
 def test_compute_tables_render_from_the_json(doc):
-    from paper_figures.compute_tables import render_markdown
+    from paper_figures.tables_compute import render_markdown
 
     text = render_markdown(doc, {"Cheetah-Run": "tiny", "Humanoid": "absent"})
     assert "Table 2: Cheetah-Run" in text and "Table 3: Humanoid" in text

@@ -3,7 +3,7 @@ on Cheetah-Run and Humanoid) from a `python -m framework.bench` run, beside the 
 
     python -m framework.bench --algos decqn revalued "dac_ac[per_dimension]" "dac_ac[torso_heads]" dac_ddpg \
         --shapes cheetah_run humanoid_stand --no-overhead --out bench.json
-    python paper_figures/compute_tables.py bench.json            # prints markdown, writes compute_tables.md/.png
+    python paper_figures/tables_compute.py bench.json            # prints markdown, writes compute_tables.md/.png
 
 Measured seconds per 10k gradient steps are 1e4 / (the row's median updates/s): one gradient
 step is one critic update, with the actor updated on every `actor_freq`-th (as in training).
