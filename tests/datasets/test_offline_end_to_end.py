@@ -1,0 +1,39 @@
+"""make -> offline run -> resume: a resumed offline run reproduces the uninterrupted one exactly."""
+import pandas as pd
+import pytest
+
+from framework import api
+from framework.datasets.__main__ import main
+from framework.results import TIMING_COLUMNS
+
+BEHAVIOUR = ["behaviour.env.action_repeat=8", "behaviour.critic.ensemble=2", "behaviour.critic.hidden=16",
+             "behaviour.batch_size=16", "behaviour.warmup_steps=50", "behaviour.eval_every=100",
+             "behaviour.eval_episodes=1", "behaviour.checkpoint_every=100"]
+OFFLINE = ["env=cartpole_swingup", "env.action_repeat=8", "dataset=cartpole_swingup-medium-expert-v0",
+           "critic.ensemble=2", "critic.hidden=16", "critic.layers=1", "actor.hidden=16", "actor.layers=1",
+           "iql.hidden=16", "batch_size=16", "eval_every=20", "eval_episodes=1", "checkpoint_every=20",
+           "log_every=10", "progress=false", "threads=1", "seed=3"]
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("datasets")
+    code = main(["make", "env=cartpole_swingup", "level=medium-expert", "transitions=600", f"data_path={root}",
+                 "behaviour_steps=300", "threads=1", *BEHAVIOUR])
+    assert code == 0
+    return root
+
+
+def learning_columns(run_dir):
+    return pd.read_csv(run_dir / "metrics.csv").drop(columns=list(TIMING_COLUMNS))
+
+
+@pytest.mark.parametrize("algo", ["decqn_iql", "bc"])
+def test_offline_run_resumes_to_the_same_metrics(root, tmp_path, algo):
+    keys = [f"algo={algo}", *OFFLINE, f"offline.data_path={root}"]
+    whole = api.run(api.compose([*keys, "total_steps=60"]), out_dir=tmp_path / "whole")
+    assert [r["step"] for r in whole.metrics] == [20, 40, 60]  # eval_every counts gradient steps
+    api.run(api.compose([*keys, "total_steps=40"]), out_dir=tmp_path / "part")
+    api.resume(tmp_path / "part", ["total_steps=60"])
+    pd.testing.assert_frame_equal(learning_columns(tmp_path / "part"), learning_columns(tmp_path / "whole"))
+    assert (learning_columns(tmp_path / "whole")["episodes"] == 0).all()  # no env episodes offline
