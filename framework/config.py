@@ -1,8 +1,19 @@
-"""Checks on a composed config, run before any work starts: one ConfigError line per problem."""
+"""Composing a run's config and checking it before any work starts: one ConfigError line per problem.
+
+`compose(overrides)` is the config `python -m framework <overrides>` runs; `validate(cfg)` checks its
+values; `check_buildable(cfg)` builds the env and the strategy's conditioning for it, so env keys
+(`env.bins`, gym ids) and a strategy that does not fit the env fail here, not when a job's turn comes.
+"""
 from __future__ import annotations
 
+import difflib
+import threading
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Sequence
+
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from framework.errors import ConfigError
 from framework.nets import PRECISIONS
@@ -12,6 +23,109 @@ POSITIVE_INTS = ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_
                  "critic.head_hidden", "actor.hidden", "actor.layers", "actor_freq")
 NON_NEGATIVE_INTS = ("warmup_steps", "seed", "k")
 OFFLINE_PRESETS = "bc, dac_ac_bc, dac_ddpg_bc, decqn_cql, decqn_iql"
+BOOLEANS = ("compile", "overwrite", "progress", "show_mask")
+
+CONF_DIR = Path(__file__).parent / "conf"
+GROUPS = ("algo", "env", "strategy")
+_HYDRA_LOCK = threading.Lock()  # Hydra's compose API keeps global state
+
+
+def group_options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+
+
+def leaf_keys(cfg) -> list[str]:
+    """Every key path of a config ("critic", "critic.lr", ...), without resolving interpolations."""
+    def walk(node: dict, prefix: str) -> list[str]:
+        keys = []
+        for key, value in node.items():
+            keys.append(f"{prefix}{key}")
+            if isinstance(value, dict):
+                keys += walk(value, f"{prefix}{key}.")
+        return keys
+
+    return walk(OmegaConf.to_container(cfg, resolve=False), "")
+
+
+def unknown_key_error(key: str, known: list[str]) -> ConfigError:
+    close = difflib.get_close_matches(key, known, n=1)
+    hint = f"; did you mean '{close[0]}'?" if close else "; see framework/conf/config.yaml"
+    return ConfigError(f"unknown key '{key}'{hint}")
+
+
+def parse_overrides(overrides: Sequence[str]) -> list:
+    """Hydra's parsed overrides, or a one-line ConfigError."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    try:
+        return OverridesParser.create().parse_overrides(list(overrides))
+    except HydraException as e:
+        raise ConfigError(f"cannot parse the command line: {str(e).splitlines()[0]}") from None
+
+
+def check_group_choice(group: str, value: str) -> None:
+    allowed = group_options(group)
+    if value not in allowed:
+        raise ConfigError(f"unknown {group} '{value}'; allowed: {', '.join(allowed)}")
+
+
+def _check_keys(pieces: DictConfig, parsed) -> None:
+    """Every key the overrides set, add (+) or delete (~) is one the chosen pieces read."""
+    known = leaf_keys(pieces)
+    for o in parsed:
+        key = o.key_or_group
+        if key in GROUPS or key.startswith("hydra"):
+            continue
+        if key not in known:
+            raise unknown_key_error(key, known)
+        if o.input_line.startswith("~"):
+            raise ConfigError(f"cannot delete '{key}' (~{key}): every key is read by the framework; set it instead")
+
+
+@contextmanager
+def _hydra_on_our_configs():
+    """Hydra's compose API on framework/conf, also from inside a running Hydra app (whose global
+    state is put back afterwards)."""
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    with _HYDRA_LOCK:
+        outer = GlobalHydra.instance().hydra if GlobalHydra.instance().is_initialized() else None
+        GlobalHydra.instance().clear()
+        try:
+            with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+                yield
+        finally:
+            if outer is not None:
+                GlobalHydra.instance().initialize(outer)
+
+
+def compose(overrides: Sequence[str]) -> DictConfig:
+    """The config `python -m framework <overrides>` would run (one job, no sweeps), its keys checked.
+
+    `out_dir` stays unset (None) unless an override names it: outside Hydra nothing provides it."""
+    from hydra import compose as hydra_compose
+    from hydra.errors import HydraException
+
+    parsed = parse_overrides(overrides)
+    for o in parsed:
+        if o.is_sweep_override():
+            raise ConfigError(f"'{o.input_line}' is a sweep; pass one value per job")
+        if o.key_or_group in GROUPS:
+            check_group_choice(o.key_or_group, str(o.value()))
+    overrides = [o.input_line for o in parsed]
+    if not any(o.key_or_group == "out_dir" for o in parsed):
+        overrides.append("out_dir=null")
+    with _hydra_on_our_configs():
+        try:
+            # Keys are checked against the config the chosen pieces compose, so a misspelt
+            # key gets a suggestion instead of Hydra's "Could not override".
+            _check_keys(hydra_compose("config", overrides=[o.input_line for o in parsed if o.key_or_group in GROUPS]),
+                        parsed)
+            return hydra_compose("config", overrides=overrides)
+        except HydraException as e:
+            raise ConfigError(str(e).strip().splitlines()[0]) from None
 
 
 def get(cfg: DictConfig, key: str):
@@ -158,8 +272,9 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"threads must be a positive integer or null, got {cfg.threads!r}")
     if cfg.precision not in PRECISIONS:
         raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {cfg.precision!r}")
-    if not isinstance(cfg.compile, bool):
-        raise ConfigError(f"compile must be true or false, got {cfg.compile!r}")
+    for key in BOOLEANS:
+        if not isinstance(get(cfg, key), bool):
+            raise ConfigError(f"{key} must be true or false, got {get(cfg, key)!r}")
     if cfg.critic.grad_clip is not None:
         _check_range(cfg, "critic.grad_clip", 0.0, float("inf"))
     if cfg.batch_size > cfg.replay_capacity:
@@ -173,3 +288,19 @@ def validate(cfg: DictConfig) -> None:
     _check_offline(cfg)
     _check_action_space(cfg)
     resolve_device(cfg.device)
+
+
+_built_envs: dict[str, object] = {}  # validation only: one env per distinct env config in this process
+
+
+def check_buildable(cfg: DictConfig) -> None:
+    """Build the env the config names and, for discrete agents, the strategy's conditioning on it."""
+    from framework.envs import make_env
+
+    key = OmegaConf.to_yaml(cfg.env) + cfg.action_space
+    if key not in _built_envs:
+        _built_envs[key] = make_env(cfg.env, 0, cfg.action_space)
+    if cfg.action_space == "discrete":
+        from framework.train import build_conditioning
+
+        build_conditioning(cfg, _built_envs[key])

@@ -6,20 +6,27 @@
     checkpoint.pt  everything needed to resume
     curve.png      the learning curve so far
     tb/            TensorBoard events
+    .lock          held (flock) by the live run that owns the directory
 Every file is replaced atomically (written beside, then renamed), so a killed run never
-leaves a half-written one.
+leaves a half-written one. A run directory belongs to one run: a live run holds its lock,
+and a fresh run never writes into a directory that holds results (resume it, or replace it
+with overwrite=true).
 """
 from __future__ import annotations
 
 import csv
+import fcntl
 import io
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Iterable
 
 from omegaconf import OmegaConf
+
+from framework.errors import ConfigError
 
 METRIC_COLUMNS = ("step", "episodes", "eval_return_mean", "eval_return_std", "q_mean", "critic_loss",
                   "actor_loss", "updates_per_s", "env_steps_per_s", "wall_s")
@@ -36,6 +43,50 @@ class RunDir:
         self.checkpoint = self.path / "checkpoint.pt"
         self.curve = self.path / "curve.png"
         self.tensorboard = self.path / "tb"
+        self.lock = self.path / ".lock"
+        self._lock_fd: int | None = None
+
+    @property
+    def files(self) -> tuple[Path, ...]:
+        return self.config, self.metrics, self.train_log, self.checkpoint, self.curve
+
+    def has_results(self) -> bool:
+        return any(p.exists() for p in (self.metrics, self.train_log, self.checkpoint))
+
+    def claim(self) -> None:
+        """Take the directory's lock for this run's lifetime, or refuse with the holder's pid.
+
+        flock is released by the OS when the process dies, so kill -9 leaves no stale lock."""
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.lock, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as e:
+            raise ConfigError(f"out_dir: cannot write to {self.path}: {e.strerror}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise ConfigError(f"{self.path} is in use by a live run (pid {holder}); wait for it to end "
+                              "or choose another out_dir") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        self._lock_fd = fd
+        # Temporaries of a write that a kill -9 interrupted: nobody else can be writing them now.
+        for path in self.files:
+            for stale in self.path.glob(f".{path.name}.*.tmp"):
+                stale.unlink(missing_ok=True)
+
+    def release(self) -> None:
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)  # closing the descriptor releases the flock
+            self._lock_fd = None
+
+    def clear(self) -> None:
+        """Remove an earlier run's files (overwrite=true)."""
+        for path in self.files:
+            path.unlink(missing_ok=True)
+        shutil.rmtree(self.tensorboard, ignore_errors=True)
 
 
 def atomic_write(path: Path, write) -> None:

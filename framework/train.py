@@ -1,11 +1,18 @@
-"""The online loop: act, explore, store, update, evaluate, log, checkpoint.
+"""The learner loop: take a step of the source, update, evaluate, call back, log, checkpoint.
 
-Reproducibility: every random draw comes from generators seeded by `seed` (episode seeds,
-exploration, replay sampling, torch) and all of them are in the checkpoint. Periodic
-checkpoints are written at episode ends, so a run resumed from one reproduces the
-uninterrupted run's metrics exactly on the CPU. A checkpoint written mid-episode (Ctrl-C,
-the end of the run) resumes with a fresh episode; the cut episode's last transitions are kept
-as a time-limit truncation.
+One loop serves every source (framework/sources.py): online a step is an env step, offline a
+gradient step on a dataset. `eval_every`, `log_every`, `checkpoint_every` and `total_steps` count
+the source's steps.
+
+Reproducibility: every random draw comes from generators seeded by `seed` (the source's, torch's)
+and all of them are in the checkpoint. Periodic checkpoints are written where the source says a
+checkpoint resumes exactly (online: at episode ends), so a run resumed from one reproduces the
+uninterrupted run's metrics exactly on the CPU. A checkpoint written mid-episode (Ctrl-C, a
+callback's stop, the end of the run) resumes with a fresh episode.
+
+A run works in-process, several times in one process and off the main thread (SIGINT is caught
+only on the main thread, where Python delivers it). Runs in threads of one process share torch's
+global RNG and thread count: for concurrent runs use processes.
 """
 from __future__ import annotations
 
@@ -13,9 +20,11 @@ import json
 import math
 import signal
 import sys
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Callable, Iterable
 
 import numpy as np
 import torch
@@ -27,17 +36,12 @@ from framework.config import resolve_device
 from framework.envs import env_label, make_env
 from framework.errors import ConfigError
 from framework.registry import AGENTS, STRATEGIES
-from framework.replay import ReplayBuffer
 from framework.results import (RunDir, atomic_write, atomic_write_text, plot_curve, read_jsonl, write_jsonl,
                                write_metrics)
+from framework.sources import EVAL_EPISODES, TRAIN_EPISODES, episode_seed, make_source
 from framework.template import Agent, NonFiniteLoss
 
-CHECKPOINT_FORMAT = 1
-TRAIN_EPISODES, EVAL_EPISODES = 0, 1  # seed streams
-
-
-def episode_seed(seed: int, stream: int, index: int) -> int:
-    return int(np.random.SeedSequence([seed, stream, index]).generate_state(1)[0])
+CHECKPOINT_FORMAT = 2
 
 
 class RunningMeans:
@@ -62,10 +66,8 @@ class RunningMeans:
 @dataclass
 class LoopState:
     step: int = 0
-    episodes: int = 0
     update_credit: float = 0.0
     wall_s: float = 0.0
-    mid_episode: bool = False
     metrics: list = field(default_factory=list)
     eval_window: RunningMeans = field(default_factory=RunningMeans)
     log_window: RunningMeans = field(default_factory=RunningMeans)
@@ -79,10 +81,32 @@ class Stop(Exception):
         self.code = code
 
 
+@dataclass
+class EvalEvent:
+    """What a callback sees after each evaluation."""
+    step: int
+    row: dict           # the metrics.csv row just written
+    run_dir: Path
+    agent: object       # the learner's agent (e.g. to snapshot its policy)
+
+
+# A callback returns True to stop the run (a checkpoint is saved first).
+Callback = Callable[[EvalEvent], "bool | None"]
+
+
 def build_conditioning(cfg, env):
     """The strategy's boolean mask [N, N], or its learned context module built for this env."""
     built = STRATEGIES.get(cfg.strategy.name)(cfg, env.n_dims, env.structure)
     return built if isinstance(built, torch.Tensor) else built(obs_dim=env.obs_dim)
+
+
+def build_agent(cfg, env, device: torch.device):
+    """The agent kind the preset names (registry AGENTS): discrete agents take the bin table and the
+    strategy's conditioning, continuous ones ([-1, 1]^N actions) the number of dimensions."""
+    agent_class = AGENTS.get(cfg.agent)
+    if cfg.action_space == "continuous":
+        return agent_class(cfg, env.obs_dim, env.n_dims, device)
+    return agent_class(cfg, env.obs_dim, env.bin_values, build_conditioning(cfg, env), device)
 
 
 def describe_conditioning(cfg) -> str:
@@ -98,11 +122,6 @@ def describe_conditioning(cfg) -> str:
     return header + "\n" + format_mask(mask, env.structure.actuator_names)
 
 
-def epsilon_at(cfg, step: int) -> float:
-    e = cfg.explore
-    return max(e.epsilon_min, e.epsilon_start * e.epsilon_decay ** step)
-
-
 def evaluate(agent: Agent, env, cfg, eval_index: int) -> np.ndarray:
     returns = np.zeros(cfg.eval_episodes)
     for ep in range(cfg.eval_episodes):
@@ -116,30 +135,22 @@ def evaluate(agent: Agent, env, cfg, eval_index: int) -> np.ndarray:
 
 
 class Trainer:
-    def __init__(self, cfg, out_dir: str | Path):
+    def __init__(self, cfg, out_dir: str | Path, callbacks: Iterable[Callback] = ()):
         self.cfg = cfg
         self.run = RunDir(out_dir)
         cfg.out_dir = str(self.run.path)  # the saved config names where it lives, Hydra or not
+        self.callbacks = list(callbacks)
         self.device = resolve_device(cfg.device)
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         torch.manual_seed(cfg.seed)
-        continuous = cfg.action_space == "continuous"
         self.env = make_env(cfg.env, episode_seed(cfg.seed, TRAIN_EPISODES, 0), cfg.action_space)
         self.eval_env = make_env(cfg.env, episode_seed(cfg.seed, EVAL_EPISODES, 0), cfg.action_space)
-        # The agent kind the preset names (registry AGENTS): discrete agents take the bin table and the
-        # strategy's conditioning, continuous ones ([-1, 1]^N actions) the number of dimensions.
-        agent_class = AGENTS.get(cfg.agent)
-        if continuous:
-            self.agent = agent_class(cfg, self.env.obs_dim, self.env.n_dims, self.device)
-        else:
-            self.agent = agent_class(cfg, self.env.obs_dim, self.env.bin_values, build_conditioning(cfg, self.env),
-                                     self.device)
-        self.buffer = ReplayBuffer(cfg.replay_capacity, self.env.obs_dim, self.env.n_dims, cfg.n_step, cfg.gamma,
-                                   action_dtype=np.float32 if continuous else np.int64)
-        self.explore_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 2]))
-        self.replay_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 3]))
+        self.agent = build_agent(cfg, self.env, self.device)
+        self.source = make_source(cfg, self.env, self.agent)
         self.state = LoopState()
+        self.stopped = False  # a callback ended the run
+        self._started = False  # a second train() call continues in memory (e.g. after raising total_steps)
         self._interrupted = False
 
     # -- checkpoint --------------------------------------------------------------------------------
@@ -149,9 +160,8 @@ class Trainer:
             "format": CHECKPOINT_FORMAT,
             "config": OmegaConf.to_container(self.cfg, resolve=True),
             "agent": self.agent.state_dict(),
-            "replay": self.buffer.state_dict(),
-            "rng": {"explore": self.explore_rng.bit_generator.state, "replay": self.replay_rng.bit_generator.state,
-                    "torch": torch.get_rng_state(),
+            "source": self.source.state_dict(),
+            "rng": {"torch": torch.get_rng_state(),
                     "cuda": torch.cuda.get_rng_state_all() if self.device.type == "cuda" else None},
             "loop": {**asdict(s), "eval_window": vars(s.eval_window), "log_window": vars(s.log_window)},
         }
@@ -169,13 +179,11 @@ class Trainer:
             raise ConfigError(f"resume: {path} is not a checkpoint of format {CHECKPOINT_FORMAT}")
         try:
             self.agent.load_state_dict(payload["agent"])
-            self.buffer.load_state_dict(payload["replay"])
+            self.source.load_state_dict(payload["source"])
         except (RuntimeError, ValueError, KeyError) as e:
             first = str(e).strip().splitlines()[0]
             raise ConfigError(f"resume: checkpoint {path} does not fit this config: {first}") from None
         rng = payload["rng"]
-        self.explore_rng.bit_generator.state = rng["explore"]
-        self.replay_rng.bit_generator.state = rng["replay"]
         torch.set_rng_state(rng["torch"])
         if rng["cuda"] is not None and self.device.type == "cuda":
             torch.cuda.set_rng_state_all(rng["cuda"])
@@ -184,33 +192,53 @@ class Trainer:
         self.state = LoopState(**loop)
         for key, saved in windows.items():
             vars(getattr(self.state, key)).update(saved)
-        if self.state.mid_episode:  # the cut episode is over: keep its tail as a truncation
-            self.buffer.flush()
-            self.state.mid_episode = False
-        # Drop anything written after the checkpoint, so the resumed run appends to the same history.
-        write_metrics(self.run.metrics, self.state.metrics)
-        write_jsonl(self.run.train_log, [r for r in read_jsonl(self.run.train_log) if r["step"] <= self.state.step])
 
     # -- the loop --------------------------------------------------------------------------------
     def train(self, resume: bool = False) -> list[dict]:
-        cfg, s = self.cfg, self.state
+        """Run to `total_steps` (from the checkpoint if `resume`); returns the metrics rows."""
+        self.run.claim()
+        try:
+            if not self._started:
+                self._start(resume)
+                self._started = True
+            from torch.utils.tensorboard import SummaryWriter
+
+            s = self.state
+            self.tb = SummaryWriter(str(self.run.tensorboard), purge_step=s.step if resume else None)
+            print(f"run directory: {self.run.path} ({'resuming at step ' + str(s.step) if resume else 'new run'})",
+                  file=sys.stderr)
+            on_main_thread = threading.current_thread() is threading.main_thread()
+            previous_handler = signal.signal(signal.SIGINT, self._on_interrupt) if on_main_thread else None
+            try:
+                self._loop()
+            finally:
+                if on_main_thread:
+                    signal.signal(signal.SIGINT, previous_handler)
+                self.tb.close()
+        finally:
+            self.run.release()
+        return self.state.metrics
+
+    def _start(self, resume: bool) -> None:
         if resume:
             self.load_checkpoint()
-            s = self.state
-        else:
-            atomic_write_text(self.run.config, OmegaConf.to_yaml(self.cfg, resolve=True))
-        from torch.utils.tensorboard import SummaryWriter
-
-        self.tb = SummaryWriter(str(self.run.tensorboard), purge_step=s.step if resume else None)
-        print(f"run directory: {self.run.path} ({'resuming at step ' + str(s.step) if resume else 'new run'})",
-              file=sys.stderr)
-        previous_handler = signal.signal(signal.SIGINT, self._on_interrupt)
-        try:
-            self._loop()
-        finally:
-            signal.signal(signal.SIGINT, previous_handler)
-            self.tb.close()
-        return s.metrics
+            step, total = self.state.step, self.cfg.total_steps
+            if step > total:
+                raise ConfigError(f"resume: the run is already at step {step}, past total_steps={total}; "
+                                  "pass a larger total_steps to extend it")
+            if step == total:
+                print(f"{self.run.path} is complete at step {step}; pass a larger total_steps to extend it",
+                      file=sys.stderr)
+            # Drop anything written after the checkpoint, so the resumed run appends to the same history.
+            write_metrics(self.run.metrics, self.state.metrics)
+            write_jsonl(self.run.train_log, [r for r in read_jsonl(self.run.train_log) if r["step"] <= step])
+            return
+        if self.run.has_results():
+            if not self.cfg.overwrite:
+                raise ConfigError(f"{self.run.path} holds an earlier run's results; continue it with "
+                                  f"resume={self.run.path}, or replace them with overwrite=true")
+            self.run.clear()
+        atomic_write_text(self.run.config, OmegaConf.to_yaml(self.cfg, resolve=True))
 
     def _on_interrupt(self, signum, frame) -> None:
         self._interrupted = True
@@ -218,39 +246,25 @@ class Trainer:
     def _loop(self) -> None:
         from tqdm import tqdm
 
-        cfg, s, env = self.cfg, self.state, self.env
+        cfg, s, source = self.cfg, self.state, self.source
         next_checkpoint = (s.step // cfg.checkpoint_every + 1) * cfg.checkpoint_every
         bar = tqdm(total=cfg.total_steps, initial=s.step, disable=not cfg.progress, dynamic_ncols=True,
                    unit="step", mininterval=1.0, file=sys.stderr)
         window = {"start": time.perf_counter(), "steps": 0, "updates": 0, "update_s": 0.0}
         wall_start, wall_before = time.perf_counter(), s.wall_s
-        obs = None
         while s.step < cfg.total_steps:
-            if obs is None:
-                obs, _ = env.reset(seed=episode_seed(cfg.seed, TRAIN_EPISODES, s.episodes))
-            # Act: uniform random during warm-up, then the agent's exploration.
-            if s.step < cfg.warmup_steps:
-                action = env.random_action(self.explore_rng)
-            else:
-                action = self.agent.act(obs, epsilon_at(cfg, s.step), self.explore_rng)
-            next_obs, reward, terminated, truncated, _ = env.step(action)
-            self.buffer.add(obs, action, reward, next_obs, terminated, truncated)
-            obs = next_obs
+            resumable = source.advance(s.step)  # act and store (online) or nothing to collect (offline)
             s.step += 1
             window["steps"] += 1
-            episode_over = terminated or truncated
-            if episode_over:
-                s.episodes += 1
-                obs = None
 
-            # Learn: `updates_per_step` updates per env step on average, once the buffer can fill a batch.
-            if s.step >= cfg.warmup_steps and len(self.buffer) >= cfg.batch_size:
-                s.update_credit += cfg.updates_per_step
+            # Learn: `updates_per_step` updates per step on average, once the source can fill a batch.
+            if source.can_update(s.step):
+                s.update_credit += source.updates_per_step
                 t0 = time.perf_counter()
                 while s.update_credit >= 1.0:
                     s.update_credit -= 1.0
                     try:
-                        diagnostics = self.agent.update(self.buffer.sample(cfg.batch_size, self.replay_rng))
+                        diagnostics = self.agent.update(source.sample(cfg.batch_size))
                     except NonFiniteLoss as e:
                         raise Stop(f"stopped at step {s.step}: {e}; the last good checkpoint is "
                                    f"{self.run.checkpoint}", 3) from None
@@ -267,24 +281,30 @@ class Trainer:
                 bar.set_postfix(eval=f"{s.metrics[-1]['eval_return_mean']:.1f}",
                                 ups=f"{s.metrics[-1]['updates_per_s']:.1f}")
                 window = {"start": time.perf_counter(), "steps": 0, "updates": 0, "update_s": 0.0}
+                self.stopped = self._call_back()
             bar.update(1)
-            if episode_over and s.step >= next_checkpoint:
+            if resumable and s.step >= next_checkpoint:
                 self.save_checkpoint()
                 next_checkpoint = (s.step // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+            if self.stopped:
+                break
             if self._interrupted:
-                s.mid_episode = obs is not None
                 self.save_checkpoint()
                 bar.close()
                 raise Stop(f"interrupted at step {s.step}; checkpoint saved, continue with "
                            f"python -m framework resume={self.run.path}", 130)
         bar.close()
-        s.mid_episode = obs is not None
         self.save_checkpoint()  # the curve is already drawn: the last step is always evaluated
+
+    def _call_back(self) -> bool:
+        """Every callback sees the evaluation; True if any asks to stop."""
+        event = EvalEvent(self.state.step, self.state.metrics[-1], self.run.path, self.agent)
+        answers = [callback(event) for callback in self.callbacks]
+        return any(bool(a) for a in answers)
 
     def _log_train(self) -> None:
         s = self.state
-        row = {"step": s.step, "episodes": s.episodes, "epsilon": epsilon_at(self.cfg, s.step),
-               "replay_size": len(self.buffer), **s.log_window.means()}
+        row = {"step": s.step, **self.source.log_row(s.step), **s.log_window.means()}
         with open(self.run.train_log, "a") as f:  # append-only; truncated back to the checkpoint on resume
             f.write(json.dumps(row) + "\n")
         for key, value in row.items():
@@ -296,7 +316,7 @@ class Trainer:
         s = self.state
         returns = evaluate(self.agent, self.eval_env, self.cfg, len(s.metrics))
         elapsed = time.perf_counter() - window["start"]
-        row = {"step": s.step, "episodes": s.episodes,
+        row = {"step": s.step, "episodes": self.source.episodes,
                "eval_return_mean": float(returns.mean()), "eval_return_std": float(returns.std()),
                "q_mean": s.eval_window.get("q_mean"), "critic_loss": s.eval_window.get("critic_loss"),
                "actor_loss": s.eval_window.get("actor_loss"),

@@ -82,7 +82,7 @@ def loop_overhead(settings: BenchSettings, task: str, algo: str, device: torch.d
         timer.wrap(trainer.env, "reset", "env_s")
         timer.wrap(trainer.env, "step", "env_s")
         timer.wrap(trainer.agent, "act", "act_s")
-        timer.wrap(trainer.buffer, "sample", "sample_s")
+        timer.wrap(trainer.source.buffer, "sample", "sample_s")
         timer.wrap(trainer.agent, "update", "update_s")
         total = first_phase + settings.overhead_steps
         timer.wrap_excluded(trainer, "_evaluate", lambda: trainer.state.step >= total)

@@ -36,6 +36,7 @@ dataset: null            # offline: a dataset id (python -m framework.datasets l
 offline:
   data_path: null        # where dataset ids live; null: $MINARI_DATASETS_PATH, else Minari's ~/.minari/datasets
   normalise_states: true # Beeson: states (dataset and evaluation) normalised by the dataset's mean and std + 1e-3
+overwrite: false         # a fresh run into a run directory that holds results replaces them (else refused)
 out_dir: ${hydra:runtime.output_dir}
 
 critic:

@@ -38,7 +38,7 @@ def test_outputs_and_resume_from_episode_boundary_equals_uninterrupted_run(tmp_p
     assert tuple(frame.columns) == METRIC_COLUMNS and frame["step"].tolist() == [125, 250]
     assert frame[["critic_loss", "q_mean", "actor_loss"]].notna().all().all()
     saved = torch.load(full / "checkpoint.pt", weights_only=False)
-    assert saved["replay"]["arrays"]["action"].dtype == torch.float32 and saved["replay"]["n_step"] == 1
+    assert saved["source"]["replay"]["arrays"]["action"].dtype == torch.float32 and saved["source"]["replay"]["n_step"] == 1
     assert saved["config"]["agent"] == algo and saved["config"]["action_space"] == "continuous"
 
     part = tmp_path / "part"
@@ -51,7 +51,7 @@ def test_warmup_actions_come_from_the_loop_rng(tmp_path):
     cfg = make_cfg(*TINY, "algo=td3", "total_steps=100")
     trainer = Trainer(cfg, tmp_path)
     trainer.train()
-    actions = trainer.buffer.action[:100]
+    actions = trainer.source.buffer.action[:100]
     expected = np.random.default_rng(np.random.SeedSequence([7, 2])).uniform(-1, 1, (100, 1)).astype(np.float32)
     np.testing.assert_array_equal(actions, expected)
 

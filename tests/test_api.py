@@ -1,0 +1,157 @@
+"""framework.api: compose with the command line's checks, run with callbacks, resume, run-directory ownership."""
+import os
+import subprocess
+import sys
+import threading
+
+import pandas as pd
+import pytest
+
+from framework import api
+from framework.errors import ConfigError
+from framework.results import TIMING_COLUMNS, RunDir
+from tests.conftest import make_cfg
+from tests.test_cli import ROOT
+from tests.test_train import TINY
+
+TINY_RUN = [*TINY, "algo=decqn", "total_steps=500"]  # 125-step episodes, evaluated at each episode end
+
+
+def learning_columns(run_dir):
+    return pd.read_csv(os.path.join(run_dir, "metrics.csv")).drop(columns=list(TIMING_COLUMNS))
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The uninterrupted run every other run here is compared with."""
+    result = api.run(api.compose(TINY_RUN), out_dir=tmp_path_factory.mktemp("reference"))
+    return result.run_dir
+
+
+def test_compose_is_the_command_lines_config():
+    cfg = api.compose(["algo=dac_ddpg", "env=cheetah_run", "critic.lr=0.5"])
+    expected = make_cfg("algo=dac_ddpg", "env=cheetah_run", "critic.lr=0.5", "out_dir=null")
+    assert cfg == expected and cfg.out_dir is None and cfg.strategy.name == "full"
+
+
+@pytest.mark.parametrize("overrides, fragment", [
+    (["critc.lr=0.1"], "did you mean 'critic.lr'"),
+    (["+totl_steps=5"], "did you mean 'total_steps'"),      # Hydra's add syntax is checked too
+    (["~critic.lr"], "cannot delete 'critic.lr'"),          # and its delete syntax
+    (["env.bins=1"], "env.bins"),                           # env keys: the env is built
+    (["env=gym", "env.id=NoSuchEnv-v9"], "env.id"),
+    (["strategy=kinematic", "k=1", "env=gym", "env.id=Pendulum-v1"], "kinematic tree"),  # strategy-env fit
+    (["seed=0,1"], "sweep"),
+    (["overwrite=maybe"], "overwrite"),
+])
+def test_compose_refuses_bad_input_in_one_line(overrides, fragment):
+    with pytest.raises(ConfigError) as info:
+        api.compose(overrides)
+    assert fragment in str(info.value) and "\n" not in str(info.value)
+
+
+def test_compose_all_checks_every_job_before_returning():
+    with pytest.raises(ConfigError, match="env.bins"):
+        api.compose_all([["env.bins=3"], ["env.bins=1"]])
+
+
+def test_callbacks_see_every_evaluation_and_can_stop_the_run(tmp_path, reference):
+    events = []
+
+    def stop_at_250(event):
+        events.append((event.step, event.row["eval_return_mean"], event.run_dir, event.agent is not None))
+        return event.step >= 250
+
+    result = api.run(api.compose(TINY_RUN), out_dir=tmp_path / "stopped", callbacks=[stop_at_250])
+    assert result.stopped and [r["step"] for r in result.metrics] == [125, 250]
+    assert [e[0] for e in events] == [125, 250] and all(e[2] == tmp_path / "stopped" and e[3] for e in events)
+    expected = learning_columns(reference)
+    assert [e[1] for e in events] == expected["eval_return_mean"].tolist()[:2]
+    # The stop came at an episode end: resuming it reproduces the uninterrupted run exactly.
+    resumed = api.resume(result.run_dir)
+    assert not resumed.stopped
+    pd.testing.assert_frame_equal(learning_columns(result.run_dir), expected)
+
+
+def test_runs_repeat_in_one_process_and_off_the_main_thread(tmp_path, reference):
+    api.run(api.compose(TINY_RUN), out_dir=tmp_path / "again")
+    failures = []
+    thread = threading.Thread(target=lambda: failures.extend(
+        _run_or_error(api.compose(TINY_RUN), tmp_path / "thread")))
+    thread.start()
+    thread.join()
+    assert not failures, failures
+    for run_dir in ("again", "thread"):
+        pd.testing.assert_frame_equal(learning_columns(tmp_path / run_dir), learning_columns(reference))
+
+
+def _run_or_error(cfg, out_dir):
+    try:
+        api.run(cfg, out_dir=out_dir)
+        return []
+    except Exception as e:  # noqa: BLE001  (reported to the main thread's assertion)
+        return [repr(e)]
+
+
+def test_a_directory_with_results_is_refused_or_replaced_on_request(tmp_path, reference):
+    import shutil
+
+    run_dir = tmp_path / "taken"
+    shutil.copytree(reference, run_dir)
+    before = (run_dir / "metrics.csv").read_text()
+    with pytest.raises(ConfigError, match="resume=.*overwrite=true"):
+        api.run(api.compose([*TINY_RUN, "seed=8"]), out_dir=run_dir)
+    assert (run_dir / "metrics.csv").read_text() == before  # nothing touched
+    api.run(api.compose([*TINY_RUN, "seed=8", "overwrite=true"]), out_dir=run_dir)
+    twin = api.run(api.compose([*TINY_RUN, "seed=8"]), out_dir=tmp_path / "twin").run_dir
+    pd.testing.assert_frame_equal(learning_columns(run_dir), learning_columns(twin))
+    # train.jsonl was replaced, not appended to
+    assert (run_dir / "train.jsonl").read_text().count("\n") == (twin / "train.jsonl").read_text().count("\n")
+
+
+def test_a_live_run_holds_its_directory(tmp_path):
+    held = RunDir(tmp_path / "held")
+    held.claim()
+    try:
+        with pytest.raises(ConfigError, match=f"in use by a live run \\(pid {os.getpid()}\\)"):
+            api.run(api.compose(TINY_RUN), out_dir=held.path)
+    finally:
+        held.release()
+
+
+def test_a_killed_holder_leaves_no_stale_lock_and_stale_temporaries_are_removed(tmp_path):
+    run_dir = tmp_path / "killed"
+    code = (f"from framework.results import RunDir; import time; RunDir({str(run_dir)!r}).claim(); "
+            "print('held', flush=True); time.sleep(60)")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": ROOT})
+    assert proc.stdout.readline().strip() == "held"
+    with pytest.raises(ConfigError, match=f"pid {proc.pid}"):
+        RunDir(run_dir).claim()
+    proc.kill()
+    proc.wait()
+    stale = run_dir / ".checkpoint.pt.x1y2.tmp"
+    stale.write_bytes(b"half a checkpoint")
+    foreign = run_dir / ".notes.txt.tmp"  # not one of the run's own files: left alone
+    foreign.write_text("mine")
+    claimed = RunDir(run_dir)
+    claimed.claim()
+    claimed.release()
+    assert not stale.exists() and foreign.exists()
+
+
+def test_resume_accepts_saved_values_and_refuses_changes(reference):
+    cfg = api.resume_config(reference, ["threads=1", "seed=7", "critic.hidden=32", "total_steps=1000"])
+    assert cfg.total_steps == 1000 and cfg.threads == 1
+    assert api.resume_config(reference, ["threads=2"]).threads == 2  # threads do not change the arithmetic
+    with pytest.raises(ConfigError, match="only total_steps, progress, device, threads can be changed.*'seed'"):
+        api.resume_config(reference, ["seed=8"])
+
+
+def test_resume_past_the_saved_step_is_refused(tmp_path, reference):
+    import shutil
+
+    run_dir = tmp_path / "finished"
+    shutil.copytree(reference, run_dir)
+    with pytest.raises(ConfigError, match="already at step 500, past total_steps=250"):
+        api.resume(run_dir, ["total_steps=250"])
