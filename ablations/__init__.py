@@ -1,3 +1,36 @@
-"""Optuna studies over conditioning strategies (|C_i|, kinematic vs index neighbours) and
-hyper-parameters. They use only framework's public functions: compose a config, run it, load
-its results (`framework.results.load_runs`). Nothing here yet; the first study is future work."""
+"""Optuna studies over the framework (`python -m ablations study=<name> ...`; see ablations/README.md).
+
+A study is one YAML in `ablations/conf/study/`; its trials are ordinary framework runs under the
+study directory, run through the framework's public functions only. From Python:
+
+    from ablations import run_study, study_dir
+    path = run_study("context_size", ["env=cheetah_run", "scale=smoke", "workers=1"])
+    frame = framework.results.load_runs([path])      # every run of the study
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+__all__ = ["run_study", "study_dir"]
+
+
+def study_dir(study: str, overrides: Sequence[str] = ()) -> Path:
+    """Where the study with these overrides keeps its storage, trials.csv, runs and plots (nothing runs)."""
+    from ablations.spec import build
+
+    return build([f"study={study}", *overrides]).out_dir
+
+
+def run_study(study: str, overrides: Sequence[str] = ()) -> Path:
+    """Run the study, or resume it (finished points are not run again); returns its directory.
+
+    `overrides` are the command line's: study keys (seeds=, workers=, scale=, storage=, ...),
+    space keys (k=0,2,4) and framework keys for every trial. Raises framework.errors.ConfigError
+    (one line) on bad input before any trial runs.
+    """
+    from ablations import driver
+    from ablations.spec import build
+
+    args = [f"study={study}", *overrides]
+    return driver.run(build(args), args)

@@ -1,0 +1,65 @@
+"""python -m ablations study=<name> [key=value ...]   |   python -m ablations show <study dir>"""
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from framework.errors import ConfigError
+
+USAGE = "usage: python -m ablations study=<name> [key=value ...]  |  python -m ablations show <study dir>"
+
+
+def show(study_dir: Path, draw: bool = True) -> None:
+    from ablations import plots, report
+
+    if not (study_dir / report.TRIALS_CSV).is_file():
+        raise ConfigError(f"show: {study_dir} has no {report.TRIALS_CSV}; pass a study directory")
+    meta, frame = report.read(study_dir)
+    keys = meta["space_keys"]
+    counts = frame.drop_duplicates("trial")["state"].value_counts().to_dict()
+    print(f"{meta['study']} on {meta['env']} ({meta['scale']}), storage {meta['storage']}: "
+          + ", ".join(f"{n} {state.lower()}" for state, n in counts.items()))
+    print(report.format_summary(report.summary(frame, keys), keys))
+    if not draw:
+        return
+    study = None
+    if (study_dir / "journal.log").is_file():
+        from ablations.storage import HeartbeatJournalStorage
+        import optuna
+
+        study = optuna.load_study(study_name=meta["name"], storage=HeartbeatJournalStorage(study_dir / "journal.log", 30))
+    for path in plots.draw(study_dir, study):
+        print(f"wrote {path}")
+
+
+def main(argv: list[str]) -> int:
+    os.environ.setdefault("MUJOCO_GL", "disable")
+    from ablations import driver
+    from ablations.spec import build
+
+    worker = "--worker" in argv  # a process started by workers=N: join the study and work
+    args = [a for a in argv if a != "--worker"]
+    try:
+        if args[:1] == ["show"]:
+            if len(args) != 2:
+                raise ConfigError(USAGE)
+            show(Path(args[1]))
+            return 0
+        if not args or args[0] in ("-h", "--help"):
+            print(USAGE)
+            return 0 if args else 2
+        path = driver.run(build(args), args, worker=worker)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except driver.Interrupted:
+        print("interrupted; rerun the same command to resume the study", file=sys.stderr)
+        return 130
+    if not worker:
+        show(path, draw=False)  # the run drew the plots
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,284 @@
+"""Running a study: create or join it in its storage, then work through its trials.
+
+One trial is one point of the space, run for seeds 0..seeds-1 one after another; each run is an
+ordinary run directory `<study dir>/runs/<point>/s<seed>/`. Grid studies queue every point once
+when the study is created (and, on a rerun, the points that have no live or finished trial), and
+workers only pop queued trials, under the study's lock: a point never runs twice, whatever the
+number of workers or machines (Optuna's GridSampler draws points itself and may hand one point to
+two workers). TPE studies ask the sampler for new trials until `trials` have been used.
+
+Pruning: after every evaluation the trial reports at step `seed index * total_steps + env step`
+(so two trials compare the same seed at the same point of its run) the seed's return
+(`final`) or its area under the curve so far (`auc`), and a callback stops the run if the pruner
+says so; the trial is then pruned, its partial runs kept.
+"""
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Callable
+
+import optuna
+from omegaconf import OmegaConf
+from optuna.trial import TrialState
+
+from ablations import _framework, report
+from ablations.spec import Study, point_name
+from ablations.storage import Heartbeat, open_storage
+from framework.errors import ConfigError
+
+# Heartbeats outside Study.optimize and fail_stale_trials are what this module is built on.
+warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used with Study.optimize")
+
+# runner(overrides, run_dir, on_eval) -> RunOutcome; tests pass a hand-made one
+Runner = Callable[[list[str], Path, _framework.OnEval], _framework.RunOutcome]
+IDENTITY_FREE = ("out_dir", "threads", "progress", "device")  # config keys that may differ between equal runs
+
+
+class Interrupted(Exception):
+    """Ctrl-C during a trial: the trial is failed as interrupted (a rerun queues it again), the worker ends."""
+
+
+def one_line(error: BaseException) -> str:
+    text = str(error).strip().splitlines()
+    return f"{type(error).__name__}: {text[0]}" if text else type(error).__name__
+
+
+def auc(steps: list[float], returns: list[float]) -> float:
+    """Mean evaluation return under the curve: the trapezoid area over the steps, divided by their span."""
+    if len(steps) == 1:
+        return float(returns[0])
+    area = sum((s1 - s0) * (r0 + r1) / 2 for s0, s1, r0, r1 in zip(steps, steps[1:], returns, returns[1:]))
+    return area / (steps[-1] - steps[0])
+
+
+def _comparable(config: dict) -> dict:
+    return {k: v for k, v in config.items() if k not in IDENTITY_FREE}
+
+
+def framework_runner(overrides: list[str], run_dir: Path, on_eval: _framework.OnEval) -> _framework.RunOutcome:
+    """Run one seed with the framework. A run directory left by an earlier try of this point (a
+    killed worker) is reused when it holds this config's finished run, else started again."""
+    cfg = _framework.compose(overrides)
+    if run_dir.exists():
+        finished = None
+        if (run_dir / "config.yaml").is_file() and (run_dir / "metrics.csv").is_file():
+            import pandas as pd
+
+            saved = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
+            cfg.out_dir = str(run_dir)
+            rows = pd.read_csv(run_dir / "metrics.csv").to_dict("records")
+            if _comparable(saved) == _comparable(OmegaConf.to_container(cfg, resolve=True)) and rows and \
+                    rows[-1]["step"] == cfg.total_steps:
+                finished = rows
+        if finished is not None:
+            for row in finished:
+                if on_eval(int(row["step"]), row):
+                    return _framework.RunOutcome(finished, True)
+            return _framework.RunOutcome(finished, False)
+        shutil.rmtree(run_dir)
+    return _framework.run(cfg, run_dir, on_eval)
+
+
+def _pruner(spec: Study):
+    if spec.pruner == "median":
+        return optuna.pruners.MedianPruner(n_startup_trials=spec.pruner_startup, n_warmup_steps=0)
+    return optuna.pruners.NopPruner()
+
+
+def create_or_join(spec: Study, storage, lock) -> optuna.Study:
+    """The study in its storage, created with its grid queued, or joined after checking that it is this study."""
+    sampler = optuna.samplers.TPESampler(constant_liar=True) if spec.sampler == "tpe" else None
+    signature = spec.signature()
+    with lock.held():
+        study = optuna.create_study(study_name=spec.name, storage=storage, direction=spec.direction,
+                                    sampler=sampler, pruner=_pruner(spec), load_if_exists=True)
+        stored = study.user_attrs.get("signature")
+        if stored is None:
+            study.set_user_attr("signature", signature)
+            study.set_user_attr("study", spec.study)
+        elif stored != signature:
+            which = next(k for k in signature if stored.get(k) != signature[k])
+            raise ConfigError(f"study '{spec.name}' exists in the storage with a different {which} "
+                              f"(stored: {stored.get(which)}, asked: {signature[which]}); "
+                              "pass out_dir= (journal) or name= for a new study")
+        if spec.sampler == "grid":
+            _queue_missing_points(spec, study)
+    return study
+
+
+def _queue_missing_points(spec: Study, study: optuna.Study) -> None:
+    live = (TrialState.WAITING, TrialState.RUNNING, TrialState.COMPLETE, TrialState.PRUNED)
+    taken = set()
+    for trial in study.get_trials(deepcopy=False):
+        point = trial.user_attrs.get("point")
+        if trial.state in live or (trial.user_attrs.get("raised") and not spec.retry_failed):
+            taken.add(point)
+    for point in spec.points:
+        if point_name(point) not in taken:
+            study.enqueue_trial(point, user_attrs={"point": point_name(point)})
+
+
+def _budget_used(trials) -> int:
+    """TPE: trials that count against `trials`; a retry replaces the trial it retries."""
+    return len(trials) - sum(1 for t in trials if "failed_trial" in t.system_attrs)
+
+
+WAIT = object()
+
+
+def _next_trial(spec: Study, study: optuna.Study):
+    """A trial to run, WAIT (others are still running trials that may be retried), or None (done)."""
+    optuna.storages.fail_stale_trials(study)
+    trials = study.get_trials(deepcopy=False)
+    if any(t.state == TrialState.WAITING for t in trials):
+        return study.ask()
+    if spec.sampler == "tpe" and _budget_used(trials) < spec.trials:
+        return study.ask()
+    if any(t.state == TrialState.RUNNING for t in trials):
+        return WAIT
+    return None
+
+
+def _suggest(spec: Study, study: optuna.Study, trial: optuna.Trial) -> dict:
+    from optuna.distributions import CategoricalDistribution, IntDistribution
+
+    if spec.sampler == "grid":
+        # A queued point's keys (fixed_params), or a retried trial's (its params).
+        frozen = study.get_trials(deepcopy=False)[trial.number]  # a trial's number is its index in the study
+        keys = frozen.system_attrs.get("fixed_params") or frozen.params
+        return {key: trial.suggest_categorical(key, choices) for key, choices in spec.choices().items() if key in keys}
+    params = {}
+    for key, dist in spec.distributions.items():
+        if isinstance(dist, CategoricalDistribution):
+            params[key] = trial.suggest_categorical(key, dist.choices)
+        elif isinstance(dist, IntDistribution):
+            params[key] = trial.suggest_int(key, dist.low, dist.high, log=dist.log)
+        else:
+            params[key] = trial.suggest_float(key, dist.low, dist.high, log=dist.log)
+    return params
+
+
+def _finish(study: optuna.Study, trial: optuna.Trial, state: TrialState, value: float | None = None,
+            reason: str | None = None) -> None:
+    """Record the trial's end; a trial another worker already failed as stale (its retry runs) stays as it is."""
+    try:
+        if reason is not None:
+            trial.set_user_attr("reason", reason)
+            trial.set_user_attr("raised", reason != "interrupted")
+        study.tell(trial, value, state=state, skip_if_finished=True)
+    except optuna.exceptions.UpdateFinishedTrialError:
+        pass
+
+
+def _run_trial(spec: Study, study: optuna.Study, trial: optuna.Trial, runner: Runner, threads: int) -> None:
+    heartbeat = Heartbeat(study._storage, trial._trial_id, spec.heartbeat)
+    try:
+        params = _suggest(spec, study, trial)
+        point = trial.user_attrs.get("point") or f"trial{trial.number:04d}"
+        trial.set_user_attr("point", point)
+        trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+        value = _objective(spec, trial, params, point, runner, threads)
+    except optuna.TrialPruned:
+        _finish(study, trial, TrialState.PRUNED)
+    except (KeyboardInterrupt, Interrupted):
+        _finish(study, trial, TrialState.FAIL, reason="interrupted")
+        raise Interrupted from None
+    except Exception as e:  # noqa: BLE001  (any error of one trial is that trial's failure; the study goes on)
+        _finish(study, trial, TrialState.FAIL, reason=one_line(e))
+        print(f"trial {trial.number} failed: {one_line(e)}", file=sys.stderr)
+    else:
+        _finish(study, trial, TrialState.COMPLETE, value)
+    finally:
+        heartbeat.stop()
+
+
+def _objective(spec: Study, trial: optuna.Trial, params: dict, point: str, runner: Runner, threads: int) -> float:
+    values = []
+    per_run = None
+    for index, seed in enumerate(range(spec.seeds)):
+        overrides = spec.run_overrides(params, seed, threads)
+        per_run = per_run or int(_framework.compose(overrides).total_steps)
+        run_dir = spec.out_dir / "runs" / point / f"s{seed}"
+        record = {"run_dir": str(run_dir.relative_to(spec.out_dir)), "state": "RUNNING"}
+        trial.set_user_attr(f"seed_{seed}", record)
+        steps, returns = [], []
+
+        def on_eval(step: int, row: dict) -> bool:
+            steps.append(step)
+            returns.append(float(row["eval_return_mean"]))
+            value = returns[-1] if spec.objective == "final" else auc(steps, returns)
+            trial.report(value, index * per_run + step)
+            return trial.should_prune()
+
+        outcome = runner(overrides, run_dir, on_eval)
+        if outcome.stopped is False and not outcome.rows:
+            raise RuntimeError(f"seed {seed}: the run wrote no evaluation")
+        last = outcome.rows[-1] if outcome.rows else {}
+        value = float(last.get("eval_return_mean", math.nan)) if spec.objective == "final" else auc(steps, returns)
+        record.update(state="PRUNED" if outcome.stopped else "COMPLETE", steps=int(last.get("step", 0)),
+                      final_return=float(last.get("eval_return_mean", math.nan)),
+                      auc=auc(steps, returns) if steps else math.nan,
+                      final_q_mean=float(last.get("q_mean", math.nan)))
+        trial.set_user_attr(f"seed_{seed}", record)
+        if outcome.stopped:
+            raise optuna.TrialPruned(f"pruned at seed {seed}, step {record['steps']}")
+        if spec.objective == "final" and not math.isfinite(value):
+            raise RuntimeError(f"seed {seed}: non-finite final return {value}")
+        values.append(value)
+    return sum(values) / len(values)
+
+
+def work(spec: Study, study: optuna.Study, lock, runner: Runner, threads: int) -> None:
+    """Run trials until the study has none left to run (waiting while other workers' trials may still fail)."""
+    while True:
+        with lock.held():
+            trial = _next_trial(spec, study)
+        if trial is None:
+            return
+        if trial is WAIT:
+            time.sleep(spec.heartbeat)
+            continue
+        _run_trial(spec, study, trial, runner, threads)
+        report.write(spec, study)
+
+
+def cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def run(spec: Study, args: list[str], runner: Runner = framework_runner, worker: bool = False) -> Path:
+    """Run (or resume, or join) the study: `workers` local processes, or this one for workers=1."""
+    storage, lock = open_storage(spec.storage, spec.out_dir, spec.name, spec.heartbeat)
+    study = create_or_join(spec, storage, lock)
+    threads = max(1, cores() // spec.workers)
+    if worker or spec.workers == 1:
+        try:
+            work(spec, study, lock, runner, threads)
+        except Interrupted:
+            report.write(spec, study)
+            raise
+    else:
+        # The same command line in each worker: it joins the study this process created.
+        command = [sys.executable, "-m", "ablations", *args, "--worker"]
+        procs = [subprocess.Popen(command) for _ in range(spec.workers)]
+        try:
+            codes = [p.wait() for p in procs]
+        except KeyboardInterrupt:
+            codes = [p.wait() for p in procs]  # they got the same Ctrl-C and fail their trials as interrupted
+        if any(codes):
+            report.write(spec, study)
+            if set(codes) <= {0, 130}:
+                raise Interrupted
+            raise RuntimeError(f"workers exited with codes {codes}")
+    if not worker:
+        report.write(spec, study, final=True)
+    return spec.out_dir

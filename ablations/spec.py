@@ -1,0 +1,297 @@
+"""A study's specification: its YAML (`ablations/conf/study/<name>.yaml`) plus the command line.
+
+The YAML keys (every one but `space` has a default):
+    description  one line for `show` and the README
+    env          the task when the command line names none
+    base         framework overrides every trial gets (e.g. [algo=dac_ac])
+    sampler      grid (every point once, the paper's figures) | tpe (TPE, `trials` of them)
+    space        grid: {key: [values]} or a list of such (their union); tpe: {key: [choices] or
+                 {low, high, log}} (ints give an int range). A key is any framework key.
+    clip_k       true: a k above N-1 becomes N-1 and duplicate points go (one file serves every task)
+    seeds        runs per trial (seeds 0..seeds-1; default 3)
+    trials       tpe: how many trials the study runs
+    objective    final (mean over seeds of the last evaluation) | auc (mean over seeds of the mean
+                 evaluation return under the curve)
+    direction    maximize | minimize
+    pruner       none | median (optuna's MedianPruner; `pruner_startup` trials first, default 4)
+    scales       {smoke: {...}, paper: {...}}: per scale, `overrides` (framework keys) and any of
+                 env, seeds, trials
+    plot         the figures' axes, {x: <space key>, hue: <space key>} (default: the first two keys)
+
+On the command line, after `study=<name>`: the study's keys (seeds, trials, workers, storage,
+scale, out_dir, name, heartbeat, retry_failed), a space key (`k=0,2,4` replaces its values), and
+any framework key, which every trial gets. Everything is checked here, before any trial runs:
+every grid point (tpe: every choice and both ends of every range) is composed and validated by
+the framework.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from ablations import _framework
+from framework.errors import ConfigError
+
+STUDY_DIR = Path(__file__).parent / "conf" / "study"
+STUDY_KEYS = ("study", "seeds", "trials", "workers", "storage", "scale", "out_dir", "name", "heartbeat",
+              "retry_failed")
+# Framework keys that say how a run uses this machine, not what it computes: not part of a study's identity.
+MACHINE_KEYS = ("threads", "progress", "device")
+YAML_KEYS = ("description", "env", "base", "sampler", "space", "clip_k", "seeds", "trials", "objective",
+             "direction", "pruner", "pruner_startup", "scales", "plot")
+SAMPLERS = ("grid", "tpe")
+OBJECTIVES = ("final", "auc")
+PRUNERS = ("none", "median")
+DIRECTIONS = ("maximize", "minimize")
+
+
+def study_names() -> list[str]:
+    return sorted(p.stem for p in STUDY_DIR.glob("*.yaml"))
+
+
+def format_value(value) -> str:
+    """A value as a framework override writes it (true/false, null)."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    return "null" if value is None else str(value)
+
+
+def point_overrides(point: dict) -> list[str]:
+    return [f"{key}={format_value(value)}" for key, value in point.items()]
+
+
+def point_name(point: dict) -> str:
+    """A grid point as a directory name: strategy=knn_k=4."""
+    return "_".join(point_overrides(point)).replace("/", "-")
+
+
+@dataclass
+class Study:
+    study: str                      # the YAML's name
+    description: str
+    env: str
+    scale: str
+    seeds: int
+    workers: int
+    storage: str | None             # None: the journal file in the study directory
+    out_dir: Path
+    name: str                       # the study's name in the storage
+    heartbeat: int                  # seconds between a running trial's heartbeats
+    retry_failed: bool              # rerun points whose trial raised
+    sampler: str
+    objective: str
+    direction: str
+    pruner: str
+    pruner_startup: int
+    base: list[str]                 # framework overrides every trial gets (env included)
+    machine: list[str]              # the user's MACHINE_KEYS overrides
+    points: list[dict] = field(default_factory=list)        # grid
+    distributions: dict = field(default_factory=dict)       # tpe: key -> optuna distribution
+    trials: int | None = None       # tpe
+    plot: dict = field(default_factory=dict)                # the figures' axes (ablations.plots)
+
+    def run_overrides(self, params: dict, seed: int, threads: int) -> list[str]:
+        machine = self.machine if any(o.startswith("threads=") for o in self.machine) else [
+            *self.machine, f"threads={threads}"]
+        return [*self.base, *point_overrides(params), f"seed={seed}", *machine]
+
+    def signature(self) -> dict:
+        """What makes two commands the same study: a stored study with another signature is refused."""
+        from optuna.distributions import distribution_to_json
+
+        space = self.points if self.sampler == "grid" else {
+            k: json.loads(distribution_to_json(d)) for k, d in self.distributions.items()}
+        return {"sampler": self.sampler, "space": space, "overrides": self.base, "seeds": self.seeds,
+                "objective": self.objective, "direction": self.direction}
+
+    def choices(self) -> dict[str, list]:
+        """Grid: every value each key takes, in first-seen order (the trials' categorical distributions)."""
+        values: dict[str, list] = {}
+        for point in self.points:
+            for key, value in point.items():
+                if value not in values.setdefault(key, []):
+                    values[key].append(value)
+        return values
+
+
+def _parse_value(text: str):
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+
+
+def _positive_int(key: str, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+        raise ConfigError(f"{key} must be a positive integer, got {value!r}")
+    return value
+
+
+def _choice(key: str, value, allowed) -> str:
+    if value not in allowed:
+        raise ConfigError(f"{key} must be one of {', '.join(allowed)}, got {value!r}")
+    return value
+
+
+def load_yaml(study: str) -> tuple[str, dict]:
+    path = Path(study) if study.endswith(".yaml") else STUDY_DIR / f"{study}.yaml"
+    if not path.is_file():
+        raise ConfigError(f"unknown study '{study}'; allowed: {', '.join(study_names())} (or a path to a study .yaml)")
+    data = yaml.safe_load(path.read_text()) or {}
+    unknown = sorted(set(data) - set(YAML_KEYS))
+    if unknown:
+        raise ConfigError(f"{path}: unknown key '{unknown[0]}'; allowed: {', '.join(YAML_KEYS)}")
+    if "space" not in data:
+        raise ConfigError(f"{path}: a study needs a 'space'")
+    return path.stem, data
+
+
+def split_command_line(args: list[str]) -> tuple[dict, list[str]]:
+    """(study keys, the other `key=value` arguments) of a command line."""
+    study_args, framework = {}, []
+    for arg in args:
+        if "=" not in arg:
+            raise ConfigError(f"expected key=value, got '{arg}'")
+        key, value = arg.split("=", 1)
+        if key in STUDY_KEYS:
+            study_args[key] = value
+        else:
+            framework.append(arg)
+    if "study" not in study_args:
+        raise ConfigError(f"name a study: study=<name>; allowed: {', '.join(study_names())}")
+    return study_args, framework
+
+
+def _grids(space) -> list[dict]:
+    grids = space if isinstance(space, list) else [space]
+    for grid in grids:
+        if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
+            raise ConfigError("a grid space maps each key to a non-empty list of values")
+    return grids
+
+
+def _expand(grid: dict) -> list[dict]:
+    points = [{}]
+    for key, values in grid.items():
+        points = [{**p, key: v} for p in points for v in values]
+    return points
+
+
+def _distribution(key: str, spec):
+    from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
+
+    if isinstance(spec, list) and spec:
+        return CategoricalDistribution(spec)
+    if isinstance(spec, dict) and {"low", "high"} <= set(spec) <= {"low", "high", "log"}:
+        low, high, log = spec["low"], spec["high"], bool(spec.get("log", False))
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (low, high)) or low > high:
+            raise ConfigError(f"space {key}: low and high must be numbers with low <= high, got {low!r}, {high!r}")
+        if isinstance(low, int) and isinstance(high, int):
+            return IntDistribution(low, high, log=log)
+        return FloatDistribution(float(low), float(high), log=log)
+    raise ConfigError(f"space {key}: expected a list of choices or {{low, high[, log]}}, got {spec!r}")
+
+
+def _clip_k(values: list, n_dims: int) -> list:
+    """k above N-1 becomes N-1, duplicates removed (order kept); anything else is left for validation."""
+    out = []
+    for k in values:
+        if isinstance(k, int) and not isinstance(k, bool):
+            k = min(k, n_dims - 1)
+        if k not in out:
+            out.append(k)
+    return out
+
+
+def _validate(label: str, overrides: list[str]) -> None:
+    try:
+        _framework.compose(overrides)
+    except ConfigError as e:
+        raise ConfigError(f"{label}: {e}") from None
+
+
+def build(args: list[str]) -> Study:
+    """The study a command line asks for, fully checked (ConfigError, one line, before any trial)."""
+    study_args, framework = split_command_line(args)
+    study, data = load_yaml(study_args["study"])
+    space = data["space"]
+    space_keys = {k for grid in (space if isinstance(space, list) else [space]) for k in grid}
+    space_given, user_overrides, machine = {}, [], []
+    env = None
+    for arg in framework:
+        key, value = arg.split("=", 1)
+        if key in space_keys:
+            space_given[key] = [_parse_value(v) for v in value.split(",")]
+        elif key == "seed":
+            raise ConfigError("seed is set by the study (seeds 0..seeds-1); use seeds=<how many>")
+        elif key == "env":
+            env = value
+        elif key in MACHINE_KEYS:
+            machine.append(arg)
+        else:
+            user_overrides.append(arg)
+
+    scales = data.get("scales") or {"paper": {}}
+    scale = _choice("scale", study_args.get("scale", "paper"), list(scales))
+    at_scale = scales[scale] or {}
+    env = env or at_scale.get("env") or data.get("env") or "finger_spin"
+    seeds = _positive_int("seeds", _parse_value(study_args.get("seeds", str(at_scale.get("seeds", data.get("seeds", 3))))))
+    workers = _positive_int("workers", _parse_value(study_args.get("workers", "1")))
+    heartbeat = _positive_int("heartbeat", _parse_value(study_args.get("heartbeat", "30")))
+    retry_failed = _parse_value(study_args.get("retry_failed", "false"))
+    if not isinstance(retry_failed, bool):
+        raise ConfigError(f"retry_failed must be true or false, got {study_args['retry_failed']!r}")
+    from ablations.storage import check_url
+
+    check_url(study_args.get("storage") or None)
+    sampler = _choice("sampler", data.get("sampler", "grid"), SAMPLERS)
+    objective = _choice("objective", data.get("objective", "final"), OBJECTIVES)
+    direction = _choice("direction", data.get("direction", "maximize"), DIRECTIONS)
+    pruner = _choice("pruner", str(data.get("pruner", "none")), PRUNERS)
+    trials = None
+    if sampler == "tpe":
+        trials = _positive_int("trials", _parse_value(study_args.get("trials", str(at_scale.get("trials", data.get("trials", 32))))))
+    elif "trials" in study_args:
+        raise ConfigError(f"trials applies to sampler=tpe studies; study {study} is a grid: it runs every point once")
+
+    suffix = "" if scale == "paper" else f"_{scale}"
+    out_dir = Path(study_args.get("out_dir") or Path("studies") / f"{study}_{env}{suffix}")
+    base = [f"env={env}", *data.get("base", []), *at_scale.get("overrides", []), *user_overrides]
+    if not any(o.startswith("progress=") for o in machine):
+        machine.append("progress=false")
+    spec = Study(study=study, description=str(data.get("description", "")), env=env, scale=scale, seeds=seeds,
+                 workers=workers, storage=study_args.get("storage") or None, out_dir=out_dir,
+                 name=study_args.get("name") or f"{study}_{env}_{scale}", heartbeat=heartbeat,
+                 retry_failed=retry_failed, sampler=sampler, objective=objective, direction=direction, pruner=pruner,
+                 pruner_startup=_positive_int("pruner_startup", data.get("pruner_startup", 4)), base=base,
+                 machine=machine, trials=trials, plot=dict(data.get("plot") or {}))
+
+    _validate(f"study {study}", [*base, *machine])
+    n_dims = _framework.action_dims(_framework.compose(base)) if data.get("clip_k") else None
+    if sampler == "grid":
+        points = []
+        for grid in _grids(space):
+            grid = {k: space_given.get(k, v) for k, v in grid.items()}
+            if n_dims is not None and "k" in grid:
+                grid["k"] = _clip_k(grid["k"], n_dims)
+            points += [p for p in _expand(grid) if p not in points]
+        for point in points:
+            _validate(f"study {study}, point {point_name(point)}", [*base, *point_overrides(point), *machine])
+        spec.points = points
+    else:
+        if isinstance(space, list):
+            raise ConfigError(f"study {study}: a tpe space is one mapping of keys to distributions")
+        for key, value in space.items():
+            dist_spec = space_given.get(key, value)
+            if n_dims is not None and key == "k":
+                dist_spec = _clip_k(dist_spec, n_dims) if isinstance(dist_spec, list) else {
+                    **dist_spec, "high": min(dist_spec["high"], n_dims - 1)}
+            dist = _distribution(key, dist_spec)
+            ends = dist.choices if hasattr(dist, "choices") else (dist.low, dist.high)
+            for value in ends:
+                _validate(f"study {study}, {key}={format_value(value)}", [*base, f"{key}={format_value(value)}", *machine])
+            spec.distributions[key] = dist
+    return spec

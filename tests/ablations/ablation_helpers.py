@@ -1,0 +1,49 @@
+"""Helpers for the ablations tests: tiny study files, the command line, waiting."""
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+# A tiny real run on cartpole: a few seconds (the same settings as tests/test_train.py's).
+TINY = ["env.action_repeat=8", "critic.ensemble=2", "critic.hidden=32", "batch_size=32", "warmup_steps=100",
+        "total_steps=250", "eval_every=125", "eval_episodes=1"]
+
+
+def write_study(path: Path, space, seeds: int = 1, **keys) -> Path:
+    """A study YAML: DAC-AC on cartpole_swingup with TINY budgets and the given space; `keys` adds or replaces keys."""
+    data = {"description": "a test study", "env": "cartpole_swingup", "base": ["algo=dac_ac", *TINY],
+            "sampler": "grid", "seeds": seeds, "space": space, **keys}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def _command(args):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
+    return [sys.executable, "-m", "ablations", *args], env
+
+
+def cli(*args, timeout=300) -> subprocess.CompletedProcess:
+    """`python -m ablations <args>`, finished."""
+    command, env = _command(args)
+    return subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def start(*args, log: Path) -> subprocess.Popen:
+    """`python -m ablations <args>`, running, its output going to `log`."""
+    command, env = _command(args)
+    with open(log, "w") as out:
+        return subprocess.Popen(command, cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT)
+
+
+def wait_for(condition, timeout: float, what: str, step: float = 0.05):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(step)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")

@@ -1,0 +1,120 @@
+"""The driver in one process: real tiny runs make ordinary run directories; hand-made runners check
+pruning, failures, resuming without duplicates and refusing another space under the same name."""
+import pandas as pd
+import pytest
+import yaml
+
+from ablation_helpers import write_study
+from ablations import driver, run_study, study_dir
+from ablations._framework import RunOutcome
+from ablations.spec import build
+from framework.errors import ConfigError
+from framework.results import load_runs
+
+
+class HandMade:
+    """A runner without training: return = slope(params) * step at steps 1..evals; records its calls."""
+
+    def __init__(self, slope, evals=5, fail=None, interrupt=None):
+        self.slope, self.evals, self.fail, self.interrupt = slope, evals, fail, interrupt
+        self.calls = []
+
+    def __call__(self, overrides, run_dir, on_eval):
+        params = dict(o.split("=", 1) for o in overrides)
+        self.calls.append(params["actor_freq"])
+        if params["actor_freq"] == self.fail:
+            raise RuntimeError(f"non-finite critic loss at step 3 (actor_freq={self.fail})\nsecond line")
+        if params["actor_freq"] == self.interrupt:
+            raise KeyboardInterrupt
+        rows = []
+        for step in range(1, self.evals + 1):
+            rows.append({"step": step, "eval_return_mean": self.slope(int(params["actor_freq"])) * step,
+                         "q_mean": 0.5})
+            if on_eval(step, rows[-1]):
+                return RunOutcome(rows, True)
+        return RunOutcome(rows, False)
+
+
+def _study(tmp_path, values, **keys):
+    path = write_study(tmp_path / "hand.yaml", {"actor_freq": values}, **keys)
+    return [f"study={path}", f"out_dir={tmp_path / 'study'}", "heartbeat=1"]
+
+
+def _trials(tmp_path):
+    return pd.read_csv(tmp_path / "study" / "trials.csv")
+
+
+def test_real_tiny_study_writes_ordinary_run_dirs_and_its_tables(tmp_path):
+    write_study(tmp_path / "real.yaml", {"actor_freq": [1, 4]}, seeds=2)
+    args = [f"out_dir={tmp_path / 'study'}", "threads=1"]
+    assert study_dir(str(tmp_path / "real.yaml"), args) == tmp_path / "study"
+    path = run_study(str(tmp_path / "real.yaml"), args)
+    trials = pd.read_csv(path / "trials.csv")
+    assert {"trial", "actor_freq", "seed", "objective", "state", "reason", "run_dir"} <= set(trials.columns)
+    assert sorted(zip(trials["actor_freq"], trials["seed"])) == [(1, 0), (1, 1), (4, 0), (4, 1)]
+    assert (trials["state"] == "COMPLETE").all()
+    runs = load_runs([path])
+    assert sorted(runs.groupby("run")["actor_freq"].first()) == [1, 1, 4, 4]
+    assert set(runs["seed"]) == {0, 1} and (runs["total_steps"] == 250).all()
+    for _, row in trials.iterrows():  # the objective is the mean over seeds of the last evaluation
+        finals = trials[trials["trial"] == row["trial"]]["final_return"]
+        assert row["objective"] == pytest.approx(finals.mean())
+        last = pd.read_csv(path / row["run_dir"] / "metrics.csv").iloc[-1]
+        assert row["final_return"] == pytest.approx(last["eval_return_mean"]) and last["step"] == 250
+    best = yaml.safe_load((path / "best.yaml").read_text())
+    assert best["objective"] == pytest.approx(trials["objective"].max())
+    assert f"actor_freq={best['params']['actor_freq']}" in best["overrides"]
+    for name in ("final.png", "curves.png", "q_values.png"):
+        assert (path / name).stat().st_size > 0
+
+
+def test_pruning_stops_a_trial_early_and_keeps_its_partial_curve(tmp_path):
+    # Points run in queue order: 8 and 4 (the startup trials) complete; 2 and 1 report less than their
+    # median at the first evaluation and stop there.
+    runner = HandMade(slope=lambda freq: freq)
+    driver.run(build(_study(tmp_path, [8, 4, 2, 1], pruner="median", pruner_startup=2)), [], runner)
+    trials = _trials(tmp_path).set_index("actor_freq")
+    assert trials.loc[[8, 4], "state"].tolist() == ["COMPLETE", "COMPLETE"]
+    assert trials.loc[[2, 1], "state"].tolist() == ["PRUNED", "PRUNED"]
+    assert trials.loc[[8, 4], "steps"].tolist() == [5, 5] and trials.loc[[2, 1], "steps"].tolist() == [1, 1]
+    assert trials.loc[2, "final_return"] == 2.0  # its partial curve: the one evaluation it had
+
+
+def test_a_failing_trial_is_recorded_and_the_study_goes_on(tmp_path):
+    runner = HandMade(slope=lambda freq: 1.0, fail="2")
+    driver.run(build(_study(tmp_path, [1, 2, 4])), [], runner)
+    trials = _trials(tmp_path).set_index("actor_freq")
+    assert trials.loc[2, "state"] == "FAIL"
+    assert trials.loc[2, "reason"] == "RuntimeError: non-finite critic loss at step 3 (actor_freq=2)"
+    assert trials.loc[[1, 4], "state"].tolist() == ["COMPLETE", "COMPLETE"]
+    # A rerun runs nothing: finished points stay finished, and a point that raised is not retried...
+    again = HandMade(slope=lambda freq: 1.0)
+    driver.run(build(_study(tmp_path, [1, 2, 4])), [], again)
+    assert again.calls == []
+    # ... unless asked.
+    driver.run(build([*_study(tmp_path, [1, 2, 4]), "retry_failed=true"]), [], again)
+    assert again.calls == ["2"]
+    states = _trials(tmp_path).groupby("actor_freq")["state"].apply(list).to_dict()
+    assert states == {1: ["COMPLETE"], 2: ["FAIL", "COMPLETE"], 4: ["COMPLETE"]}
+
+
+def test_an_interrupted_study_resumes_without_running_a_point_twice(tmp_path):
+    runner = HandMade(slope=lambda freq: freq, interrupt="2")
+    with pytest.raises(driver.Interrupted):
+        driver.run(build(_study(tmp_path, [1, 2, 4], seeds=2)), [], runner)
+    assert runner.calls == ["1", "1", "2"]
+    rest = HandMade(slope=lambda freq: freq)
+    driver.run(build(_study(tmp_path, [1, 2, 4], seeds=2)), [], rest)
+    assert sorted(rest.calls) == ["2", "2", "4", "4"]  # 4 was still queued; 2 is queued again
+    trials = _trials(tmp_path)
+    complete = trials[trials["state"] == "COMPLETE"]
+    assert sorted(complete.groupby("actor_freq")["trial"].nunique().items()) == [(1, 1), (2, 1), (4, 1)]
+    assert trials[trials["state"] == "FAIL"]["reason"].tolist() == ["interrupted"]
+
+
+def test_a_stored_study_with_another_space_is_refused(tmp_path):
+    driver.run(build(_study(tmp_path, [1, 2])), [], HandMade(slope=lambda freq: 1.0))
+    with pytest.raises(ConfigError, match=r"exists in the storage with a different space"):
+        driver.run(build(_study(tmp_path, [1, 2, 4])), [], HandMade(slope=lambda freq: 1.0))
+    with pytest.raises(ConfigError, match=r"with a different overrides"):
+        driver.run(build([*_study(tmp_path, [1, 2]), "critic.lr=0.001"]), [], HandMade(slope=lambda freq: 1.0))

@@ -1,0 +1,94 @@
+"""Study files and the command line: every study parses, k is clipped to N-1, bad input is one line
+and exit code 2 before any trial runs."""
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ablation_helpers import ROOT, write_study
+from ablations.__main__ import main
+from ablations.driver import auc
+from ablations.spec import STUDY_DIR, YAML_KEYS, build, load_yaml, study_names
+
+STUDIES = ("context_size", "layer_norm", "actor_freq", "strategies", "search")
+
+
+def test_every_issue_study_has_a_file_with_known_keys_and_both_scales():
+    assert set(STUDIES) <= set(study_names())
+    for name in study_names():
+        _, data = load_yaml(name)
+        assert set(data) <= set(YAML_KEYS)
+        assert {"smoke", "paper"} <= set(data["scales"]), name
+
+
+def test_strategies_study_covers_every_registered_strategy():
+    registered = {p.stem for p in (ROOT / "framework" / "conf" / "strategy").glob("*.yaml")}
+    space = yaml.safe_load((STUDY_DIR / "strategies.yaml").read_text())["space"]
+    assert set(space["strategy"]) == registered
+
+
+def test_context_size_clips_k_to_n_minus_1_and_drops_duplicates():
+    spec = build(["study=context_size", "scale=smoke"])  # cheetah-run: N=6
+    knn = [p["k"] for p in spec.points if p["strategy"] == "knn"]
+    assert knn == [0, 1, 2, 4, 5]
+    for control in ("kinematic", "random"):
+        assert [p["k"] for p in spec.points if p["strategy"] == control] == [1, 2, 4, 5]
+    assert spec.out_dir == Path("studies/context_size_cheetah_run_smoke") and spec.seeds == 2
+    # a framework key given on the command line reaches every trial; a space key replaces its values
+    spec = build(["study=context_size", "scale=smoke", "k=30,2", "critic.ensemble=3", "seeds=1"])
+    assert [p["k"] for p in spec.points if p["strategy"] == "knn"] == [5, 2]
+    assert "critic.ensemble=3" in spec.run_overrides(spec.points[0], 0, 1)
+    assert spec.seeds == 1
+
+
+def test_auc_is_the_mean_return_under_the_trapezoid_curve():
+    # area 0.5*(0+10)*100 + 0.5*(10+20)*100 = 2000 over a span of 200 steps
+    assert auc([100, 200, 300], [0.0, 10.0, 20.0]) == pytest.approx(10.0)
+    # uneven steps: 1*(0+2)/2 + 2*(2+2)/2 = 5 over 3 steps
+    assert auc([1, 2, 4], [0.0, 2.0, 2.0]) == pytest.approx(5 / 3)
+    assert auc([500], [7.0]) == 7.0
+
+
+def _error(capsys, args) -> str:
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.startswith("error:")]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (["study=nosuch"], ["unknown study 'nosuch'", "context_size"]),
+    (["study=actor_freq", "workers=0"], ["workers must be a positive integer, got 0"]),
+    (["study=actor_freq", "seeds=-1"], ["seeds must be a positive integer"]),
+    (["study=actor_freq", "storage=mysql://u@h/db"], ["storage must be a postgresql:// URL"]),
+    (["study=actor_freq", "seed=3"], ["seed is set by the study"]),
+    (["study=actor_freq", "trials=4"], ["trials applies to sampler=tpe"]),
+    (["study=actor_freq", "scale=huge"], ["scale must be one of smoke, paper"]),
+    (["study=context_size", "scale=smoke", "k=-1"], ["point strategy=knn_k=-1", "k must be a non-negative integer"]),
+    (["study=context_size", "scale=smoke", "strategy=nosuch"], ["unknown strategy 'nosuch'"]),
+    (["study=actor_freq", "scale=smoke", "critic.nosuch=1"], ["unknown key 'critic.nosuch'"]),
+])
+def test_bad_command_lines_are_one_line_errors(capsys, tmp_path, args, fragments):
+    line = _error(capsys, [*args, f"out_dir={tmp_path / 'study'}"])
+    for fragment in fragments:
+        assert fragment in line, line
+    assert not (tmp_path / "study").exists()  # nothing ran, not even the storage was made
+
+
+def test_a_space_key_no_config_has_is_refused(capsys, tmp_path):
+    study = write_study(tmp_path / "bad.yaml", {"critic.nosuch": [1, 2]})
+    line = _error(capsys, [f"study={study}", f"out_dir={tmp_path / 'study'}"])
+    assert "point critic.nosuch=1" in line and "unknown key 'critic.nosuch'" in line
+    assert not (tmp_path / "study").exists()
+
+
+@pytest.mark.parametrize("url, fragment", [
+    ("postgresql://u@127.0.0.1:notaport/db", "malformed URL"),
+    ("postgresql://u:secret@127.0.0.1:1/db", "cannot connect to postgresql://u:***@127.0.0.1:1/db"),
+])
+def test_bad_storage_urls_are_one_line_errors(capsys, tmp_path, url, fragment):
+    study = write_study(tmp_path / "s.yaml", {"actor_freq": [1]})
+    line = _error(capsys, [f"study={study}", f"storage={url}", f"out_dir={tmp_path / 'study'}"])
+    assert fragment in line and "secret" not in line, line
+    assert not (tmp_path / "study").exists()
