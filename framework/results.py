@@ -28,8 +28,9 @@ from omegaconf import OmegaConf
 
 from framework.errors import ConfigError
 
-METRIC_COLUMNS = ("step", "episodes", "eval_return_mean", "eval_return_std", "q_mean", "critic_loss",
-                  "actor_loss", "updates_per_s", "env_steps_per_s", "wall_s")
+METRIC_COLUMNS = ("step", "episodes", "eval_return_mean", "eval_return_std", "eval_return_critic_greedy",
+                  "normalised_score", "q_mean", "critic_loss", "actor_loss", "updates_per_s", "env_steps_per_s",
+                  "wall_s")
 # Columns that measure the machine, not the learning: they differ between identical runs.
 TIMING_COLUMNS = ("updates_per_s", "env_steps_per_s", "wall_s")
 

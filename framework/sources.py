@@ -17,6 +17,8 @@ The interface the loop uses:
     sample(batch_size)  a batch of tensors: obs, action, reward, discount, next_obs
     episodes            episodes the source has finished (env episodes; 0 offline)
     log_row(step)       extra columns for train.jsonl
+    eval_obs(obs)       an evaluation observation as the agent learnt them (offline: normalised states)
+    eval_columns(returns)  extra metrics.csv columns of an evaluation (offline: normalised_score)
     state_dict(), load_state_dict(state), on_stop()
 """
 from __future__ import annotations
@@ -86,6 +88,12 @@ class OnlineSource:
 
     def log_row(self, step: int) -> dict:
         return {"episodes": self.episodes, "epsilon": epsilon_at(self.cfg, step), "replay_size": len(self.buffer)}
+
+    def eval_obs(self, obs: np.ndarray) -> np.ndarray:
+        return obs  # the agent learns from the env's own observations
+
+    def eval_columns(self, returns: np.ndarray) -> dict:
+        return {"normalised_score": float("nan")}  # no reference returns online
 
     def state_dict(self) -> dict:
         return {"replay": self.buffer.state_dict(), "episodes": self.episodes, "mid_episode": self.obs is not None,

@@ -22,6 +22,7 @@ from framework.critic import Critic
 from framework.nets import adam, autocast, compile_modules
 from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
 from framework.rules.base import UpdateContext
+from framework.rules.greedy import best_responses
 
 LOSS_MODES = ("joint", "per_dimension")
 
@@ -35,6 +36,15 @@ def scalar_diagnostics(values: dict[str, torch.Tensor], updates: int) -> dict[st
     out = dict(zip(values, torch.stack([v.detach().float() for v in values.values()]).tolist()))
     if not np.isfinite(out.get("critic_loss", 0.0)) or not np.isfinite(out.get("actor_loss", 0.0)):
         raise NonFiniteLoss(f"non-finite loss at update {updates}: {out}")
+    return out
+
+
+def actor_diagnostics(logits: torch.Tensor, steered_bins: torch.Tensor | None) -> dict[str, torch.Tensor]:
+    """The actor's mean entropy per dimension and, where the rule steers it towards bins, the fraction
+    of dimensions whose argmax already agrees with them."""
+    out = {"actor_entropy": torch.special.entr(logits.softmax(-1)).sum(-1).mean()}  # entr(0) = 0
+    if steered_bins is not None:
+        out["actor_agreement"] = (logits.argmax(-1) == steered_bins).float().mean()
     return out
 
 
@@ -97,6 +107,14 @@ class Agent:
         explore = rng.random(self.n_dims) < epsilon
         return np.where(explore, rng.integers(0, self.bins, self.n_dims), action)
 
+    @torch.inference_mode()
+    def act_critic_greedy(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy on the critic alone (best responses, as actor.rule=none acts), for an agent with an
+        actor: evaluating both shows how far the actor lags its critic."""
+        obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
+        rounds = int(self.cfg.actor.best_response_rounds) if self.critic.needs_actions else 0
+        return best_responses(self, self.critic, obs_t, rounds)[0].cpu().numpy()
+
     # -- learning --------------------------------------------------------------------------------
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         b = {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
@@ -146,6 +164,7 @@ class Agent:
                 with self.autocast():
                     logits = self.actor(obs)  # [B, N, bins]
                     actor_loss = self.rule.actor_loss(obs, logits)
+                    diagnostics = actor_diagnostics(logits.detach(), getattr(self.rule, "steered_bins", None))
                     actor_ctx = replace(ctx, q=q.detach(), q_taken=q_taken.detach(), logits=logits)
                     actor_extra = [term(actor_ctx) for term in self.actor_terms]
                     actor_loss = actor_loss + sum(actor_extra) if actor_extra else actor_loss
@@ -161,7 +180,7 @@ class Agent:
         values |= {f"{term.name}_loss": e for term, e in zip(self.critic_terms, extra)}
         values |= {f"{term.name}_loss": e for term, e in zip(self.actor_terms, actor_extra)}
         if actor_loss is not None:
-            values["actor_loss"] = actor_loss
+            values |= {"actor_loss": actor_loss, **diagnostics}
         return scalar_diagnostics(values, self.updates)
 
     # -- checkpointing ---------------------------------------------------------------------------

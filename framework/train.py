@@ -122,16 +122,23 @@ def describe_conditioning(cfg) -> str:
     return header + "\n" + format_mask(mask, env.structure.actuator_names)
 
 
-def evaluate(agent: Agent, env, cfg, eval_index: int) -> np.ndarray:
+def evaluate(policy: Callable[[np.ndarray], np.ndarray], env, cfg, eval_index: int,
+             observe: Callable[[np.ndarray], np.ndarray] = lambda obs: obs) -> np.ndarray:
+    """Returns of `cfg.eval_episodes` episodes of `policy(observe(obs))`; evaluation `eval_index`'s
+    episode seeds, so two policies evaluated at one index start from the same states."""
     returns = np.zeros(cfg.eval_episodes)
     for ep in range(cfg.eval_episodes):
         obs, _ = env.reset(seed=episode_seed(cfg.seed, EVAL_EPISODES, eval_index * cfg.eval_episodes + ep))
         done = False
         while not done:
-            obs, reward, terminated, truncated, _ = env.step(agent.act(obs, 0.0, None))
+            obs, reward, terminated, truncated, _ = env.step(policy(observe(obs)))
             returns[ep] += reward
             done = terminated or truncated
     return returns
+
+
+def greedy_policy(agent) -> Callable[[np.ndarray], np.ndarray]:
+    return lambda obs: agent.act(obs, 0.0, None)
 
 
 class Trainer:
@@ -313,11 +320,18 @@ class Trainer:
         s.log_window = RunningMeans()
 
     def _evaluate(self, window: dict) -> None:
-        s = self.state
-        returns = evaluate(self.agent, self.eval_env, self.cfg, len(s.metrics))
+        s, index, observe = self.state, len(self.state.metrics), self.source.eval_obs
+        returns = evaluate(greedy_policy(self.agent), self.eval_env, self.cfg, index, observe)
+        # An agent with both an actor and a critic is also evaluated greedily on its critic, from the
+        # same start states: the gap between the two returns is the actor's lag behind its critic.
+        critic_greedy = math.nan
+        if hasattr(self.agent, "act_critic_greedy") and self.agent.actor is not None:
+            critic_greedy = float(evaluate(self.agent.act_critic_greedy, self.eval_env, self.cfg, index,
+                                           observe).mean())
         elapsed = time.perf_counter() - window["start"]
         row = {"step": s.step, "episodes": self.source.episodes,
                "eval_return_mean": float(returns.mean()), "eval_return_std": float(returns.std()),
+               "eval_return_critic_greedy": critic_greedy, **self.source.eval_columns(returns),
                "q_mean": s.eval_window.get("q_mean"), "critic_loss": s.eval_window.get("critic_loss"),
                "actor_loss": s.eval_window.get("actor_loss"),
                "updates_per_s": window["updates"] / window["update_s"] if window["update_s"] else math.nan,

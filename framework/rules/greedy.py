@@ -13,6 +13,18 @@ from framework.registry import ACTOR_RULES
 from framework.rules.base import Rule
 
 
+def best_responses(agent, critic, obs: torch.Tensor, rounds: int) -> torch.Tensor:
+    """[B, obs_dim] -> [B, N] greedy bins on the ensemble mean of `critic` (`rounds` best-response
+    passes after the first where C_i is non-empty)."""
+    if not critic.needs_actions:
+        return critic(obs).mean(0).argmax(-1)
+    zeros = torch.zeros(obs.shape[0], agent.n_dims, device=obs.device)
+    action = critic(obs, zeros).mean(0).argmax(-1)
+    for _ in range(rounds):
+        action = critic(obs, agent.action_values(action)).mean(0).argmax(-1)
+    return action
+
+
 @ACTOR_RULES.register("none")
 class GreedyRule(Rule):
 
@@ -21,14 +33,7 @@ class GreedyRule(Rule):
         self.rounds = int(cfg.actor.best_response_rounds) if agent.critic.needs_actions else 0
 
     def _greedy(self, critic, obs: torch.Tensor) -> torch.Tensor:
-        """[B, obs_dim] -> [B, N] greedy bins on the ensemble mean of `critic`."""
-        if not critic.needs_actions:
-            return critic(obs).mean(0).argmax(-1)
-        zeros = torch.zeros(obs.shape[0], self.agent.n_dims, device=obs.device)
-        action = critic(obs, zeros).mean(0).argmax(-1)
-        for _ in range(self.rounds):
-            action = critic(obs, self.agent.action_values(action)).mean(0).argmax(-1)
-        return action
+        return best_responses(self.agent, critic, obs, self.rounds)
 
     @torch.no_grad()
     def greedy_actions(self, obs: torch.Tensor) -> torch.Tensor:

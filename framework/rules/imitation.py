@@ -2,7 +2,8 @@
 
     a ~ pi(.|s);   label_i = argmax_b Qbar_i(s, a_{C_i})[b]   (Qbar the online ensemble mean)
     L_actor = mean_i CE(pi_i(.|s), label_i)
-With `actor.imitation_tau > 0` the labels are soft: softmax(Qbar_i / tau).
+With `actor.imitation_tau > 0` the labels are soft: softmax(Qbar_i / tau). The labels' bins (the
+argmax of soft labels) are left in `steered_bins` for the actor-critic agreement diagnostic.
 """
 from __future__ import annotations
 
@@ -33,4 +34,5 @@ class ImitationRule(ActorRule):
         actions and the loss)."""
         logits = self.agent.actor(obs) if logits is None else logits
         labels = self.labels(obs, logits)
+        self.steered_bins = labels if self.tau == 0 else labels.argmax(-1)
         return F.cross_entropy(logits.flatten(0, 1), labels.flatten(0, 1))  # over [B*N, bins]

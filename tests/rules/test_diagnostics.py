@@ -1,0 +1,69 @@
+"""The fidelity diagnostics: the actor's entropy and its agreement with the bins its rule steers it to,
+and the evaluation greedy on the critic alone."""
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from framework.envs import make_env
+from framework.template import actor_diagnostics
+from framework.train import build_agent, evaluate, greedy_policy
+from tests.conftest import make_cfg
+from tests.rules.test_actor_rules import agent_for, pin_actor
+
+
+def test_entropy_and_agreement_on_a_hand_made_case():
+    # dimension 0: uniform over 3 bins (entropy log 3), argmax 0; dimension 1: probabilities (1/2, 1/2, 0).
+    logits = torch.tensor([[[0.0, 0.0, 0.0], [0.0, 0.0, -math.inf]]])
+    out = actor_diagnostics(logits, steered_bins=torch.tensor([[0, 2]]))
+    assert out["actor_entropy"].item() == pytest.approx((math.log(3) + math.log(2)) / 2)
+    assert out["actor_agreement"].item() == 0.5  # dimension 0 agrees, dimension 1 (argmax 0, steered 2) does not
+    assert set(actor_diagnostics(logits, None)) == {"actor_entropy"}
+
+
+def test_imitation_steers_to_its_labels():
+    agent = agent_for()
+    pin_actor(agent, [0, 2])
+    obs = torch.zeros(4, 1)
+    agent.rule.actor_loss(obs)
+    assert agent.rule.steered_bins.tolist() == [[1, 0]] * 4  # the labels of test_actor_rules' hand-made case
+    soft = agent_for("actor.imitation_tau=0.5")
+    pin_actor(soft, [0, 2])
+    soft.rule.actor_loss(obs)
+    assert soft.rule.steered_bins.tolist() == [[1, 0]] * 4  # soft labels: their argmax
+
+
+def test_gumbel_steers_to_the_critics_best_response_to_its_sample():
+    agent = agent_for("algo=dac_ddpg", "actor.gumbel_temperature=0.01")
+    pin_actor(agent, [0, 2])  # the soft sample is (almost exactly) a = (-1, +1)
+    agent.rule.actor_loss(torch.zeros(4, 1))
+    assert agent.rule.steered_bins.tolist() == [[1, 0]] * 4
+
+
+def test_update_logs_the_actor_diagnostics_only_at_actor_updates():
+    cfg = make_cfg("algo=dac_ac", "env=cartpole_swingup", "critic.ensemble=2", "critic.hidden=16", "actor.hidden=16",
+                   "batch_size=8", "actor_freq=2")
+    env = make_env(cfg.env, 0)
+    agent = build_agent(cfg, env, torch.device("cpu"))
+    batch = {"obs": torch.randn(8, env.obs_dim), "action": torch.randint(0, 3, (8, 1)), "reward": torch.randn(8),
+             "discount": torch.full((8,), 0.99), "next_obs": torch.randn(8, env.obs_dim)}
+    first, second = agent.update(batch), agent.update(batch)
+    assert "actor_agreement" not in first and 0.0 <= second["actor_agreement"] <= 1.0
+    assert 0.0 <= second["actor_entropy"] <= math.log(3) + 1e-6
+
+
+def test_critic_greedy_evaluation_acts_as_the_none_rule_on_the_same_critic():
+    overrides = ["env=walker_walk", "env.action_repeat=8", "critic.ensemble=2", "critic.hidden=16", "actor.hidden=16",
+                 "eval_episodes=2", "seed=3"]
+    cfg = make_cfg("algo=dac_ac", *overrides)
+    greedy_cfg = make_cfg("algo=dac_ac", "actor.rule=none", *overrides)
+    env = make_env(cfg.env, 0)
+    torch.manual_seed(0)
+    agent = build_agent(cfg, env, torch.device("cpu"))
+    greedy_agent = build_agent(greedy_cfg, env, torch.device("cpu"))
+    greedy_agent.critic.load_state_dict(agent.critic.state_dict())
+    critic_greedy = evaluate(agent.act_critic_greedy, env, cfg, eval_index=1)
+    np.testing.assert_array_equal(critic_greedy, evaluate(greedy_policy(greedy_agent), env, cfg, eval_index=1))
+    # ... and it is not the actor's own greedy return (a random actor and a random critic disagree)
+    assert not np.array_equal(critic_greedy, evaluate(greedy_policy(agent), env, cfg, eval_index=1))
