@@ -7,6 +7,10 @@ For each member k and dimension i (K members, B batch, N dimensions, D = strateg
     c_i    = sum_{j != i} alpha_ij W_v e_j              i's context for its critic head
 a_i never enters c_i (i is masked out of its own keys), so Q_i(s, c_i) does not depend on a_i.
 
+`strategy.embed` and `strategy.heads` are positive integers, embed a multiple of heads;
+`strategy.temperature` is a positive finite number (0 would divide the logits by zero). They are
+checked when the strategy is built, which `framework.config.check_buildable` does before any run.
+
 `strategy.temperature` divides the attention logits. The paper lists "softmax tau 10" for
 DAC-AC without saying where it applies; we read it as this temperature (default 10: attention
 starts close to uniform over the other dimensions and sharpens as the logits grow).
@@ -28,8 +32,6 @@ from framework.registry import STRATEGIES
 class AttentionContext(nn.Module):
     def __init__(self, obs_dim: int, n_dims: int, ensemble: int, embed: int, heads: int, temperature: float):
         super().__init__()
-        if embed % heads:
-            raise ConfigError(f"strategy.embed ({embed}) must be a multiple of strategy.heads ({heads})")
         K, N, D = ensemble, n_dims, embed
         self.heads, self.temperature, self.context_dim = heads, temperature, D
         self.register_buffer("mask", ~torch.eye(N, dtype=torch.bool))  # the C_i it may read: all but i
@@ -61,6 +63,20 @@ class AttentionContext(nn.Module):
 @STRATEGIES.register("attention")
 def attention(cfg, n_dims: int, structure):
     """A learned context: returns the module's constructor, which the critic completes with obs_dim."""
-    s = cfg.strategy
+    embed, heads, temperature = check_keys(cfg.strategy)
     return functools.partial(AttentionContext, n_dims=n_dims, ensemble=cfg.critic.ensemble,
-                             embed=int(s.embed), heads=int(s.heads), temperature=float(s.temperature))
+                             embed=embed, heads=heads, temperature=temperature)
+
+
+def check_keys(s) -> tuple[int, int, float]:
+    """(embed, heads, temperature) from the strategy's keys, or a one-line ConfigError."""
+    for key in ("embed", "heads"):
+        value = s.get(key)
+        if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
+            raise ConfigError(f"strategy.{key} must be a positive integer, got {value!r}")
+    if s.embed % s.heads:
+        raise ConfigError(f"strategy.embed ({s.embed}) must be a multiple of strategy.heads ({s.heads})")
+    t = s.get("temperature")
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or t <= 0:
+        raise ConfigError(f"strategy.temperature must be a positive finite number, got {t!r}")
+    return s.embed, s.heads, float(t)

@@ -237,8 +237,6 @@ def test_every_strategy_has_a_config_file():
 def test_strategies_compose_from_the_command_line(cfg_factory):
     for name in ("full", "others", "knn", "kinematic", "random"):
         assert cfg_factory(f"strategy={name}").strategy.name == name
-    if "k" not in cfg_factory():
-        pytest.skip("root key k is not in framework/conf/config.yaml yet")
     cfg = cfg_factory("strategy=knn", "k=15")
     assert cfg.k == 15 and cfg.strategy.name == "knn"
 
