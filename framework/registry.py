@@ -31,7 +31,7 @@ class Registry(Generic[T]):
         return sorted(self._items)
 
 
-ENV_SUITES: Registry = Registry("env.suite")  # (env_cfg, seed) -> FactorisedEnv
+ENV_SUITES: Registry = Registry("env.suite")  # (env_cfg, seed, bins, action_repeat) -> FactorisedEnv
 STRATEGIES: Registry = Registry("strategy")  # (cfg, structure) -> conditioning mask or module
 ACTOR_RULES: Registry = Registry("actor.rule")
 EXTRA_LOSSES: Registry = Registry("extra loss")

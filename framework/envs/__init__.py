@@ -12,6 +12,7 @@ from typing import Any
 
 from framework.envs import dmc, gym  # noqa: F401  (both register their suite on import)
 from framework.envs.base import FactorisedEnv, cfg_get, check_int
+from framework.envs.mujoco_log import route_mujoco_warnings
 from framework.envs.structure import EnvStructure
 from framework.errors import ConfigError
 from framework.registry import ENV_SUITES
@@ -30,12 +31,15 @@ def make_env(env_cfg: Any, seed: int, action_space: str = "discrete") -> Factori
     """
     if action_space not in ACTION_SPACES:
         raise ConfigError(f"action_space must be one of {', '.join(ACTION_SPACES)}, got {action_space!r}")
-    check_int(env_cfg, "bins", 3, 2)
-    check_int(env_cfg, "action_repeat", 1, 1)
+    bins = check_int(env_cfg, "bins", 3, 2)
+    action_repeat = check_int(env_cfg, "action_repeat", 1, 1)
     suite = cfg_get(env_cfg, "suite")
     if suite is None:
         raise ConfigError(f"env.suite is required; allowed: {', '.join(ENV_SUITES.names())}")
-    env = ENV_SUITES.get(str(suite))(env_cfg, seed)
+    route_mujoco_warnings()  # before the model compiles: compiling can warn
+    # A suite's builder reads its own keys (domain/task, id); bins and action_repeat come checked.
+    env = ENV_SUITES.get(str(suite))(env_cfg, seed, bins, action_repeat)
+    route_mujoco_warnings()  # again: importing dm_control (on the first dmc env) installs its own handler
     return env.use_continuous_actions() if action_space == "continuous" else env
 
 

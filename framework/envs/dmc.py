@@ -9,19 +9,13 @@ from typing import Any
 
 import numpy as np
 
-from framework.envs.base import FactorisedEnv, cfg_get, check_int
+from framework.envs.base import FactorisedEnv, cfg_get
+from framework.envs.mujoco_log import DropDeprecatedSettotalmass
 from framework.envs.structure import structure_from_mujoco
 from framework.errors import ConfigError
 from framework.registry import ENV_SUITES
 
 _suite_module = None
-
-
-class _DropDeprecatedSettotalmass(logging.Filter):
-    """MuJoCo >= 4 warns (through absl) on cheetah.xml's `settotalmass` each time it compiles."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return "settotalmass" not in record.getMessage()
 
 
 def _suite():
@@ -33,7 +27,7 @@ def _suite():
         os.environ.setdefault("MUJOCO_GL", "disable")
         logging.getLogger("absl").setLevel(logging.WARNING)  # its INFO lines on import are noise here
         from dm_control import suite
-        logging.getLogger("absl").addFilter(_DropDeprecatedSettotalmass())
+        logging.getLogger("absl").addFilter(DropDeprecatedSettotalmass())  # dm_control's own warning handler logs via absl
         _suite_module = suite
     return _suite_module
 
@@ -130,8 +124,6 @@ class DMCEnv(FactorisedEnv):
 
 
 @ENV_SUITES.register("dmc")
-def make_dmc(env_cfg: Any, seed: int | None) -> DMCEnv:
-    bins = check_int(env_cfg, "bins", 3, 2)
-    action_repeat = check_int(env_cfg, "action_repeat", 1, 1)
+def make_dmc(env_cfg: Any, seed: int | None, bins: int, action_repeat: int) -> DMCEnv:
     domain, task = _check_domain_task(env_cfg)
     return DMCEnv(domain, task, bins=bins, action_repeat=action_repeat, seed=seed)

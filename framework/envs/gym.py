@@ -10,7 +10,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from framework.envs.base import FactorisedEnv, cfg_get, check_int
+from framework.envs.base import FactorisedEnv, cfg_get
 from framework.envs.structure import EnvStructure, generic_structure, structure_from_mujoco
 from framework.errors import ConfigError
 from framework.registry import ENV_SUITES
@@ -115,9 +115,7 @@ class GymEnv(FactorisedEnv):
 
 
 @ENV_SUITES.register("gym")
-def make_gym(env_cfg: Any, seed: int | None) -> GymEnv:
-    bins = check_int(env_cfg, "bins", 3, 2)
-    action_repeat = check_int(env_cfg, "action_repeat", 1, 1)
+def make_gym(env_cfg: Any, seed: int | None, bins: int, action_repeat: int) -> GymEnv:
     env_id = _check_id(env_cfg)
     env = gymnasium.make(env_id)
     box = env.action_space
