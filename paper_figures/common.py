@@ -59,13 +59,12 @@ def algorithm_palette() -> dict[str, tuple]:
     return dict(zip(ALGORITHMS.values(), sns.color_palette("colorblind", len(ALGORITHMS))))
 
 
-def sequential_palette(levels) -> dict:
-    """Colours for an ordered ablation variable (|C_i|, actor frequency): light to dark."""
+def sequential_palette(labels) -> dict:
+    """Colours for the ordered levels of an ablation variable (|C_i|, actor frequency): light to dark."""
     import seaborn as sns
 
-    levels = list(levels)
-    return dict(zip(levels, sns.color_palette("viridis_r" if len(levels) > 1 else "dark:#1f77b4",
-                                              max(len(levels), 1))))
+    labels = list(labels)
+    return dict(zip(labels, sns.color_palette("crest", len(labels))))
 
 
 # -- the command line ---------------------------------------------------------------------------
@@ -119,16 +118,19 @@ class Job:
         return " ".join(o for o in self.overrides if o.split("=", 1)[0] in ("algo", "env", "seed"))
 
 
-def online_jobs(root: Path, scale: str, tasks, algorithms, extra=()) -> list[Job]:
+def online_jobs(root: Path, scale: str, tasks, algorithms) -> list[Job]:
     """One job per (task, algorithm, seed) at `scale`'s budget, in <root>/<task>/<algorithm>/s<seed>."""
     return [Job(root / task / algo / f"s{seed}",
-                [f"algo={algo}", f"env={task}", f"seed={seed}", *BUDGETS[scale], *extra])
+                [f"algo={algo}", f"env={task}", f"seed={seed}", *BUDGETS[scale]])
             for task in tasks for algo in algorithms for seed in range(SEEDS[scale])]
 
 
 def _flat(cfg) -> dict:
+    """key.path -> value of a config, resolved (out_dir dropped: it interpolates Hydra's output dir)."""
     from omegaconf import OmegaConf
 
+    container = OmegaConf.to_container(cfg, resolve=False)
+    container.pop("out_dir", None)
     out = {}
 
     def walk(node, prefix):
@@ -137,7 +139,7 @@ def _flat(cfg) -> dict:
                 walk(value, f"{prefix}{key}.")
             else:
                 out[f"{prefix}{key}"] = value
-    walk(OmegaConf.to_container(cfg, resolve=False) if not isinstance(cfg, dict) else cfg, "")
+    walk(OmegaConf.to_container(OmegaConf.create(container), resolve=True), "")
     return out
 
 
@@ -286,8 +288,12 @@ def curve_grid(frame, y: str, hue: str, hue_order, palette, col: str = "task", c
     grid.set_xlabels("environment steps")
     for ax in grid.axes.flat:
         ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
-    sns.move_legend(grid, "lower center", bbox_to_anchor=(0.5, 1.0), ncol=min(len(hue_order) + 2, 8),
-                    title=None, frameon=False)
+    # One legend row above the panels, without seaborn's "hue"/"style" sub-title entries.
+    legend = grid.legend
+    entries = [(h, t.get_text()) for h, t in zip(legend.legend_handles, legend.texts) if t.get_text() not in (hue, style)]
+    legend.remove()
+    grid.figure.legend([h for h, _ in entries], [t for _, t in entries], loc="lower center",
+                       bbox_to_anchor=(0.5, 1.0), ncol=min(len(entries), 6), frameon=False)
     return grid
 
 

@@ -1,5 +1,5 @@
 """Figure 3: DecQN_N, REValueD, DAC-AC and DAC-DDPG with and without LayerNorm in the critic:
-evaluation returns (left) and critic values on a log axis (right), mean +- 1 std over seeds.
+evaluation returns (left) and critic values on a log axis (right; symmetric-log where some are not positive), mean +- 1 std over seeds.
 
     python -m paper_figures.fig3_layer_norm                  # smoke: the layer_norm study on cheetah-run
     python -m paper_figures.fig3_layer_norm --scale paper    # Dog-Walk, 1M steps, 5 seeds
@@ -31,7 +31,8 @@ def main(argv=None) -> int:
     grid.set_ylabels("")
     for (row, col, _), _data in grid.facet_data():
         grid.axes[row, col].set_ylabel(list(studies.METRICS.values())[col])
-    studies.symlog_critic_axes(grid)
+    studies.log_critic_axes(grid)
+    grid.figure.subplots_adjust(wspace=0.3)  # room for the right panel's own y label
     common.write_figure(grid.figure, table, args.out, NAME)
     return 0
 

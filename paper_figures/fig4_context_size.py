@@ -32,14 +32,14 @@ def main(argv=None) -> int:
                                 ["task", "context"])
     labels = [f"|C_i| = {k}" for k in sizes]
     grid = common.curve_grid(data, y="value", hue="context", hue_order=labels,
-                             palette=dict(zip(labels, common.sequential_palette(sizes).values())),
+                             palette=common.sequential_palette(labels),
                              col="task", col_order=order, row="metric", row_order=list(studies.METRICS.values()))
     grid.set_titles("{col_name}")
     for (row, col, _), _data in grid.facet_data():
         grid.axes[row, col].set_ylabel(list(studies.METRICS.values())[row] if col == 0 else "")
         if row == 1:
             grid.axes[row, col].set_title("")
-    studies.symlog_critic_axes(grid)
+    studies.log_critic_axes(grid)
     common.write_figure(grid.figure, table, args.out, NAME)
     return 0
 

@@ -23,7 +23,7 @@ def main(argv=None) -> int:
     labels = {f: f"actor every {f}" for f in freqs}
     data = table.assign(actor=table["actor_freq"].map(labels))
     grid = common.curve_grid(data, y="return", hue="actor", hue_order=list(labels.values()),
-                             palette=dict(zip(labels.values(), common.sequential_palette(freqs).values())),
+                             palette=common.sequential_palette(labels.values()),
                              col_order=order, col_wrap=min(3, len(order)))
     grid.set_titles("{col_name}")
     grid.set_ylabels("evaluation return")

@@ -54,9 +54,14 @@ def long_metrics(frame, ids, metrics=METRICS):
                       value_name="value").assign(metric=lambda f: f["metric"].map(metrics))
 
 
-def symlog_critic_axes(grid, metric_label=METRICS["q_mean"]) -> None:
-    """Critic values on a symmetric log axis (the paper plots log critic values; Q may be negative)."""
+def log_critic_axes(grid, metric_label=METRICS["q_mean"]) -> None:
+    """Critic values on a log axis, as the paper plots them; symmetric-log where some are not positive."""
     for (row, col, _), data in grid.facet_data():
+        if not len(data) or not (data["metric"] == metric_label).all():
+            continue
+        values = data["value"].dropna()
         ax = grid.axes[row, col]
-        if len(data) and (data["metric"] == metric_label).all():
-            ax.set_yscale("symlog", linthresh=1.0)
+        if (values > 0).all():
+            ax.set_yscale("log")
+        else:
+            ax.set_yscale("symlog", linthresh=max(1e-3, float(values.abs().quantile(0.1))))

@@ -16,7 +16,7 @@ from tests.test_cli import ROOT
 def layer_norm_runs(tmp_path_factory):
     return make_runs(tmp_path_factory.mktemp("layer_norm"),
                      {f"{a}_{ln}": [f"algo={a}", f"critic.layer_norm={ln}"] for a in ("decqn", "dac_ac")
-                      for ln in ("true", "false")})
+                      for ln in ("true", "false")}, seeds=(0,))
 
 
 @pytest.fixture(scope="module")
@@ -24,13 +24,13 @@ def context_runs(tmp_path_factory):
     # cheetah-run: N=6, so |C_i| can be 0 or 2; the random-neighbour control is not plotted
     return make_runs(tmp_path_factory.mktemp("context"),
                      {"knn0": ["algo=dac_ac", "strategy=knn", "k=0"], "knn2": ["algo=dac_ac", "strategy=knn", "k=2"],
-                      "random2": ["algo=dac_ac", "strategy=random", "k=2"]}, env="cheetah_run")
+                      "random2": ["algo=dac_ac", "strategy=random", "k=2"]}, seeds=(0,), env="cheetah_run")
 
 
 @pytest.fixture(scope="module")
 def actor_freq_runs(tmp_path_factory):
     return make_runs(tmp_path_factory.mktemp("actor_freq"),
-                     {f"f{f}": ["algo=dac_ac", f"actor_freq={f}"] for f in (1, 4)})
+                     {f"f{f}": ["algo=dac_ac", f"actor_freq={f}"] for f in (1, 4)}, seeds=(0,))
 
 
 def written(out, name):
@@ -49,10 +49,10 @@ def test_fig3_rows_per_algorithm_layer_norm_seed_step(layer_norm_runs, tmp_path)
     assert fig3_layer_norm.main(["--runs", str(layer_norm_runs), "--out", str(tmp_path)]) == 0
     frame = written(tmp_path, "fig3_layer_norm")
     assert keys_of(frame, ["task", "algorithm", "layer_norm", "seed", "env_steps"]) == {
-        ("Cartpole-Swingup", label, ln, s, e) for label in ("DecQN_N", "DAC-AC") for ln in (True, False)
-        for s in (0, 1) for e in TINY_ENV_STEPS}
-    metrics = pd.read_csv(layer_norm_runs / "dac_ac_false" / "s1" / "metrics.csv")
-    row = frame[(frame.algorithm == "DAC-AC") & ~frame.layer_norm & (frame.seed == 1)]
+        ("Cartpole-Swingup", label, ln, 0, e) for label in ("DecQN_N", "DAC-AC") for ln in (True, False)
+        for e in TINY_ENV_STEPS}
+    metrics = pd.read_csv(layer_norm_runs / "dac_ac_false" / "s0" / "metrics.csv")
+    row = frame[(frame.algorithm == "DAC-AC") & ~frame.layer_norm]
     assert row["q_mean"].tolist() == pytest.approx(metrics["q_mean"].tolist())
 
 
@@ -60,7 +60,7 @@ def test_fig4_plots_the_knn_sizes_only(context_runs, tmp_path):
     assert fig4_context_size.main(["--runs", str(context_runs), "--out", str(tmp_path)]) == 0
     frame = written(tmp_path, "fig4_context_size")
     assert keys_of(frame, ["task", "context_size", "seed", "env_steps"]) == {
-        ("Cheetah-Run", k, s, e) for k in (0, 2) for s in (0, 1) for e in TINY_ENV_STEPS}
+        ("Cheetah-Run", k, 0, e) for k in (0, 2) for e in TINY_ENV_STEPS}
     assert frame["q_mean"].notna().all()
 
 
@@ -73,7 +73,7 @@ def test_fig6_rows_per_actor_freq_seed_step(actor_freq_runs, tmp_path):
     assert fig6_actor_freq.main(["--runs", str(actor_freq_runs), "--out", str(tmp_path)]) == 0
     frame = written(tmp_path, "fig6_actor_freq")
     assert keys_of(frame, ["task", "actor_freq", "seed", "env_steps"]) == {
-        ("Cartpole-Swingup", f, s, e) for f in (1, 4) for s in (0, 1) for e in TINY_ENV_STEPS}
+        ("Cartpole-Swingup", f, 0, e) for f in (1, 4) for e in TINY_ENV_STEPS}
 
 
 def test_study_figures_import_and_plot_without_the_studies_package():

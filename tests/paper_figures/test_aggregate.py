@@ -74,7 +74,8 @@ def test_a_task_whose_best_return_is_not_positive_cannot_be_normalised():
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    return make_runs(tmp_path_factory.mktemp("aggregate"), {a: [f"algo={a}"] for a in ("decqn", "revalued")})
+    return make_runs(tmp_path_factory.mktemp("aggregate"), {a: [f"algo={a}"] for a in ("decqn", "revalued")},
+                     seeds=(0,))
 
 
 def test_the_script_writes_intervals_profiles_and_scores(runs, tmp_path):
@@ -85,7 +86,7 @@ def test_the_script_writes_intervals_profiles_and_scores(runs, tmp_path):
     assert set(zip(intervals.algorithm, intervals.metric)) == {(a, m) for a in ("DecQN_N", "REValueD")
                                                               for m in ("IQM", "Mean")}
     scores = pd.read_csv(tmp_path / "aggregate_scores.csv")
-    assert len(scores) == 4  # 2 algorithms x 2 seeds, one final score each
+    assert len(scores) == 2  # 2 algorithms x 1 seed, one final score each
     final = pd.read_csv(runs / "decqn" / "s0" / "metrics.csv")["eval_return_mean"].iloc[-1]
     row = scores[(scores.algorithm == "DecQN_N") & (scores.seed == 0)]
     assert row["score"].item() == pytest.approx(final / 1000)

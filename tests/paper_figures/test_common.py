@@ -76,13 +76,24 @@ def test_runs_dir_must_exist_and_hold_runs(tmp_path):
         common.check_runs_dir(tmp_path / "foreign")
 
 
-@pytest.mark.parametrize("script", ["fig2_online", "fig5_walker_run"])
-def test_runs_errors_are_one_line_with_exit_code_2(tmp_path, script):
-    result = run_cli_module(f"paper_figures.{script}", "--runs", str(tmp_path / "nowhere"))
+def test_runs_errors_are_one_line_with_exit_code_2(tmp_path):
+    result = run_cli_module("paper_figures.fig2_online", "--runs", str(tmp_path / "nowhere"))
     assert_one_line_error(result, "--runs", "no such directory")
     (tmp_path / "notes.txt").write_text("not a run")
-    result = run_cli_module(f"paper_figures.{script}", "--runs", str(tmp_path))
+    result = run_cli_module("paper_figures.fig2_online", "--runs", str(tmp_path))
     assert_one_line_error(result, "holds no run directories")
+
+
+@pytest.mark.parametrize("script", ["fig2_online", "fig3_layer_norm", "fig4_context_size", "fig5_walker_run",
+                                    "fig6_actor_freq", "aggregate"])
+def test_every_script_checks_its_runs_dir(tmp_path, script):
+    import importlib
+
+    main = importlib.import_module(f"paper_figures.{script}").main
+    with pytest.raises(common.FigureError, match="no such directory"):
+        main(["--runs", str(tmp_path / "nowhere"), "--out", str(tmp_path)])
+    with pytest.raises(common.FigureError, match="holds no run directories"):
+        main(["--runs", str(tmp_path), "--out", str(tmp_path)])
 
 
 def test_task_labels_match_the_papers_panel_titles():
