@@ -283,6 +283,11 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"critic.loss_mode must be one of {', '.join(LOSS_MODES)}, got '{cfg.critic.loss_mode}'")
     STRATEGIES.get(cfg.strategy.name)
     ACTOR_RULES.get(cfg.actor.rule)
+    from framework.rules.actor_rule import ACTOR_CHOICES
+
+    for key in ("actor.behaviour", "actor.next_actions"):
+        if get(cfg, key) not in ACTOR_CHOICES:
+            raise ConfigError(f"{key} must be one of {', '.join(ACTOR_CHOICES)}, got {get(cfg, key)!r}")
     for name in cfg.extra_losses:
         EXTRA_LOSSES.get(name)
     _check_offline(cfg)

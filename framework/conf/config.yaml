@@ -59,6 +59,8 @@ actor:
   imitation_tau: 0.0   # imitation: 0 = hard argmax labels; > 0 = soft labels softmax(Q / tau)
   gumbel_temperature: 1.0  # gumbel: Gumbel-softmax temperature (not given by the paper; MADDPG's code uses 1)
   best_response_rounds: 2  # none with a conditioning set: best-response passes to find the greedy joint action
+  behaviour: sample    # actor rules: explore around a sample of the actor | its argmax (greedy); epsilon on top
+  next_actions: sample # actor rules: the others' next actions in the targets: a sample | the argmax (greedy)
 actor_freq: 2          # critic updates per actor update (paper: 2)
 
 explore:

@@ -67,3 +67,31 @@ def test_critic_greedy_evaluation_acts_as_the_none_rule_on_the_same_critic():
     np.testing.assert_array_equal(critic_greedy, evaluate(greedy_policy(greedy_agent), env, cfg, eval_index=1))
     # ... and it is not the actor's own greedy return (a random actor and a random critic disagree)
     assert not np.array_equal(critic_greedy, evaluate(greedy_policy(agent), env, cfg, eval_index=1))
+
+
+@pytest.mark.parametrize("behaviour", ["sample", "greedy"])
+def test_behaviour_explores_around_a_sample_or_the_argmax(behaviour):
+    agent = agent_for(f"actor.behaviour={behaviour}")
+    last = agent.actor.net[-1]
+    with torch.no_grad():  # probabilities (0.2, 0.6, 0.2) in each dimension: argmax 1
+        last.weight.zero_()
+        last.bias.copy_(torch.log(torch.tensor([0.2, 0.6, 0.2])).repeat(2))
+    torch.manual_seed(0)
+    picks = agent.rule.behaviour_actions(torch.zeros(8, 1))
+    argmax_only = picks.tolist() == [[1, 1]] * 8
+    assert argmax_only == (behaviour == "greedy")  # 16 samples all at the argmax: p = 0.6^16 < 3e-4
+
+
+def test_next_actions_for_the_targets_are_a_sample_or_the_argmax():
+    agent = agent_for("actor.next_actions=greedy")
+    pin_actor(agent, [0, 2])
+    values = agent.rule.next_action_values(torch.zeros(3, 1))
+    assert values.tolist() == [[-1.0, 1.0]] * 3
+
+
+def test_actor_choices_are_checked():
+    from framework.config import validate
+    from framework.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="actor.behaviour must be one of sample, greedy"):
+        validate(make_cfg("actor.behaviour=argmax"))
