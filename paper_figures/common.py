@@ -8,17 +8,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from framework import api
 from framework.errors import ConfigError
-
-try:
-    from framework import api
-except ImportError:  # until framework/api.py lands: the same contract, on the loop's current entry points
-    from paper_figures import api_standin as api
 
 ROOT = Path(__file__).resolve().parent
 DEFAULT_OUT = ROOT / "out"
@@ -41,7 +36,7 @@ BUDGETS = {
 }
 SEEDS = {"smoke": 2, "paper": 5}
 # Keys a finished or unfinished run may differ in from the job asking for it.
-RUN_MAY_DIFFER = ("total_steps", "progress", "device", "out_dir", "resume", "threads")
+RUN_MAY_DIFFER = ("total_steps", "progress", "device", "out_dir", "resume", "threads", "overwrite")
 
 
 class FigureError(Exception):
@@ -175,10 +170,16 @@ def ensure_run(run_dir: Path, cfg, label: str = "") -> str:
     if state == "unfinished":
         api.resume(run_dir, overrides=[f"total_steps={cfg.total_steps}"])
     elif state == "missing":
-        if run_dir.exists():  # started but killed before its first checkpoint: nothing to resume
-            shutil.rmtree(run_dir)
-        api.run(cfg, out_dir=run_dir)
+        # Results without a checkpoint are a run killed before its first one: nothing to resume, so
+        # replace them (the framework still refuses a directory a live run holds).
+        api.run(_overwriting(cfg) if run_dir.exists() else cfg, out_dir=run_dir)
     return state
+
+
+def _overwriting(cfg):
+    cfg = cfg.copy()
+    cfg.overwrite = True
+    return cfg
 
 
 def ensure_runs(jobs: list[Job], launcher: str | None = None, launcher_args=()) -> None:
