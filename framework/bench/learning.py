@@ -1,0 +1,92 @@
+"""Learning tables from run directories: `python -m framework.bench.learning DIR [DIR ...]`.
+
+One row per configuration (the config keys that differ between the runs found, seed excluded),
+with the number of seeds and, over seeds, the mean +- std of each run's score: the mean of its
+last `--last` evaluations (default 4) of the actor's greedy return and, where recorded, of the
+return greedy on the critic alone (`eval_return_critic_greedy`; the gap is the actor's lag).
+Also the wall time per run. Prints a Markdown table; `--csv PATH` writes the numbers.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+import pandas as pd
+
+from framework import api
+
+# Keys that differ between identical runs or only name where a run lives.
+IGNORED = {"seed", "run", "out_dir", "resume", "progress", "threads", "device", "overwrite"}
+
+
+def run_scores(frame: pd.DataFrame, last: int) -> pd.DataFrame:
+    """One row per run: its config and the means of its last `last` evaluations."""
+    rows = []
+    for run, curve in frame.sort_values("step").groupby("run", sort=False):
+        tail = curve.tail(last)
+        row = curve.iloc[-1].to_dict()
+        row["score"] = tail["eval_return_mean"].mean()
+        row["score_critic_greedy"] = tail["eval_return_critic_greedy"].mean() \
+            if "eval_return_critic_greedy" in tail else np.nan
+        row["final_step"] = int(curve["step"].iloc[-1])
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def varying_keys(runs: pd.DataFrame) -> list[str]:
+    config = [c for c in runs.columns if "." in c or c in ("algo", "k", "actor_freq", "updates_per_step",
+                                                             "total_steps", "n_step", "batch_size")]
+    return sorted(c for c in config if c not in IGNORED and runs[c].astype(str).nunique() > 1)
+
+
+def mean_std(values: pd.Series) -> str:
+    values = values.dropna()
+    if values.empty:
+        return "-"
+    return f"{values.mean():.1f} +- {values.std(ddof=0):.1f}"
+
+
+def table(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+    env = runs["env.domain"].astype(str) + "_" + runs["env.task"].astype(str) if "env.domain" in runs \
+        else runs.get("env.id", pd.Series(["env"] * len(runs)))
+    runs = runs.assign(env=env)
+    group = ["env", *[k for k in keys if not k.startswith("env.")]]
+    out = []
+    for values, g in runs.groupby(group, sort=True, dropna=False):
+        values = values if isinstance(values, tuple) else (values,)
+        out.append({**dict(zip(group, values)), "seeds": len(g), "steps": int(g["final_step"].max()),
+                    "return": mean_std(g["score"]), "critic greedy": mean_std(g["score_critic_greedy"]),
+                    "per seed": ", ".join(f"{v:.1f}" for v in g.sort_values("seed")["score"]),
+                    "wall min/run": f"{g['wall_s'].mean() / 60:.1f}"})
+    return pd.DataFrame(out)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("dirs", nargs="+", help="run directories, or directories above them")
+    parser.add_argument("--last", type=int, default=4, help="evaluations averaged per run (default 4)")
+    parser.add_argument("--csv", help="also write the table as CSV here")
+    args = parser.parse_args(argv)
+    if args.last < 1:
+        parser.error("--last must be a positive integer")
+    try:
+        frame = api.load_runs(args.dirs)
+    except FileNotFoundError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+    runs = run_scores(frame, args.last)
+    result = table(runs, varying_keys(runs))
+    print(markdown(result))
+    if args.csv:
+        result.to_csv(args.csv, index=False)
+
+
+def markdown(frame: pd.DataFrame) -> str:
+    lines = ["| " + " | ".join(frame.columns) + " |", "|" + "---|" * len(frame.columns)]
+    lines += ["| " + " | ".join(str(v) for v in row) + " |" for row in frame.itertuples(index=False)]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,44 @@
+"""framework.bench.learning: the learning table from hand-made run directories with known scores."""
+import pandas as pd
+import pytest
+from omegaconf import OmegaConf
+
+from framework.bench import learning
+from framework.results import METRIC_COLUMNS, write_metrics
+from tests.conftest import make_cfg
+
+
+def fake_run(path, algo, seed, returns, critic_greedy=None, **keys):
+    cfg = make_cfg(f"algo={algo}", "env=cartpole_swingup", f"seed={seed}", *[f"{k}={v}" for k, v in keys.items()])
+    cfg.out_dir = str(path)
+    path.mkdir(parents=True)
+    (path / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    rows = [{c: 0.0 for c in METRIC_COLUMNS} | {"step": 1000 * (i + 1), "eval_return_mean": r,
+                                               "eval_return_critic_greedy": (critic_greedy or returns)[i],
+                                               "wall_s": 60.0 * (i + 1)} for i, r in enumerate(returns)]
+    write_metrics(path / "metrics.csv", rows)
+
+
+def test_scores_are_the_mean_of_the_last_evaluations_then_mean_and_std_over_seeds(tmp_path, capsys):
+    fake_run(tmp_path / "a0", "decqn", 0, [0, 10, 20, 30, 40])         # last four: 25
+    fake_run(tmp_path / "a1", "decqn", 1, [0, 20, 30, 40, 50])         # 35
+    fake_run(tmp_path / "b0", "dac_ac", 0, [0, 1, 2, 3, 4], critic_greedy=[9, 9, 9, 9, 9])
+    fake_run(tmp_path / "c0", "dac_ac", 0, [5, 5, 5, 5, 5], **{"actor.behaviour": "greedy"})
+    learning.main([str(tmp_path)])
+    lines = capsys.readouterr().out.splitlines()
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    rows = [dict(zip(header, (c.strip() for c in line.strip("|").split("|")))) for line in lines[2:]]
+    by_config = {(r["algo"], r["actor.behaviour"]): r for r in rows}
+    assert set(header) >= {"env", "algo", "actor.behaviour", "seeds", "return", "critic greedy", "per seed"}
+    assert by_config[("decqn", "sample")]["return"] == "30.0 +- 5.0" and by_config[("decqn", "sample")]["seeds"] == "2"
+    assert by_config[("decqn", "sample")]["per seed"] == "25.0, 35.0"
+    assert by_config[("dac_ac", "sample")]["return"] == "2.5 +- 0.0"
+    assert by_config[("dac_ac", "sample")]["critic greedy"] == "9.0 +- 0.0"
+    assert by_config[("dac_ac", "greedy")]["return"] == "5.0 +- 0.0"
+    assert by_config[("decqn", "sample")]["wall min/run"] == "5.0" and rows[0]["env"] == "cartpole_swingup"
+
+
+def test_no_runs_is_one_line_and_exit_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        learning.main([str(tmp_path)])
+    assert info.value.code == 2 and "no metrics.csv" in capsys.readouterr().err
