@@ -38,7 +38,7 @@ def main(argv: list[str]) -> int:
     from ablations import driver
     from ablations.spec import build
 
-    worker = "--worker" in argv  # a process started by workers=N: join the study and work
+    worker = "--worker" in argv  # a process started by workers=N: join the study its parent checked, and work
     args = [a for a in argv if a != "--worker"]
     try:
         if args[:1] == ["show"]:
@@ -49,7 +49,7 @@ def main(argv: list[str]) -> int:
         if not args or args[0] in ("-h", "--help"):
             print(USAGE)
             return 0 if args else 2
-        path = driver.run(build(args), args, worker=worker)
+        path = driver.run(build(args, check=not worker), args, worker=worker)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

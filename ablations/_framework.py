@@ -1,9 +1,8 @@
 """The framework functions a study calls, in one place: compose, run, action_dims.
 
-Studies use the framework's public API (`framework.api`: compose a validated config, run it
-with a callback after every evaluation). Until that API has landed this module holds its
-stand-ins: the command line's checks for compose, and the trainer with its evaluation hooked
-for run. `action_dims` (N, to clip k to N-1) builds the env once: the API offers no env spec.
+compose and run are `framework.api`'s. `action_dims` (N, to clip k to N-1 before the grid is
+made) builds the env once, as `framework.api.compose` does to check a config: the API offers no
+env spec of its own.
 """
 from __future__ import annotations
 
@@ -13,7 +12,7 @@ from typing import Callable
 
 from omegaconf import DictConfig
 
-from framework.errors import ConfigError
+from framework import api
 
 # on_eval(step, metrics row) -> True stops the run (a pruned trial)
 OnEval = Callable[[int, dict], bool]
@@ -27,17 +26,7 @@ class RunOutcome:
 
 def compose(overrides: list[str]) -> DictConfig:
     """The validated config `python -m framework <overrides>` would run; ConfigError (one line) if not."""
-    from hydra import compose as hydra_compose, initialize_config_dir
-    from hydra.errors import HydraException
-
-    from framework.cli import CONF_DIR, check_command_line
-
-    check_command_line(list(overrides))
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        try:
-            return hydra_compose("config", overrides=list(overrides))
-        except HydraException as e:
-            raise ConfigError(str(e).strip().splitlines()[0]) from None
+    return api.compose(list(overrides))
 
 
 def action_dims(cfg: DictConfig) -> int:
@@ -46,27 +35,13 @@ def action_dims(cfg: DictConfig) -> int:
     return make_env(cfg.env, 0, cfg.action_space).n_dims
 
 
-class _Stopped(Exception):
-    pass
-
-
 def run(cfg: DictConfig, out_dir: Path, on_eval: OnEval) -> RunOutcome:
-    """Train `cfg` in this process into `out_dir`, calling on_eval after every evaluation."""
-    from framework.train import Stop, Trainer
-
-    class HookedTrainer(Trainer):
-        def _evaluate(self, window: dict) -> None:
-            super()._evaluate(window)
-            if on_eval(self.state.step, self.state.metrics[-1]):
-                raise _Stopped
-
-    trainer = HookedTrainer(cfg, out_dir)
+    """Train `cfg` in this process into `out_dir`, calling on_eval after every evaluation.
+    Ctrl-C (the trainer's own handler stops the run) raises KeyboardInterrupt: the study stops too."""
     try:
-        trainer.train()
-    except _Stopped:
-        return RunOutcome(list(trainer.state.metrics), True)
-    except Stop as e:
-        if e.code == 130:  # the trainer's own Ctrl-C handler: the study stops too
+        result = api.run(cfg, out_dir=out_dir, callbacks=[lambda event: on_eval(event.step, event.row)])
+    except api.Stop as e:
+        if e.code == 130:
             raise KeyboardInterrupt from None
         raise
-    return RunOutcome(list(trainer.state.metrics), False)
+    return RunOutcome(result.metrics, result.stopped)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
 import socket
 import subprocess
 import sys
@@ -40,7 +39,7 @@ warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to b
 
 # runner(overrides, run_dir, on_eval) -> RunOutcome; tests pass a hand-made one
 Runner = Callable[[list[str], Path, _framework.OnEval], _framework.RunOutcome]
-IDENTITY_FREE = ("out_dir", "threads", "progress", "device")  # config keys that may differ between equal runs
+IDENTITY_FREE = ("out_dir", "threads", "progress", "device", "overwrite")  # may differ between equal runs
 
 
 class Interrupted(Exception):
@@ -66,7 +65,7 @@ def _comparable(config: dict) -> dict:
 
 def framework_runner(overrides: list[str], run_dir: Path, on_eval: _framework.OnEval) -> _framework.RunOutcome:
     """Run one seed with the framework. A run directory left by an earlier try of this point (a
-    killed worker) is reused when it holds this config's finished run, else started again."""
+    killed worker) is reused when it holds this config's finished run, else replaced (overwrite)."""
     cfg = _framework.compose(overrides)
     if run_dir.exists():
         finished = None
@@ -84,7 +83,7 @@ def framework_runner(overrides: list[str], run_dir: Path, on_eval: _framework.On
                 if on_eval(int(row["step"]), row):
                     return _framework.RunOutcome(finished, True)
             return _framework.RunOutcome(finished, False)
-        shutil.rmtree(run_dir)
+        cfg.overwrite = True
     return _framework.run(cfg, run_dir, on_eval)
 
 

@@ -206,15 +206,18 @@ def _clip_k(values: list, n_dims: int) -> list:
     return out
 
 
-def _validate(label: str, overrides: list[str]) -> None:
+def _validate(label: str, overrides: list[str], check: bool = True) -> None:
+    if not check:
+        return
     try:
         _framework.compose(overrides)
     except ConfigError as e:
         raise ConfigError(f"{label}: {e}") from None
 
 
-def build(args: list[str]) -> Study:
-    """The study a command line asks for, fully checked (ConfigError, one line, before any trial)."""
+def build(args: list[str], check: bool = True) -> Study:
+    """The study a command line asks for, fully checked (ConfigError, one line, before any trial).
+    `check=False` skips composing every point: for worker processes of a command that checked them."""
     study_args, framework = split_command_line(args)
     study, data = load_yaml(study_args["study"])
     space = data["space"]
@@ -279,7 +282,7 @@ def build(args: list[str]) -> Study:
                 grid["k"] = _clip_k(grid["k"], n_dims)
             points += [p for p in _expand(grid) if p not in points]
         for point in points:
-            _validate(f"study {study}, point {point_name(point)}", [*base, *point_overrides(point), *machine])
+            _validate(f"study {study}, point {point_name(point)}", [*base, *point_overrides(point), *machine], check)
         spec.points = points
     else:
         if isinstance(space, list):
@@ -292,6 +295,7 @@ def build(args: list[str]) -> Study:
             dist = _distribution(key, dist_spec)
             ends = dist.choices if hasattr(dist, "choices") else (dist.low, dist.high)
             for value in ends:
-                _validate(f"study {study}, {key}={format_value(value)}", [*base, f"{key}={format_value(value)}", *machine])
+                _validate(f"study {study}, {key}={format_value(value)}", [*base, f"{key}={format_value(value)}", *machine],
+                          check)
             spec.distributions[key] = dist
     return spec

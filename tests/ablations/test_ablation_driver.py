@@ -118,3 +118,19 @@ def test_a_stored_study_with_another_space_is_refused(tmp_path):
         driver.run(build(_study(tmp_path, [1, 2, 4])), [], HandMade(slope=lambda freq: 1.0))
     with pytest.raises(ConfigError, match=r"with a different overrides"):
         driver.run(build([*_study(tmp_path, [1, 2]), "critic.lr=0.001"]), [], HandMade(slope=lambda freq: 1.0))
+
+
+def test_a_retried_seed_reuses_its_finished_run_and_replaces_an_unfinished_one(tmp_path):
+    from ablation_helpers import TINY
+
+    overrides = ["algo=dac_ac", "env=cartpole_swingup", *TINY, "seed=0", "threads=1", "progress=false"]
+    run_dir = tmp_path / "run"
+    first = driver.framework_runner(overrides, run_dir, lambda step, row: False)
+    seen = []
+    again = driver.framework_runner(overrides, run_dir, lambda step, row: seen.append(step) or False)
+    assert seen == [125, 250] and not again.stopped
+    assert [r["eval_return_mean"] for r in again.rows] == pytest.approx([r["eval_return_mean"] for r in first.rows])
+    # another config in the same directory (here: a longer run) is not this run: it is run again, replacing it
+    longer = driver.framework_runner([*overrides, "total_steps=375"], run_dir, lambda step, row: False)
+    assert [r["step"] for r in longer.rows] == [125, 250, 375]
+    assert pd.read_csv(run_dir / "metrics.csv")["step"].tolist() == [125, 250, 375]

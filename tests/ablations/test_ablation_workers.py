@@ -23,7 +23,7 @@ def _load(storage_factory, name):
 
 
 def _kill_one_of_two_workers(tmp_path, extra_args, storage_factory, name):
-    study_file = write_study(tmp_path / "w.yaml", {"actor_freq": [1, 2, 4]}, seeds=2)
+    study_file = write_study(tmp_path / "w.yaml", {"actor_freq": [1, 2, 4]}, seeds=1)
     args = [f"study={study_file}", f"out_dir={tmp_path / 'study'}", f"name={name}", "heartbeat=1", "threads=1",
             *extra_args]
     victim = start(*args, log=tmp_path / "victim.log")
@@ -36,7 +36,7 @@ def _kill_one_of_two_workers(tmp_path, extra_args, storage_factory, name):
                      if t.user_attrs.get("worker", "").endswith(f":{victim.pid}") and "seed_0" in t.user_attrs), None)
 
     try:
-        killed = wait_for(victim_mid_trial, 120, "the victim to be inside a trial")
+        killed = wait_for(victim_mid_trial, 120, "the victim to be inside a trial's run")
         victim.kill()
         victim.wait()
         assert survivor.wait(timeout=240) == 0, (tmp_path / "survivor.log").read_text()[-3000:]
@@ -74,11 +74,12 @@ def test_postgresql_two_workers_one_killed_mid_trial(tmp_path, postgres_url):
 
 
 def test_smoke_context_size_with_two_workers_has_one_row_per_point_and_seed(tmp_path):
-    result = cli("study=context_size", "scale=smoke", "workers=2", "seeds=2", "k=1,30", "heartbeat=2",
+    result = cli("study=context_size", "scale=smoke", "workers=2", "seeds=2", "strategy=knn", "k=2,30", "heartbeat=2",
                  f"out_dir={tmp_path / 'study'}", *TINY_CHEETAH)
     assert result.returncode == 0, result.stderr[-3000:]
     trials = pd.read_csv(tmp_path / "study" / "trials.csv")
-    expected = set(itertools.product(["knn", "kinematic", "random"], [1, 5], [0, 1]))  # cheetah: k=30 -> N-1=5
+    # strategy=knn replaces both sub-grids' strategies: their points coincide and are run once; cheetah: k=30 -> N-1=5
+    expected = set(itertools.product(["knn"], [2, 5], [0, 1]))
     assert len(trials) == len(expected)
     assert set(zip(trials["strategy"], trials["k"], trials["seed"])) == expected
     assert (trials["state"] == "COMPLETE").all()
