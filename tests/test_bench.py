@@ -1,7 +1,6 @@
 """The benchmark harness on one tiny shape (no timing assertions): its json, its FLOP count, and
 the baseline's agreement check."""
 import json
-import statistics
 
 import pytest
 import torch
@@ -9,6 +8,7 @@ import torch
 from framework.bench import (BaselineAgent, BaselineMismatch, BenchSettings, build_agent, check_agreement, compose_cfg,
                              loop_overhead, make_batches, parse_algo, quick_settings, row_overrides, run_benchmark,
                              format_table, update_flop, write_json)
+from framework.bench.timing import Timed
 
 CPU = torch.device("cpu")
 OBS, N, K, B, HIDDEN = 5, 2, 2, 16, 4
@@ -104,9 +104,63 @@ def test_loop_overhead_splits_a_real_run():
     settings = BenchSettings(**{**TINY, "shapes": [], "overhead_steps": 20, "overhead_warmup": B,
                                 "overrides": ["env.action_repeat=8"]})
     out = loop_overhead(settings, "cartpole_swingup", "decqn", CPU)
-    assert out["steps"] == 20 and out["total_updates"] > 20
-    parts = sum(out[f"{k}_frac"] for k in ("update", "env", "act", "sample", "other"))
-    assert parts == pytest.approx(1.0) and 0 < out["inside_frac"] <= 1 and out["other_s"] >= 0
+    # Warm-up: max(B, B + 8) = 24 random steps and 10 more; updates run from step 24 (the buffer holds
+    # 22 >= B transitions there), so 11 warm-up updates, then one per measured step.
+    assert out["steps"] == 20 and out["total_updates"] == 11 + 20
+    for key in ("update", "env", "act", "sample"):
+        assert out[f"{key}_s"] > 0, key  # every wrapped call was timed
+    assert out["other_s"] >= 0  # the timed calls do not overlap: together they fit in the wall time
+    assert out["inside_frac"] == out["update_frac"] + out["env_frac"] and 0 < out["inside_frac"] < 1
+
+
+class FakeClock:
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+def test_call_timer_sums_each_wrapped_call_and_leaves_evaluations_out(monkeypatch):
+    from framework.bench import overhead
+
+    clock = FakeClock()
+    monkeypatch.setattr(overhead.time, "perf_counter", clock)
+
+    class Loop:
+        final = False
+
+        def step(self):
+            clock.now += 2.0
+
+        def act(self):
+            clock.now += 0.5
+
+        def evaluate(self):
+            self.step()  # env steps inside an evaluation are not the loop's
+            clock.now += 5.0
+
+    loop, timer = Loop(), overhead._CallTimer()
+    timer.wrap(loop, "step", "env_s")
+    timer.wrap(loop, "act", "act_s")
+    timer.wrap_excluded(loop, "evaluate", lambda: loop.final)
+    for _ in range(3):
+        loop.act()
+        loop.step()
+    loop.evaluate()  # between: 7 s left out of the wall time
+    loop.act()
+    loop.final = True
+    loop.evaluate()  # the final evaluation ends the measured wall time
+    assert timer.seconds == {"env_s": 6.0, "act_s": 2.0}
+    assert timer.first == 0.0 and timer.between_s == 7.0 and timer.last_eval_start == 15.0
+
+
+def test_paired_ratio_is_the_median_of_neighbouring_repeats():
+    from framework.bench.timing import paired_ratio
+
+    a, b = Timed(None, [], CPU, 1), Timed(None, [], CPU, 1)
+    a.rates, b.rates = [2.0, 4.0, 9.0], [1.0, 1.0, 3.0]  # neighbours: 2, 4, 3 (medians alone: 4 / 1)
+    assert paired_ratio(a, b) == {"median": 3.0, "min": 2.0, "max": 4.0}
 
 
 def test_a_bf16_compile_variant_row_also_times_fp32_and_checks_drift():
@@ -115,10 +169,9 @@ def test_a_bf16_compile_variant_row_also_times_fp32_and_checks_drift():
     assert row["status"] == "ok", row["status"]
     assert "precision=bf16" in row["overrides"] and "compile=true" in row["overrides"]
     assert row["compile_s"] > 0  # the first cycle compiled
-    fp32 = row["fp32"]  # our fp32 eager agent, timed in the same repeats
-    assert fp32["updates_per_s"]["median"] > 0
-    neighbours = [a / b for a, b in zip(row["updates_per_s"]["repeats"], fp32["updates_per_s"]["repeats"])]
-    assert fp32["variant_over_fp32"] == pytest.approx(statistics.median(neighbours))  # paired repeats
+    fp32 = row["fp32"]  # our fp32 eager agent, timed in the same repeats (paired_ratio is tested above)
+    assert fp32["updates_per_s"]["median"] > 0 and len(fp32["updates_per_s"]["repeats"]) == 2
+    assert fp32["variant_over_fp32"] > 0
     assert row["baseline"]["agreement"]["max_rel_diff"] <= 1e-4  # checked in fp32 against the fp32 agent
     drift = row["drift"]
     assert drift["updates"] == 6 and 0 < drift["max_rel"] < 0.05  # bf16 rounding: not zero, but small
@@ -142,12 +195,53 @@ def test_profile_splits_the_update_into_the_templates_phases():
     # DAC-AC's cycle (actor_freq=2 updates) holds one actor update: half an actor phase per update.
     assert list(dac["profile"]["phases_ms"]) == ["targets", "critic_loss", "critic_step", "actor", "polyak", "other"]
     for row in (decqn, dac):
-        pr = row["profile"]
-        assert all(v >= 0 for v in pr["phases_ms"].values())
-        assert sum(pr["phases_ms"].values()) == pytest.approx(pr["wall_ms_per_update"], rel=1e-6)
-        assert pr["phases_ms"]["critic_step"] > 0 and pr["phases_ms"]["targets"] > 0
+        assert all(row["profile"]["phases_ms"][p] > 0 for p in ("targets", "critic_loss", "critic_step"))
     assert dac["baseline"]["profile"]["phases_ms"] == {}  # the straightforward update has no phase names
     assert "phases (ms of a" in format_table(doc)
+
+
+def test_profile_phases_are_per_update_and_other_is_the_rest():
+    import time
+
+    from torch.profiler import record_function
+
+    from framework.bench.profiling import profile_cycle
+
+    def update(batch):  # 10 ms of targets, 20 ms of critic step, 5 ms outside any phase
+        with record_function("targets"):
+            time.sleep(0.010)
+        with record_function("critic_step"):
+            time.sleep(0.020)
+        time.sleep(0.005)
+
+    phases = profile_cycle(Timed(update, [None], CPU, cycle=2), cycles=2)["phases_ms"]
+    assert list(phases) == ["targets", "critic_step", "other"]
+    # Sleeps last at least as long as asked, and on a busy machine a little longer.
+    assert 10 <= phases["targets"] < 15 and 20 <= phases["critic_step"] < 25 and 4.5 <= phases["other"] < 15
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--shapes", "X=0x0"], "bad shape 'X=0x0'"),
+    (["--shapes", "tiny=5y2"], "bad shape 'tiny=5y2'"),
+    (["--shapes", "=5x2"], "bad shape '=5x2'"),
+    (["--shapes", "nope"], "unknown shape 'nope'"),
+    (["--repeats", "0"], "--repeats: invalid integer >= 1 value: '0'"),
+    (["--bins", "1"], "--bins: invalid integer >= 2 value: '1'"),
+    (["--min-time", "-1"], "--min-time: invalid number >= 0 value: '-1'"),
+    (["--set", "critc.lr=1"], "did you mean 'critic.lr'"),
+    (["--algos", "dac_ac[critic.lr=-1]"], "critic.lr must be a number"),
+])
+def test_bad_bench_options_stop_with_one_line_before_timing(args, message, tmp_path):
+    import subprocess
+    import sys
+
+    from tests.test_cli import ROOT
+
+    out = tmp_path / "bench.json"
+    result = subprocess.run([sys.executable, "-m", "framework.bench", *args, "--out", str(out)], cwd=ROOT,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and not out.exists(), result.stderr
+    assert result.stderr.count("\n") == 1 and result.stderr.startswith("error: ") and message in result.stderr
 
 
 @pytest.mark.parametrize("spec, message", [("decqn,dac_ac", "unknown algo preset 'decqn,dac_ac'"),

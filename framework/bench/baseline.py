@@ -223,8 +223,10 @@ class BaselineAgent:
                     labels = q_mean.argmax(-1) if tau == 0 else (q_mean / tau).softmax(-1)
                 logits = self.actor(obs)
                 actor_loss = F.cross_entropy(logits.flatten(0, 1), labels.flatten(0, 1))
+                steered = labels if tau == 0 else labels.argmax(-1)
             else:  # gumbel
-                soft = F.gumbel_softmax(self.actor(obs), tau=float(self.cfg.actor.gumbel_temperature), hard=False)
+                logits = self.actor(obs)
+                soft = F.gumbel_softmax(logits, tau=float(self.cfg.actor.gumbel_temperature), hard=False)
                 for p in critic.parameters():
                     p.requires_grad_(False)
                 expected = (soft * self.bin_values).sum(-1)
@@ -232,6 +234,12 @@ class BaselineAgent:
                 actor_loss = -(soft * q_soft).sum((-1, -2)).mean()
                 for p in critic.parameters():
                     p.requires_grad_(True)
+                steered = q_soft.detach().mean(0).argmax(-1)  # the critics' best response to the sample
+            # The template's fidelity diagnostics: the actor's entropy per dimension, and how often its
+            # argmax already picks the bins its rule steers it to.
+            with torch.no_grad():
+                diagnostics["actor_entropy"] = -(logits.softmax(-1) * logits.log_softmax(-1)).sum(-1).mean()
+                diagnostics["actor_agreement"] = (logits.argmax(-1) == steered).float().mean()
             self.actor_opt.zero_grad()
             actor_loss.backward()
             self.actor_opt.step()

@@ -33,12 +33,6 @@ def row_overrides(settings: BenchSettings, spec: AlgoSpec, device: torch.device,
     return o + list(settings.overrides)
 
 
-def resolve_bench_device(name: str) -> torch.device:
-    from framework.config import resolve_device
-
-    return resolve_device(name)
-
-
 def build_agent(cfg, obs_dim: int, n_dims: int, bins: int, device: torch.device, seed: int):
     from framework.envs.structure import EnvStructure
     from framework.template import Agent

@@ -8,14 +8,45 @@ import sys
 
 import framework.bench
 from framework import allocator
+from framework.bench.build import row_overrides
 from framework.bench.report import format_table, write_json
 from framework.bench.run import run_benchmark
 from framework.bench.settings import (DEFAULT_ALGOS, DEFAULT_SHAPES, QUICK_SHAPES, BenchSettings, parse_algo,
                                       parse_shape, quick_settings)
+from framework.config import compose, resolve_device, validate
+
+
+def _int_at_least(minimum: int):
+    """An argparse type: an integer >= minimum (argparse turns the ValueError into one usage line, exit 2)."""
+    def parse(text: str) -> int:
+        value = int(text)
+        if value < minimum:
+            raise ValueError(text)
+        return value
+
+    parse.__name__ = f"integer >= {minimum}"  # argparse names the type in its message
+    return parse
+
+
+def _non_negative_float(text: str) -> float:
+    value = float(text)
+    if not value >= 0:  # also refuses nan
+        raise ValueError(text)
+    return value
+
+
+_non_negative_float.__name__ = "number >= 0"
+POSITIVE, NON_NEGATIVE = _int_at_least(1), _int_at_least(0)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        """A bad option: one line and exit 2, as `python -m framework` answers bad input."""
+        self.exit(2, f"error: {message} (python -m framework.bench --help lists the options)\n")
 
 
 def parse_args(argv=None) -> tuple[BenchSettings, str]:
-    p = argparse.ArgumentParser(prog="python -m framework.bench",
+    p = _Parser(prog="python -m framework.bench",
                                 description=framework.bench.__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--algos", nargs="+", help=f"presets, optionally with a backbone or overrides in brackets "
@@ -25,14 +56,14 @@ def parse_args(argv=None) -> tuple[BenchSettings, str]:
     p.add_argument("--dtype", choices=("fp32", "bf16"), help="bf16: rows run precision=bf16 (default fp32)")
     p.add_argument("--compile", action=argparse.BooleanOptionalAction,
                    help="rows run compile=true (torch.compile of the critics and actor)")
-    p.add_argument("--threads", type=int, help="torch intra-op threads (default: torch's, one per core)")
-    p.add_argument("--repeats", type=int, help="timed repeats per row (default 5; --quick 3)")
-    p.add_argument("--min-time", type=float, help="seconds per timed repeat at least (default 0.5; --quick 0.1)")
-    p.add_argument("--batch", type=int, help="batch size (default 256)")
-    p.add_argument("--ensemble", type=int, help="critic ensemble size K (default 10)")
-    p.add_argument("--hidden", type=int, help="critic and actor hidden width (default: the config's, 256)")
-    p.add_argument("--layers", type=int, help="critic and actor hidden layers (default: the config's, 3)")
-    p.add_argument("--bins", type=int, help="bins per action dimension (default 3)")
+    p.add_argument("--threads", type=POSITIVE, help="torch intra-op threads (default: torch's, one per core)")
+    p.add_argument("--repeats", type=POSITIVE, help="timed repeats per row (default 5; --quick 3)")
+    p.add_argument("--min-time", type=_non_negative_float, help="seconds per timed repeat at least (default 0.5; --quick 0.1)")
+    p.add_argument("--batch", type=POSITIVE, help="batch size (default 256)")
+    p.add_argument("--ensemble", type=POSITIVE, help="critic ensemble size K (default 10)")
+    p.add_argument("--hidden", type=POSITIVE, help="critic and actor hidden width (default: the config's, 256)")
+    p.add_argument("--layers", type=POSITIVE, help="critic and actor hidden layers (default: the config's, 3)")
+    p.add_argument("--bins", type=_int_at_least(2), help="bins per action dimension (default 3)")
     p.add_argument("--set", dest="overrides", nargs="+", metavar="KEY=VALUE", help="config overrides for every row")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="default auto: cuda if available")
     p.add_argument("--baseline", action=argparse.BooleanOptionalAction, help="time the straightforward baseline")
@@ -45,13 +76,13 @@ def parse_args(argv=None) -> tuple[BenchSettings, str]:
     p.add_argument("--overhead", action=argparse.BooleanOptionalAction,
                    help="loop-overhead training runs (default: on; off with --quick)")
     p.add_argument("--overhead-algos", nargs="+", help="configs for the overhead runs (default decqn)")
-    p.add_argument("--overhead-steps", type=int, help="measured env steps per overhead run (default 300)")
-    p.add_argument("--overhead-warmup", type=int, help="random steps before them (default 300, at least the batch)")
-    p.add_argument("--gemm-n", type=int, help="size of the peak-rate GEMM (default 2048; --quick 1024)")
-    p.add_argument("--drift-updates", type=int, help="with bf16/compile: compare losses to fp32 over N updates")
+    p.add_argument("--overhead-steps", type=POSITIVE, help="measured env steps per overhead run (default 300)")
+    p.add_argument("--overhead-warmup", type=NON_NEGATIVE, help="random steps before them (default 300, at least the batch)")
+    p.add_argument("--gemm-n", type=POSITIVE, help="size of the peak-rate GEMM (default 2048; --quick 1024)")
+    p.add_argument("--drift-updates", type=NON_NEGATIVE, help="with bf16/compile: compare losses to fp32 over N updates")
     p.add_argument("--profile", action=argparse.BooleanOptionalAction,
                    help="profile four actor cycles per row (each phase of the update, time per op category, top ops)")
-    p.add_argument("--seed", type=int, help="weights and batches (default 0)")
+    p.add_argument("--seed", type=NON_NEGATIVE, help="weights and batches (default 0)")
     p.add_argument("--quick", action="store_true", help="small shapes, few repeats, no overhead runs")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--out", default="bench.json", help="where to write the json (default bench.json)")
@@ -67,11 +98,14 @@ def parse_args(argv=None) -> tuple[BenchSettings, str]:
 def main(argv=None) -> int:
     settings, out = parse_args(argv)
     try:
+        # Every row's config is composed and checked as `python -m framework` checks it (keys,
+        # values) before anything is timed; the rows have no env, so env keys are not theirs.
+        device = resolve_device(settings.device)
         for text in settings.algos + ([settings.pair] if settings.pair else []):
-            parse_algo(text)
+            validate(compose(row_overrides(settings, parse_algo(text), device)))
         for text in settings.shapes:
             parse_shape(text)
-    except ValueError as e:
+    except ValueError as e:  # ConfigError is one
         print(f"error: {e}", file=sys.stderr)
         return 2
     if settings.thp and os.environ.get(allocator.THP_ENV) != "1":

@@ -11,13 +11,13 @@ from dataclasses import asdict
 import torch
 
 from framework import allocator
-from framework.bench.build import resolve_bench_device
 from framework.bench.machine import machine_info, torch_threads
 from framework.bench.overhead import loop_overhead, overhead_tasks
 from framework.bench.report import format_row_line
 from framework.bench.rows import bench_row
 from framework.bench.settings import BenchSettings, parse_algo, parse_shape
 from framework.bench.timing import peak_matmul_gflops
+from framework.config import resolve_device
 
 SCHEMA = 1
 
@@ -39,7 +39,7 @@ def run_benchmark(settings: BenchSettings) -> dict:
 
 
 def _run(settings: BenchSettings, tuned: bool) -> dict:
-    device = resolve_bench_device(settings.device)
+    device = resolve_device(settings.device)
     specs = [parse_algo(a) for a in settings.algos]
     shapes = [parse_shape(s) for s in settings.shapes]
     doc = {"schema": SCHEMA, "created": _dt.datetime.now().isoformat(timespec="seconds"),

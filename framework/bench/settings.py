@@ -82,10 +82,13 @@ def parse_algo(text: str) -> AlgoSpec:
 
 
 def parse_shape(text: str) -> tuple[str, int, int]:
-    """`cheetah_run` (the paper's Table 6) or `NAME=OBSxN` (e.g. tiny=5x2)."""
+    """`cheetah_run` (the paper's Table 6) or `NAME=OBSxN` (e.g. tiny=5x2), OBS and N positive integers."""
     if "=" in text:
         name, dims = text.split("=", 1)
-        obs, n = dims.lower().split("x")
+        obs, sep, n = dims.lower().partition("x")
+        if not name or not sep or not (obs.isdigit() and n.isdigit()) or int(obs) < 1 or int(n) < 1:
+            raise ValueError(f"bad shape {text!r}: NAME=OBSxN with a name and positive integers OBS (state "
+                             "size) and N (action dimensions), e.g. tiny=5x2")
         return name, int(obs), int(n)
     if text not in PAPER_SHAPES:
         raise ValueError(f"unknown shape {text!r}; known: {', '.join(PAPER_SHAPES)}; or give NAME=OBSxN")
