@@ -9,16 +9,22 @@ import torch
 from torch import nn
 
 
+def mlp(in_features: int, out_features: int, hidden: int, layers: int) -> nn.Sequential:
+    """`layers` hidden Linear -> ReLU blocks of width `hidden`, then a linear output layer (the actors'
+    network here and in framework/continuous)."""
+    blocks: list[nn.Module] = []
+    width = in_features
+    for _ in range(layers):
+        blocks += [nn.Linear(width, hidden), nn.ReLU()]
+        width = hidden
+    blocks.append(nn.Linear(width, out_features))
+    return nn.Sequential(*blocks)
+
+
 class FactorisedActor(nn.Module):
     def __init__(self, obs_dim: int, n_dims: int, bins: int, hidden: int, layers: int):
         super().__init__()
-        blocks: list[nn.Module] = []
-        width = obs_dim
-        for _ in range(layers):
-            blocks += [nn.Linear(width, hidden), nn.ReLU()]
-            width = hidden
-        blocks.append(nn.Linear(width, n_dims * bins))
-        self.net = nn.Sequential(*blocks)
+        self.net = mlp(obs_dim, n_dims * bins, hidden, layers)
         self.n_dims, self.bins = n_dims, bins
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:

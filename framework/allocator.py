@@ -33,7 +33,6 @@ import sys
 # mallopt parameters (glibc malloc.h)
 M_TRIM_THRESHOLD = -1
 M_TOP_PAD = -2
-M_MMAP_THRESHOLD = -3
 M_MMAP_MAX = -4
 
 _TUNED: dict | None = None

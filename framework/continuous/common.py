@@ -14,17 +14,6 @@ from framework.nets import EnsembleMLP, adam, frozen
 from framework.template import scalar_diagnostics
 
 
-def mlp(in_features: int, out_features: int, hidden: int, layers: int) -> nn.Sequential:
-    """`layers` hidden Linear -> ReLU blocks of width `hidden`, then a linear output layer."""
-    blocks: list[nn.Module] = []
-    width = in_features
-    for _ in range(layers):
-        blocks += [nn.Linear(width, hidden), nn.ReLU()]
-        width = hidden
-    blocks.append(nn.Linear(width, out_features))
-    return nn.Sequential(*blocks)
-
-
 class QEnsemble(nn.Module):
     """K independent critics Q_k(s, a), batched as one EnsembleMLP on [s, a]: -> [K, B]."""
 

@@ -23,7 +23,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from framework.continuous.common import ContinuousAgent, mlp
+from framework.actor import mlp
+from framework.continuous.common import ContinuousAgent
 from framework.nets import adam
 from framework.registry import AGENTS
 

@@ -18,7 +18,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from framework.continuous.common import ContinuousAgent, mlp
+from framework.actor import mlp
+from framework.continuous.common import ContinuousAgent
 from framework.nets import adam
 from framework.registry import AGENTS
 
