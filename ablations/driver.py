@@ -20,7 +20,6 @@ import socket
 import subprocess
 import sys
 import time
-import warnings
 from pathlib import Path
 from typing import Callable
 
@@ -32,10 +31,6 @@ from ablations import _framework, report
 from ablations.spec import Study, point_name
 from ablations.storage import Heartbeat, open_storage
 from framework.errors import ConfigError
-
-# Heartbeats outside Study.optimize and fail_stale_trials are what this module is built on.
-warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used with Study.optimize")
 
 # runner(overrides, run_dir, on_eval) -> RunOutcome; tests pass a hand-made one
 Runner = Callable[[list[str], Path, _framework.OnEval], _framework.RunOutcome]
@@ -262,9 +257,9 @@ def run(spec: Study, args: list[str], runner: Runner = framework_runner, worker:
     if worker or spec.workers == 1:
         try:
             work(spec, study, lock, runner, threads)
-        except Interrupted:
+        except (Interrupted, KeyboardInterrupt):  # Ctrl-C inside a trial, or between trials
             report.write(spec, study)
-            raise
+            raise Interrupted from None
     else:
         # The same command line in each worker: it joins the study this process created.
         command = [sys.executable, "-m", "ablations", *args, "--worker"]

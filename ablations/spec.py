@@ -272,8 +272,11 @@ def build(args: list[str], check: bool = True) -> Study:
                  pruner_startup=_positive_int("pruner_startup", data.get("pruner_startup", 4)), base=base,
                  machine=machine, trials=trials, plot=dict(data.get("plot") or {}))
 
-    _validate(f"study {study}", [*base, *machine])
-    n_dims = _framework.action_dims(_framework.compose(base)) if data.get("clip_k") else None
+    try:
+        base_cfg = _framework.compose([*base, *machine])
+    except ConfigError as e:
+        raise ConfigError(f"study {study}: {e}") from None
+    n_dims = _framework.action_dims(base_cfg) if data.get("clip_k") else None
     if sampler == "grid":
         points = []
         for grid in _grids(space):

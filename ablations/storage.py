@@ -16,6 +16,7 @@ from __future__ import annotations
 import fcntl
 import threading
 import time
+import warnings
 import zlib
 from contextlib import contextmanager
 from pathlib import Path
@@ -27,6 +28,10 @@ from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
 
 from framework.errors import ConfigError
+
+# Heartbeats outside Study.optimize, fail_stale_trials and the retry callback are what studies are built on.
+warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used with Study.optimize")
 
 JOURNAL = "journal.log"
 GRACE = 3  # heartbeats a running trial may miss before it is stale

@@ -134,3 +134,28 @@ def test_a_retried_seed_reuses_its_finished_run_and_replaces_an_unfinished_one(t
     longer = driver.framework_runner([*overrides, "total_steps=375"], run_dir, lambda step, row: False)
     assert [r["step"] for r in longer.rows] == [125, 250, 375]
     assert pd.read_csv(run_dir / "metrics.csv")["step"].tolist() == [125, 250, 375]
+
+
+def test_a_tpe_study_runs_its_trials_budget_within_its_space(tmp_path, capsys):
+    from ablations.__main__ import main
+
+    space = {"actor_freq": [1, 2, 4, 8], "critic.lr": {"low": 1.0e-4, "high": 1.0e-3, "log": True}}
+    path = write_study(tmp_path / "tpe.yaml", space, sampler="tpe", trials=5, pruner="median", pruner_startup=2)
+    args = [f"study={path}", f"out_dir={tmp_path / 'study'}", "heartbeat=1"]
+    runner = HandMade(slope=lambda freq: 1.0 / freq)
+    driver.run(build(args), [], runner)
+    trials = _trials(tmp_path)
+    assert len(trials) == 5 and len(runner.calls) == 5  # one seed per trial
+    assert set(trials["actor_freq"]) <= {1, 2, 4, 8}
+    assert trials["critic.lr"].between(1.0e-4, 1.0e-3).all()
+    assert set(trials["state"]) <= {"COMPLETE", "PRUNED"}
+    # a rerun of a finished tpe study runs nothing more; trials= raises the budget
+    driver.run(build(args), [], runner)
+    assert len(_trials(tmp_path)) == 5
+    driver.run(build([*args, "trials=6"]), [], runner)
+    assert len(_trials(tmp_path)) == 6
+    for name in ("history.png", "importances.png", "final.png"):
+        assert (tmp_path / "study" / name).stat().st_size > 0
+    assert main(["show", str(tmp_path / "study")]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[1] == "actor_freq | critic.lr | state | seeds | final return (mean +- std)"
