@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from framework.datasets.naming import env_name
 from framework.datasets.store import Episodes, data_root, read, resolve, to_bins
 from framework.errors import ConfigError
 from framework.replay import ReplayBuffer
@@ -31,12 +32,29 @@ class Dataset:
         return obs.mean(0), obs.std(0) + NORMALISATION_EPS
 
 
-def load(name: str, env, data_path: str | None = None) -> Dataset:
+def check_env_config(name: str, made_on: dict, env_cfg) -> None:
+    """A dataset made here records the env config it was collected with: the run's must be the same
+    task, bins and action repeat (another action repeat is another MDP; another bin count another
+    action set and other reference returns, even where the stored values lie on its grid too)."""
+    if made_on.get("env") is not None and made_on["env"] != env_name(env_cfg):
+        raise ConfigError(f"dataset {name} was made on env={made_on['env']}, the run has env={env_name(env_cfg)}; "
+                          f"pass env={made_on['env']}")
+    recorded = made_on.get("env_config") or {}
+    for key in sorted(set(recorded) & set(env_cfg.keys())):
+        if recorded[key] != env_cfg[key]:
+            raise ConfigError(f"dataset {name} was made with env.{key}={recorded[key]}, the run has "
+                              f"env.{key}={env_cfg[key]}; pass env.{key}={recorded[key]}")
+
+
+def load(name: str, env, data_path: str | None = None, env_cfg=None) -> Dataset:
     """Dataset `name` (an id under offline.data_path / MINARI_DATASETS_PATH, or a path) for `env`
-    (a FactorisedEnv): its observation and action shapes must be the env's, its actions on the env's
-    bin grid. Every problem is a one-line ConfigError."""
+    (a FactorisedEnv, built from `env_cfg`): a dataset made here must have been made with the same env
+    config (when `env_cfg` is given); any dataset's observation and action shapes must be the env's,
+    its actions on the env's bin grid. Every problem is a one-line ConfigError."""
     data_dir = resolve(name, data_root(data_path))
     episodes = read(data_dir)
+    if env_cfg is not None:
+        check_env_config(name, episodes.metadata.get("framework", {}), env_cfg)
     if episodes.obs.shape[1] != env.obs_dim:
         raise ConfigError(f"dataset {name}: observations have {episodes.obs.shape[1]} features, the env "
                           f"({env.name}) has {env.obs_dim}")

@@ -115,7 +115,8 @@ class Snapshotter:
 
     def __init__(self, run_dir: Path):
         self.dir = Path(run_dir) / SNAPSHOTS
-        self.index: list[dict] = []
+        index_file = self.dir / "index.json"  # a resumed run keeps the snapshots it already took
+        self.index: list[dict] = json.loads(index_file.read_text()) if index_file.is_file() else []
 
     def __call__(self, event) -> None:
         from framework.results import atomic_write, atomic_write_text
@@ -132,16 +133,61 @@ class Snapshotter:
         atomic_write_text(self.dir / "index.json", json.dumps(self.index, indent=1))
 
 
-def train_behaviour(s: dict, overrides: list[str], run_dir: Path):
+BEHAVIOUR_MAY_DIFFER = ("total_steps", "progress", "threads", "device", "out_dir", "resume", "overwrite")
+
+
+def behaviour_config(s: dict, overrides: list[str]):
     from framework import api
 
-    keys = ["algo=decqn", f"env={s['env']}", f"seed={s['seed']}", f"total_steps={s['behaviour_steps']}",
-            "progress=false", *([f"threads={s['threads']}"] if s["threads"] else []), *overrides]
-    cfg = api.compose(keys)
+    return api.compose(["algo=decqn", f"env={s['env']}", f"seed={s['seed']}", f"total_steps={s['behaviour_steps']}",
+                        "progress=false", *([f"threads={s['threads']}"] if s["threads"] else []), *overrides])
+
+
+def ensure_behaviour(s: dict, overrides: list[str], run_dir: Path) -> None:
+    """The default behaviour run at `run_dir`: kept when it has finished, resumed from its checkpoint
+    when it has not (a killed `make`), started when there is none. A run there made with other keys
+    (beyond the budget and machine keys) is refused rather than silently used."""
+    from framework import api
+
+    cfg = behaviour_config(s, overrides)
+    saved_file, metrics, checkpoint = (run_dir / n for n in ("config.yaml", "metrics.csv", "checkpoint.pt"))
+    if saved_file.is_file() and checkpoint.is_file():
+        saved, wanted = (_leaves(OmegaConf.load(saved_file)), _leaves(cfg))
+        for key in sorted(set(saved) & set(wanted)):
+            if key not in BEHAVIOUR_MAY_DIFFER and saved[key] != wanted[key]:
+                raise ConfigError(f"make: the behaviour run {run_dir} was made with {key}={saved[key]!r}, this make "
+                                  f"asks for {wanted[key]!r}; pass behaviour={run_dir} to use it, or move it away")
+        done = 0
+        if metrics.is_file() and metrics.stat().st_size:
+            import pandas as pd
+
+            done = int(pd.read_csv(metrics)["step"].max())
+        if done >= s["behaviour_steps"] and (run_dir / SNAPSHOTS / "index.json").is_file():
+            print(f"make: reusing the behaviour run {run_dir}", file=sys.stderr)
+            return
+        print(f"make: resuming the behaviour run {run_dir} at step {done} of {s['behaviour_steps']}", file=sys.stderr)
+        api.resume(run_dir, overrides=[f"total_steps={s['behaviour_steps']}"], callbacks=[Snapshotter(run_dir)])
+        return
+    if run_dir.exists():  # killed before its first checkpoint: nothing to resume
+        cfg.overwrite = True
     print(f"make: training the DecQN_N behaviour agent into {run_dir} ({s['behaviour_steps']} env steps)",
           file=sys.stderr)
     api.run(cfg, out_dir=run_dir, callbacks=[Snapshotter(run_dir)])
-    return cfg
+
+
+def _leaves(cfg) -> dict:
+    container = OmegaConf.to_container(cfg, resolve=False)
+    container.pop("out_dir", None)
+    out = {}
+
+    def walk(node, prefix):
+        for key, value in node.items():
+            if isinstance(value, dict):
+                walk(value, f"{prefix}{key}.")
+            else:
+                out[f"{prefix}{key}"] = value
+    walk(OmegaConf.to_container(OmegaConf.create(container), resolve=True), "")
+    return out
 
 
 def behaviour_snapshots(run_dir: Path, s: dict) -> tuple[object, list[dict]]:
@@ -174,6 +220,16 @@ def restore_policy(cfg, run_dir: Path, snapshot: dict, env):
     if "actor" in nets:
         agent.actor.load_state_dict(nets["actor"])
     return agent
+
+
+def check_references(ref_min: float, ref_max: float, expert: dict, behaviour_dir: Path) -> None:
+    """Normalised scores need an expert above random play: a behaviour run that learnt nothing
+    (a short run on a hard task) would make every score meaningless, or flip its sign."""
+    if not ref_max > ref_min:
+        raise ConfigError(f"make: the expert snapshot (step {expert['step']} of {behaviour_dir}) returns "
+                          f"{ref_max:.2f} acting greedily, not above uniform random play's {ref_min:.2f}: no "
+                          "normalised score can come from it; train longer (behaviour_steps) or pass another "
+                          "behaviour=<run dir>. Nothing was written")
 
 
 # -- collection ----------------------------------------------------------------------------------------
@@ -218,12 +274,8 @@ def make(s: dict, behaviour_overrides: list[str]) -> Path:
             cfg, index = behaviour_snapshots(behaviour_dir, s)
         else:
             behaviour_dir = root / "behaviour" / f"{s['env']}-decqn-s{s['seed']}"
-            try:
-                cfg, index = behaviour_snapshots(behaviour_dir, s)
-                print(f"make: reusing the behaviour run {behaviour_dir}", file=sys.stderr)
-            except ConfigError:
-                cfg = train_behaviour(s, behaviour_overrides, behaviour_dir)
-                cfg, index = behaviour_snapshots(behaviour_dir, s)
+            ensure_behaviour(s, behaviour_overrides, behaviour_dir)
+            cfg, index = behaviour_snapshots(behaviour_dir, s)
         chosen = choose_policies(index)
         policies = {k: restore_policy(cfg, behaviour_dir, chosen[k], env) for k in ("medium", "expert")}
 
@@ -251,6 +303,7 @@ def make(s: dict, behaviour_overrides: list[str]) -> Path:
         greedy = policies["expert"]
         ref_max = float(np.mean(play(env, lambda o: greedy.act(o, 0.0, None), None, s["ref_episodes"],
                                      2_000_000_000)["returns"]))
+        check_references(ref_min, ref_max, chosen["expert"], behaviour_dir)
     else:  # a random-only dataset has no expert of its own: the published one where there is one
         ref_max = PUBLISHED.get(s["env"], (None, float("nan")))[1]
     published = PUBLISHED.get(s["env"])

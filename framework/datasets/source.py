@@ -25,7 +25,7 @@ class DatasetSource:
 
     def __init__(self, cfg, env, agent):
         self.cfg = cfg
-        self.dataset = load(cfg.dataset, env, cfg.offline.data_path)
+        self.dataset = load(cfg.dataset, env, cfg.offline.data_path, cfg.env)
         self.obs_mean = self.obs_std = None
         if cfg.offline.normalise_states:
             self.obs_mean, self.obs_std = self.dataset.state_statistics()

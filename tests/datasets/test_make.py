@@ -65,3 +65,33 @@ def test_an_existing_dataset_is_kept_without_overwrite(tmp_path, capsys):
     (tmp_path / "cheetah_run-medium-v0").mkdir()
     assert main(["make", "env=cheetah_run", "level=medium", f"data_path={tmp_path}"]) == 2
     assert "already exists" in capsys.readouterr().err
+
+
+def test_an_expert_no_better_than_random_is_refused():
+    from framework.datasets.make import check_references
+
+    check_references(1.0, 50.0, {"step": 300}, "b")
+    for ref_max in (1.0, 0.5):
+        with pytest.raises(ConfigError, match="returns .* not above uniform random play's 1.00.*Nothing was written"):
+            check_references(1.0, ref_max, {"step": 300}, "b")
+
+
+TINY = ["env.action_repeat=8", "critic.ensemble=2", "critic.hidden=16", "batch_size=16", "warmup_steps=50",
+        "eval_every=100", "eval_episodes=1", "checkpoint_every=100"]
+
+
+def test_the_default_behaviour_run_is_resumed_when_unfinished_and_refused_when_made_otherwise(tmp_path):
+    from framework.datasets.make import ensure_behaviour
+
+    run_dir = tmp_path / "behaviour"
+    s, _ = parse_args(["env=cartpole_swingup", "level=expert", "behaviour_steps=200", "threads=1"])
+    ensure_behaviour(s, TINY, run_dir)
+    s["behaviour_steps"] = 300  # as if the first make had been killed at step 200 of 300
+    ensure_behaviour(s, TINY, run_dir)
+    index = json.loads((run_dir / "snapshots" / "index.json").read_text())
+    assert [r["step"] for r in index] == [100, 200, 300]  # the resumed run kept its earlier snapshots
+    mtime = (run_dir / "metrics.csv").stat().st_mtime_ns
+    ensure_behaviour(s, TINY, run_dir)  # finished: reused as it is
+    assert (run_dir / "metrics.csv").stat().st_mtime_ns == mtime
+    with pytest.raises(ConfigError, match="was made with critic.hidden=16, this make asks for 32"):
+        ensure_behaviour(s, [*TINY, "critic.hidden=32"], run_dir)

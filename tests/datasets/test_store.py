@@ -201,3 +201,21 @@ def test_normalised_score_formula():
     assert normalised_score(50.0, 10.0, 110.0) == 40.0
     with pytest.raises(ValueError):
         normalised_score(1.0, 2.0, 2.0)
+
+
+def test_a_dataset_made_here_is_refused_on_another_env_config(env, made):
+    """make records the env config; another task, bin count or action repeat is refused by name, even
+    where the shapes match and the stored values lie on the other grid (3 bins inside 5)."""
+    root, data_dir, *_ = made
+    meta = json.loads((data_dir / "metadata.json").read_text())
+    meta["framework"]["env_config"] = dict(make_cfg(*ENV_KEYS).env)
+    (data_dir / "metadata.json").write_text(json.dumps(meta))
+    assert load("cartpole_swingup-medium-v0", env, str(root), make_cfg(*ENV_KEYS).env).reference == (1.0, 200.0)
+    for keys, message in [(["env.bins=5"], "made with env.bins=3, the run has env.bins=5; pass env.bins=3"),
+                          (["env.action_repeat=4"], "made with env.action_repeat=8, the run has env.action_repeat=4"),
+                          (["env=cartpole_balance"], "made on env=cartpole_swingup, the run has env=cartpole_balance; "
+                                                     "pass env=cartpole_swingup")]:
+        cfg = make_cfg(*ENV_KEYS, *keys)
+        with pytest.raises(ConfigError, match=message) as e:
+            load("cartpole_swingup-medium-v0", make_env(cfg.env, 0), str(root), cfg.env)
+        one_line(e)
