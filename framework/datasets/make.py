@@ -37,7 +37,7 @@ MAKE_LEVELS = LEVELS
 DEFAULT_TRANSITIONS = {"random-medium-expert": 200_000}  # Beeson's erratum; 1M for the others
 DEFAULTS = {"env": None, "level": None, "transitions": None, "seed": 0, "noise": 0.05,
             "proportions": "1/3,1/3,1/3", "behaviour": None, "behaviour_steps": 1_000_000, "ref_episodes": 10,
-            "data_path": None, "overwrite": False, "version": 0, "threads": None}
+            "data_path": None, "overwrite": False, "version": 0, "threads": None, "allow_weak_expert": False}
 SNAPSHOTS = "snapshots"
 
 
@@ -88,7 +88,10 @@ def check(s: dict) -> dict:
         raise ConfigError(f"make: proportions must be three non-negative numbers random,medium,expert "
                           f"(e.g. 0.2,0.4,0.4), got {s['proportions']!r}") from None
     s["proportions"] = [p / sum(parts) for p in parts]
-    s["overwrite"] = str(s["overwrite"]).lower() in ("true", "1", "yes")
+    for key in ("overwrite", "allow_weak_expert"):
+        if str(s[key]).lower() not in ("true", "false"):
+            raise ConfigError(f"make: {key} must be true or false, got {s[key]!r}")
+        s[key] = str(s[key]).lower() == "true"
     s["threads"] = None if s["threads"] in (None, "null") else _positive_int(s, "threads")
     return s
 
@@ -303,7 +306,8 @@ def make(s: dict, behaviour_overrides: list[str]) -> Path:
         greedy = policies["expert"]
         ref_max = float(np.mean(play(env, lambda o: greedy.act(o, 0.0, None), None, s["ref_episodes"],
                                      2_000_000_000)["returns"]))
-        check_references(ref_min, ref_max, chosen["expert"], behaviour_dir)
+        if not s["allow_weak_expert"]:
+            check_references(ref_min, ref_max, chosen["expert"], behaviour_dir)
     else:  # a random-only dataset has no expert of its own: the published one where there is one
         ref_max = PUBLISHED.get(s["env"], (None, float("nan")))[1]
     published = PUBLISHED.get(s["env"])

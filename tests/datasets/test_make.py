@@ -40,6 +40,7 @@ def test_defaults_and_behaviour_overrides():
     (["make", "env=cheetah_run", "level=random-medium-expert", "proportions=1,2"], "proportions must be three"),
     (["make", "level=medium"], "env=<task> is required"),
     (["make", "env=cheetah_run", "level=medium", "colour=red"], "unknown key 'colour'"),
+    (["make", "env=cheetah_run", "level=medium", "overwrite=maybe"], "overwrite must be true or false"),
     (["list", "where=here"], "list: unknown argument"),
     (["show"], "usage"),
 ])

@@ -19,7 +19,7 @@ OFFLINE = ["env=cartpole_swingup", "env.action_repeat=8", "dataset=cartpole_swin
 def root(tmp_path_factory):
     root = tmp_path_factory.mktemp("datasets")
     code = main(["make", "env=cartpole_swingup", "level=medium-expert", "transitions=600", f"data_path={root}",
-                 "behaviour_steps=300", "threads=1", *BEHAVIOUR])
+                 "behaviour_steps=300", "threads=1", "allow_weak_expert=true", *BEHAVIOUR])
     assert code == 0
     return root
 
