@@ -83,6 +83,8 @@ def draw(study_dir: Path, study: optuna.Study | None = None) -> list[Path]:
     sns.lineplot(x=plot_x, y=done["final_return"], hue=done[hue].astype(str) if hue else None, errorbar="sd",
                  marker="o", err_style="bars", ax=ax)
     ax.set(xlabel=x, ylabel="final evaluation return", title=f"{meta['study']} on {meta['env']} ({meta['scale']})")
+    if numeric:
+        ax.set_xticks(sorted(order))
     _save(fig, study_dir / "final.png")
     written.append(study_dir / "final.png")
     _curves(study_dir, done, x, hue, "eval_return_mean", "evaluation return", study_dir / "curves.png", False)

@@ -23,7 +23,7 @@ def _load(storage_factory, name):
 
 
 def _kill_one_of_two_workers(tmp_path, extra_args, storage_factory, name):
-    study_file = write_study(tmp_path / "w.yaml", {"actor_freq": [1, 2, 4]}, seeds=1)
+    study_file = write_study(tmp_path / "w.yaml", {"actor_freq": [1, 2, 4, 8]}, seeds=1)
     args = [f"study={study_file}", f"out_dir={tmp_path / 'study'}", f"name={name}", "heartbeat=1", "threads=1",
             *extra_args]
     victim = start(*args, log=tmp_path / "victim.log")
@@ -48,14 +48,14 @@ def _kill_one_of_two_workers(tmp_path, extra_args, storage_factory, name):
     trials = pd.read_csv(tmp_path / "study" / "trials.csv").drop_duplicates("trial").set_index("trial")
     complete = trials[trials["state"] == "COMPLETE"]
     counts = complete["actor_freq"].value_counts().to_dict()
-    print(f"\n{name}: points complete {len(counts)}/3, duplicated {sum(n - 1 for n in counts.values())}, "
-          f"lost {3 - len(counts)}; trials: {trials[['actor_freq', 'state', 'retry_of', 'retried_by']].to_dict('index')}")
-    assert counts == {1: 1, 2: 1, 4: 1}  # every point complete exactly once
+    print(f"\n{name}: points complete {len(counts)}/4, duplicated {sum(n - 1 for n in counts.values())}, "
+          f"lost {4 - len(counts)}; trials: {trials[['actor_freq', 'state', 'retry_of', 'retried_by']].to_dict('index')}")
+    assert counts == {1: 1, 2: 1, 4: 1, 8: 1}  # every point complete exactly once
     assert trials.loc[killed, "state"] == "FAIL" and trials.loc[killed, "reason"].startswith("worker lost")
     retry = int(trials.loc[killed, "retried_by"])
     assert trials.loc[retry, "state"] == "COMPLETE" and trials.loc[retry, "retry_of"] == killed
     assert trials.loc[retry, "actor_freq"] == trials.loc[killed, "actor_freq"]
-    assert len(trials) == 4  # three points and one retry: nothing else ran
+    assert len(trials) == 5  # four points and one retry: nothing else ran
     runs = pd.read_csv(tmp_path / "study" / "trials.csv")
     runs = runs[runs["state"] == "COMPLETE"]
     for run_dir in runs["run_dir"]:
