@@ -18,10 +18,12 @@ from framework.errors import ConfigError
 ROOT = Path(__file__).resolve().parent
 DEFAULT_OUT = ROOT / "out"
 
-# The paper's six online algorithms, in its legend order: preset name -> label. Colours are fixed
-# by this order, so an algorithm has the same colour in every figure.
+# The paper's six online algorithms, in its legend order: preset name -> label, and each one's
+# colour in every figure: seaborn's colorblind palette, the baselines in muted grey and brown, the
+# four discrete methods in its four most distinct hues.
 ALGORITHMS = {"td3": "TD3", "sac": "SAC", "decqn": "DecQN_N", "revalued": "REValueD", "dac_ac": "DAC-AC",
               "dac_ddpg": "DAC-DDPG"}
+COLOURBLIND_INDEX = {"TD3": 7, "SAC": 5, "DecQN_N": 0, "REValueD": 2, "DAC-AC": 3, "DAC-DDPG": 4}
 SCALES = ("smoke", "paper")
 
 # Budgets per scale, shared by every online figure, so fig2, fig5 and aggregate reuse one set of runs.
@@ -51,7 +53,8 @@ def task_label(task: str) -> str:
 def algorithm_palette() -> dict[str, tuple]:
     import seaborn as sns
 
-    return dict(zip(ALGORITHMS.values(), sns.color_palette("colorblind", len(ALGORITHMS))))
+    colours = sns.color_palette("colorblind", 10)
+    return {label: colours[COLOURBLIND_INDEX[label]] for label in ALGORITHMS.values()}
 
 
 def sequential_palette(labels) -> dict:
