@@ -5,7 +5,7 @@ study directory, run through the framework's public functions only. From Python:
 
     from ablations import run_study, study_dir
     path = run_study("context_size", ["env=cheetah_run", "scale=smoke", "workers=1"])
-    frame = framework.results.load_runs([path])      # every run of the study
+    frame = framework.api.load_runs([path])          # every run of the study
 """
 from __future__ import annotations
 

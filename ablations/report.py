@@ -41,16 +41,18 @@ def trials_frame(study: optuna.Study, space_keys: list[str], heartbeat: int) -> 
             rows.append({**common, "seed": seed, "final_return": record.get("final_return", math.nan),
                          "auc": record.get("auc", math.nan), "final_q_mean": record.get("final_q_mean", math.nan),
                          "steps": record.get("steps"), "run_dir": record.get("run_dir", "")})
-    columns = ["trial", "point", *space_keys, *RUN_COLUMNS]
-    return pd.DataFrame(rows, columns=columns)
+    frame = pd.DataFrame(rows, columns=["trial", "point", *space_keys, *RUN_COLUMNS])
+    # integers with gaps (a waiting trial has no seed yet): nullable ints, so the csv says 3, not 3.0
+    return frame.astype({key: "Int64" for key in ("seed", "steps", "retry_of", "retried_by")})
 
 
 def summary(frame: pd.DataFrame, space_keys: list[str]) -> pd.DataFrame:
-    """One row per point that finished (complete or pruned): its seeds' final returns, mean and std."""
+    """One row per point that finished (complete or pruned): its seeds' final returns, mean and sample
+    std (ddof=1, as the plots' error bars; NaN for one seed)."""
     done = frame[frame["state"].isin(["COMPLETE", "PRUNED"])]
     groups = done.groupby(["point", "state"], sort=False)
     table = groups.agg(**{key: (key, "first") for key in space_keys}, seeds=("seed", "count"),
-                       mean=("final_return", "mean"), std=("final_return", lambda r: r.std(ddof=0)),
+                       mean=("final_return", "mean"), std=("final_return", "std"),
                        objective=("objective", "first")).reset_index()
     return table[[*space_keys, "state", "seeds", "mean", "std", "objective"]]
 
