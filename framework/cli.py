@@ -15,6 +15,7 @@ from omegaconf import DictConfig
 
 from framework.config import CONF_DIR, GROUPS, check_group_choice, group_options, parse_overrides  # noqa: F401
 from framework.errors import ConfigError
+from framework.results import RunDir, WriteFailed, check_writable
 
 
 def expand_sweeps(argv: list[str]) -> list[list[str]]:
@@ -35,8 +36,16 @@ def expand_sweeps(argv: list[str]) -> list[list[str]]:
     return [list(job) for job in itertools.product(*choices)]
 
 
+def _hydra_dir(argv: list[str], key: str) -> str | None:
+    """The value of a `hydra.run.dir=` / `hydra.sweep.dir=` argument, if given."""
+    values = [a.split("=", 1)[1] for a in argv if a.startswith(f"{key}=")]
+    return values[-1] if values else None
+
+
 def check_command_line(argv: list[str]) -> None:
-    """Compose and validate every job of this command line (all points of a sweep) before any runs."""
+    """Compose and validate every job of this command line (all points of a sweep) before any runs,
+    and the directories they will write: writable, not held by a live run, and (fresh runs) holding
+    no earlier results unless overwrite=true. All before Hydra writes its .hydra/ folder anywhere."""
     from framework import api
 
     jobs = expand_sweeps(argv)
@@ -44,9 +53,29 @@ def check_command_line(argv: list[str]) -> None:
     if resumes:
         for job in resumes:
             run_dir = Path(next(a for a in job if a.startswith("resume=")).split("=", 1)[1])
+            RunDir(run_dir).check_available(fresh=False, key="resume")
             api.resume_config(run_dir, [a for a in job if not a.startswith("resume=")])
         return
-    api.compose_all(jobs)
+    cfgs = api.compose_all(jobs)
+    multirun = any(a in ("-m", "--multirun") for a in argv)
+    owners: dict[Path, int] = {}
+    for number, cfg in enumerate(cfgs):
+        if cfg.out_dir is None:
+            continue
+        out_dir = Path(cfg.out_dir).absolute()
+        if out_dir in owners:
+            raise ConfigError(f"jobs {owners[out_dir]} and {number} of this sweep both write out_dir={cfg.out_dir}; "
+                              "leave out_dir unset (Hydra gives each job its own directory) or sweep it too")
+        owners[out_dir] = number
+        RunDir(out_dir).check_available(fresh=True, overwrite=cfg.overwrite)
+    if multirun:
+        check_writable(Path(_hydra_dir(argv, "hydra.sweep.dir") or "multirun"), "hydra.sweep.dir")
+    elif cfgs[0].out_dir is None:  # the run writes where Hydra puts it
+        run_dir = _hydra_dir(argv, "hydra.run.dir")
+        if run_dir is None:
+            check_writable(Path("runs"), "out_dir")
+        else:
+            RunDir(run_dir).check_available(fresh=True, overwrite=cfgs[0].overwrite, key="hydra.run.dir")
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
@@ -72,6 +101,9 @@ def hydra_entry(cfg: DictConfig) -> None:
     except api.Stop as e:
         print(str(e), file=sys.stderr)
         sys.exit(e.code)
+    except WriteFailed as e:  # a full disk, say: the files written before are intact
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(1)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -82,6 +114,10 @@ def main(argv: list[str] | None = None) -> None:
             if arg.startswith("resume="):
                 # Continue in the run's own directory, without a second .hydra folder.
                 argv += [f"hydra.run.dir={arg.split('=', 1)[1]}", "hydra.output_subdir=null"]
+        single = not any(a in ("-m", "--multirun") for a in argv)
+        out_dirs = [a.split("=", 1)[1] for a in argv if a.startswith("out_dir=")]
+        if single and out_dirs and _hydra_dir(argv, "hydra.run.dir") is None:
+            argv.append(f"hydra.run.dir={out_dirs[-1]}")  # Hydra's .hydra/ and log beside the results, not in runs/
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)

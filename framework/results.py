@@ -54,6 +54,30 @@ class RunDir:
     def has_results(self) -> bool:
         return any(p.exists() for p in (self.metrics, self.train_log, self.checkpoint))
 
+    def check_available(self, fresh: bool, overwrite: bool = False, key: str = "out_dir") -> None:
+        """What `claim` and a fresh run would refuse, checked without changing anything (the command
+        line asks before Hydra writes its .hydra/ folder into the directory): a place that cannot be
+        written, a live run's lock and, for a `fresh` run without `overwrite`, an earlier run's results."""
+        check_writable(self.path, key)
+        if self.lock.exists():
+            with open(self.lock, "rb+") as f:
+                try:
+                    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    raise self._in_use(f.read(32)) from None
+                fcntl.flock(f, fcntl.LOCK_UN)
+        if fresh and not overwrite and self.has_results():
+            raise self.holds_results()
+
+    def holds_results(self) -> ConfigError:
+        return ConfigError(f"{self.path} holds an earlier run's results; continue it with resume={self.path}, "
+                           "or replace them with overwrite=true")
+
+    def _in_use(self, holder: bytes) -> ConfigError:
+        pid = holder.decode(errors="replace").strip() or "unknown"
+        return ConfigError(f"{self.path} is in use by a live run (pid {pid}); wait for it to end or choose "
+                           "another out_dir")
+
     def claim(self) -> None:
         """Take the directory's lock for this run's lifetime, or refuse with the holder's pid.
 
@@ -66,10 +90,9 @@ class RunDir:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = os.read(fd, 32).decode(errors="replace").strip() or "unknown"
+            holder = os.read(fd, 32)
             os.close(fd)
-            raise ConfigError(f"{self.path} is in use by a live run (pid {holder}); wait for it to end "
-                              "or choose another out_dir") from None
+            raise self._in_use(holder) from None
         os.ftruncate(fd, 0)
         os.write(fd, str(os.getpid()).encode())
         self._lock_fd = fd
@@ -90,20 +113,63 @@ class RunDir:
         shutil.rmtree(self.tensorboard, ignore_errors=True)
 
 
-def atomic_write(path: Path, write) -> None:
-    """Call write(file object) on a temporary file beside `path`, fsync, then rename over it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide results from other users of a shared machine
+def check_writable(path: Path, key: str) -> None:
+    """ConfigError naming `key` unless `path` is, or can be made, a directory this process writes in.
+
+    Probed by creating (and removing) a temporary entry in `path` or its nearest existing ancestor:
+    permission bits alone say nothing for root, or for /proc and read-only mounts."""
+    path = Path(path).absolute()
+    existing = next(p for p in (path, *path.parents) if p.exists())
+    if not existing.is_dir():
+        raise ConfigError(f"{key}: cannot write to {path}: {existing} is not a directory")
     try:
+        os.rmdir(tempfile.mkdtemp(dir=existing, prefix=".write_probe."))
+    except OSError as e:
+        raise ConfigError(f"{key}: cannot write to {path}: {e.strerror or e}") from None
+
+
+class WriteFailed(OSError):
+    """A result file could not be written (a full disk, a quota, a file-size limit, a vanished
+    directory); the earlier version of the file is intact. One line: str() names the file and why."""
+
+    def __str__(self) -> str:
+        return self.strerror
+
+
+def _os_error_in(error: BaseException) -> OSError | None:
+    """The OSError behind `error`: itself, or one in its chain (torch.save's zip writer reports a
+    failed write as a RuntimeError raised while handling the OSError)."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        if isinstance(error, OSError):
+            return error
+        seen.add(id(error))
+        error = error.__cause__ or error.__context__
+    return None
+
+
+def atomic_write(path: Path, write) -> None:
+    """Call write(file object) on a temporary file beside `path`, fsync, then rename over it.
+
+    A write that fails for want of space (or any OSError) leaves `path` as it was, removes the
+    temporary and raises WriteFailed: one line naming the file, not the writer's chained errors."""
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide results from other users of a shared machine
         with os.fdopen(fd, "wb") as f:
             write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    except BaseException as e:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        cause = _os_error_in(e)
+        if cause is None or isinstance(e, WriteFailed):
+            raise
+        raise WriteFailed(cause.errno, f"cannot write {path}: {cause.strerror or cause}") from None
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -120,6 +186,15 @@ def write_metrics(path: Path, rows: Iterable[dict]) -> None:
 
 def write_jsonl(path: Path, rows: Iterable[dict]) -> None:
     atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in rows))
+
+
+def append_jsonl(path: Path, row: dict) -> None:
+    """Append one JSON line (train.jsonl is append-only; a resume truncates it back with write_jsonl)."""
+    try:
+        with open(path, "a") as f:
+            f.write(json.dumps(row) + "\n")
+    except OSError as e:
+        raise WriteFailed(e.errno, f"cannot write {path}: {e.strerror or e}") from None
 
 
 def read_jsonl(path: Path) -> list[dict]:

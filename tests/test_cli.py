@@ -72,7 +72,106 @@ def test_process_level_errors(tmp_path):
     assert_one_line_error(run_cli("env=gym", "env.id=CartPole-v1", f"hydra.run.dir={tmp_path}/c"), "env.id", "Box")
     bad = tmp_path / "bad_run"
     bad.mkdir()
-    (bad / "config.yaml").write_text((tmp_path / "a" / "config.yaml").read_text()
-                                     if (tmp_path / "a" / "config.yaml").exists() else "seed: 0\n")
+    (bad / "config.yaml").write_text("seed: 0\n")
     (bad / "checkpoint.pt").write_bytes(b"not a checkpoint")
-    assert_one_line_error(run_cli(f"resume={bad}"), "resume")
+    assert_one_line_error(run_cli(f"resume={bad}"), "resume", "not a run config of this version")
+
+
+# -- run directories, as a user meets them --------------------------------------------------------
+TINY_CLI = ["env=cartpole_swingup", "env.action_repeat=8", "critic.ensemble=2", "critic.hidden=32", "batch_size=32",
+            "warmup_steps=100", "eval_every=125", "eval_episodes=1", "checkpoint_every=125", "progress=false",
+            "threads=1", "algo=decqn"]
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (["out_dir=/proc/foo"], ("out_dir: cannot write to /proc/foo",)),
+    (["hydra.run.dir=/proc/foo"], ("hydra.run.dir: cannot write to /proc/foo",)),
+    (["-m", "seed=0,1", "hydra.sweep.dir=/proc/foo"], ("hydra.sweep.dir: cannot write to /proc/foo",)),
+    (["-m", "seed=0,1", "out_dir=shared"], ("jobs 0 and 1", "out_dir=shared")),
+])
+def test_an_unwritable_or_shared_directory_is_refused_before_hydra_writes_anything(args, fragments, tmp_path):
+    assert_one_line_error(run_cli(*TINY_CLI, *args, cwd=tmp_path), *fragments)
+    assert list(tmp_path.iterdir()) == []  # no runs/ or multirun/ folder left behind
+
+
+def test_a_directory_with_results_is_refused_before_hydra_writes_into_it(tmp_path):
+    finished = tmp_path / "finished"
+    finished.mkdir()
+    (finished / "metrics.csv").write_text("step\n125\n")
+    for arg in (f"out_dir={finished}", f"hydra.run.dir={finished}"):
+        assert_one_line_error(run_cli(*TINY_CLI, "total_steps=125", arg, cwd=tmp_path), "holds an earlier run's results",
+                              f"resume={finished}", "overwrite=true")
+    assert sorted(p.name for p in finished.iterdir()) == ["metrics.csv"]  # no .hydra/ over the old run's
+
+
+def test_every_job_of_a_sweep_is_checked_before_the_first_runs(tmp_path):
+    result = run_cli(*TINY_CLI, "total_steps=125", f"hydra.sweep.dir={tmp_path}/sweep", "-m", "env.bins=3,1")
+    assert_one_line_error(result, "env.bins must be an integer >= 2, got 1")
+    assert not (tmp_path / "sweep").exists()  # job 0 never started
+
+
+def test_show_mask_prints_each_conditioning_set_and_trains_nothing(tmp_path):
+    result = run_cli("strategy=knn", "k=1", "env=cheetah_run", "show_mask=true", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0] == "strategy=knn k=1 on cheetah_run: C_i per row, N=6"
+    assert lines[1].split() == ["i", "actuator", "0", "1", "2", "3", "4", "5", "|C_i|"]
+    assert lines[2].split() == ["0", "bthigh", ".", "x", ".", ".", ".", ".", "1"]  # nearest to 0: 1
+    assert lines[4].split() == ["2", "bfoot", ".", "x", ".", ".", ".", ".", "1"]   # a tie of 1 and 3: lower index
+    assert not list(tmp_path.rglob("metrics.csv"))
+
+
+def test_a_second_run_or_a_resume_of_a_live_run_is_refused_with_the_holders_pid(tmp_path):
+    import signal
+    import time
+
+    run_dir = tmp_path / "live"
+    first = subprocess.Popen([sys.executable, "-m", "framework", *TINY_CLI, "total_steps=100000", f"out_dir={run_dir}"],
+                             cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT}, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while not (run_dir / "checkpoint.pt").exists() and first.poll() is None and time.time() < deadline:
+            time.sleep(0.05)
+        assert first.poll() is None, first.stderr.read()
+        second = run_cli(*TINY_CLI, "total_steps=250", f"out_dir={run_dir}", "overwrite=true")
+        assert_one_line_error(second, "in use by a live run", f"pid {first.pid}")
+        assert_one_line_error(run_cli(f"resume={run_dir}"), "in use by a live run", f"pid {first.pid}")
+    finally:
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+    # kill -9 leaves no stale lock: the run resumes at once.
+    import torch
+
+    step = torch.load(run_dir / "checkpoint.pt", weights_only=False)["loop"]["step"]
+    resumed = run_cli(f"resume={run_dir}", f"total_steps={step + 125}")
+    assert resumed.returncode == 0, resumed.stderr
+
+
+FSIZE_LIMITED = """
+import resource, runpy, signal, sys
+limit = int(sys.argv[1])
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # past the limit a write fails (EFBIG), as it does on a full disk
+resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+sys.argv = ["framework", *sys.argv[2:]]
+runpy.run_module("framework", run_name="__main__")
+"""
+
+
+def test_a_full_disk_during_a_checkpoint_ends_in_one_line_and_keeps_the_previous_checkpoint(tmp_path):
+    import torch
+
+    run_dir = tmp_path / "run"
+    assert run_cli(*TINY_CLI, "total_steps=125", f"out_dir={run_dir}").returncode == 0
+    checkpoint = run_dir / "checkpoint.pt"
+    before = checkpoint.read_bytes()
+    # Each 125-step episode adds about 7 kB of replay to the checkpoint: the next one cannot be written.
+    limit = len(before) + 3000
+    result = subprocess.run([sys.executable, "-c", FSIZE_LIMITED, str(limit), f"resume={run_dir}",
+                             "total_steps=375"], capture_output=True, text=True, cwd=ROOT,
+                            env={**os.environ, "PYTHONPATH": ROOT}, timeout=300)
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert errors == [f"error: cannot write {checkpoint}: File too large"], result.stderr
+    assert checkpoint.read_bytes() == before  # the previous checkpoint is intact
+    assert torch.load(checkpoint, weights_only=False)["loop"]["step"] == 125
+    assert not list(run_dir.glob(".*.tmp"))
