@@ -28,14 +28,27 @@ LOSS_MODES = ("joint", "per_dimension")
 
 
 class NonFiniteLoss(RuntimeError):
-    pass
+    """A non-finite or exploding loss: the update that produced it has already moved the weights."""
+
+
+# A critic or actor loss above this in magnitude is judged exploding, like a non-finite one. The losses
+# are Huber TD errors and cross-entropies: 1e10 needs returns of 1e10, far beyond any task here
+# (humanoid's best returns are ~1e3, their Q values at most ~1e5), while a diverging run passes it
+# on its way to inf within a few updates.
+EXPLODING_LOSS = 1e10
 
 
 def scalar_diagnostics(values: dict[str, torch.Tensor], updates: int) -> dict[str, float]:
-    """Tensors -> floats in one device sync; a non-finite critic or actor loss raises NonFiniteLoss."""
+    """Tensors -> floats in one device sync; a non-finite or exploding (|loss| > EXPLODING_LOSS)
+    critic or actor loss raises NonFiniteLoss."""
     out = dict(zip(values, torch.stack([v.detach().float() for v in values.values()]).tolist()))
-    if not np.isfinite(out.get("critic_loss", 0.0)) or not np.isfinite(out.get("actor_loss", 0.0)):
-        raise NonFiniteLoss(f"non-finite loss at update {updates}: {out}")
+    for key in ("critic_loss", "actor_loss"):
+        value = out.get(key, 0.0)
+        if not np.isfinite(value):
+            raise NonFiniteLoss(f"non-finite {key} at update {updates}: {out}")
+        if abs(value) > EXPLODING_LOSS:
+            raise NonFiniteLoss(f"exploding {key} {value:.3g} at update {updates} (judged exploding above "
+                                f"{EXPLODING_LOSS:.0e}): {out}")
     return out
 
 
@@ -96,14 +109,18 @@ class Agent:
 
     # -- acting ----------------------------------------------------------------------------------
     @torch.inference_mode()
-    def act(self, obs: np.ndarray, epsilon: float, rng: np.random.Generator | None) -> np.ndarray:
-        """epsilon=0: the greedy action (evaluation). Otherwise the rule's behaviour action (a sample
-        from the actor, or the greedy one without an actor) where each dimension independently
-        takes a uniformly random bin with probability epsilon."""
+    def act(self, obs: np.ndarray, epsilon: float = 0.0, rng: np.random.Generator | None = None,
+            evaluate: bool = False) -> np.ndarray:
+        """`evaluate`: the greedy action. Otherwise the rule's behaviour action (a sample from the
+        actor, or the greedy one without an actor) where each dimension independently takes a
+        uniformly random bin with probability epsilon, drawn from `rng` (epsilon=0: no noise, but
+        still the behaviour action: a training epsilon of 0 is not evaluation)."""
         obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
-        if epsilon == 0:
+        if evaluate:
             return self.rule.greedy_actions(obs_t)[0].cpu().numpy()
         action = self.rule.behaviour_actions(obs_t)[0].cpu().numpy()
+        if epsilon == 0:
+            return action
         explore = rng.random(self.n_dims) < epsilon
         return np.where(explore, rng.integers(0, self.bins, self.n_dims), action)
 

@@ -16,7 +16,6 @@ global RNG and thread count: for concurrent runs use processes.
 """
 from __future__ import annotations
 
-import json
 import math
 import signal
 import sys
@@ -36,8 +35,8 @@ from framework.config import resolve_device
 from framework.envs import env_label, make_env
 from framework.errors import ConfigError
 from framework.registry import AGENTS, STRATEGIES
-from framework.results import (RunDir, atomic_write, atomic_write_text, plot_curve, read_jsonl, write_jsonl,
-                               write_metrics)
+from framework.results import (RunDir, append_jsonl, atomic_write, atomic_write_text, plot_curve, read_jsonl,
+                               write_jsonl, write_metrics)
 from framework.sources import EVAL_EPISODES, TRAIN_EPISODES, episode_seed, make_source
 from framework.template import Agent, NonFiniteLoss
 
@@ -138,7 +137,52 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], env, cfg, eval_index: i
 
 
 def greedy_policy(agent) -> Callable[[np.ndarray], np.ndarray]:
-    return lambda obs: agent.act(obs, 0.0, None)
+    return lambda obs: agent.act(obs, evaluate=True)
+
+
+# A weight beyond this in magnitude has exploded. Adam moves a weight by about lr per update at most,
+# so a healthy run's weights stay within their init + lr * updates (100 after 1e6 updates at 1e-4).
+EXPLODED_WEIGHT = 1e6
+# Keys a resume may change without changing what the checkpoint holds (framework.api.RESUME_OVERRIDABLE
+# and where the run lives).
+_RUNTIME_KEYS = ("total_steps", "progress", "device", "threads", "out_dir", "resume", "overwrite")
+
+
+def exploded_weights(agent) -> str | None:
+    """What is wrong with the agent's network weights (non-finite, or beyond EXPLODED_WEIGHT), or None."""
+    modules = [m for m in vars(agent).values() if isinstance(m, torch.nn.Module)]
+    modules += [m for d in vars(agent).values() if isinstance(d, dict) for m in d.values()
+                if isinstance(m, torch.nn.Module)]
+    largest = 0.0
+    for module in modules:
+        for p in module.parameters():
+            if p.numel():
+                largest = max(largest, p.detach().abs().max().item())
+    if not math.isfinite(largest):
+        return "the agent's weights are non-finite"
+    if largest > EXPLODED_WEIGHT:
+        return f"the agent's weights exploded (largest |w| {largest:.3g}, judged exploded above {EXPLODED_WEIGHT:.0e})"
+    return None
+
+
+def config_differences(saved, cfg) -> list[tuple[str, object, object]]:
+    """(key, checkpoint's value, config's value) for the keys that shape what a checkpoint holds (all but
+    _RUNTIME_KEYS) where the checkpoint's config and `cfg` disagree; at most three."""
+    if not isinstance(saved, dict):
+        return []
+
+    def flat(node, prefix=""):
+        out = {}
+        for key, value in node.items():
+            if isinstance(value, dict):
+                out.update(flat(value, f"{prefix}{key}."))
+            else:
+                out[f"{prefix}{key}"] = value
+        return out
+
+    mine, theirs = flat(OmegaConf.to_container(cfg, resolve=True)), flat(saved)
+    keys = [k for k in mine if k in theirs and k.split(".")[0] not in _RUNTIME_KEYS and mine[k] != theirs[k]]
+    return [(k, theirs[k], mine[k]) for k in keys[:3]]
 
 
 class Trainer:
@@ -159,10 +203,22 @@ class Trainer:
         self.stopped = False  # a callback ended the run
         self._started = False  # a second train() call continues in memory (e.g. after raising total_steps)
         self._interrupted = False
+        self._checkpoint_step: int | None = None  # the step of the checkpoint on disk, once there is one
 
     # -- checkpoint --------------------------------------------------------------------------------
+    def last_good_checkpoint(self) -> str:
+        """Where the run can be resumed from, for a message: only a file that exists."""
+        if self._checkpoint_step is None or not self.run.checkpoint.exists():
+            return "no checkpoint was written before it"
+        return f"the last good checkpoint is {self.run.checkpoint} (step {self._checkpoint_step})"
+
     def save_checkpoint(self) -> None:
+        """Write the checkpoint, unless the weights have exploded since the last one: then the run
+        stops (Stop, code 3) and the checkpoint on disk stays the last good one."""
         s = self.state
+        exploded = exploded_weights(self.agent)
+        if exploded:
+            raise Stop(f"stopped at step {s.step}: {exploded}; {self.last_good_checkpoint()}", 3)
         payload = {
             "format": CHECKPOINT_FORMAT,
             "config": OmegaConf.to_container(self.cfg, resolve=True),
@@ -173,6 +229,7 @@ class Trainer:
             "loop": {**asdict(s), "eval_window": vars(s.eval_window), "log_window": vars(s.log_window)},
         }
         atomic_write(self.run.checkpoint, lambda f: torch.save(payload, f))
+        self._checkpoint_step = s.step
 
     def load_checkpoint(self) -> None:
         path = self.run.checkpoint
@@ -184,10 +241,18 @@ class Trainer:
             raise ConfigError(f"resume: cannot read checkpoint {path}: {type(e).__name__}") from None
         if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
             raise ConfigError(f"resume: {path} is not a checkpoint of format {CHECKPOINT_FORMAT}")
+        differences = config_differences(payload.get("config"), self.cfg)
+        if differences:
+            raise ConfigError(f"resume: checkpoint {path} does not fit this config: it was written with "
+                              f"{', '.join(f'{k}={a}' for k, a, _ in differences)}; this config has "
+                              f"{', '.join(f'{k}={b}' for k, _, b in differences)}")
         try:
             self.agent.load_state_dict(payload["agent"])
             self.source.load_state_dict(payload["source"])
-        except (RuntimeError, ValueError, KeyError) as e:
+        except KeyError as e:
+            raise ConfigError(f"resume: checkpoint {path} does not fit this config: this config's agent expects "
+                              f"{e.args[0]!r}, the checkpoint holds {', '.join(sorted(payload['agent']))}") from None
+        except (RuntimeError, ValueError) as e:
             first = str(e).strip().splitlines()[0]
             raise ConfigError(f"resume: checkpoint {path} does not fit this config: {first}") from None
         rng = payload["rng"]
@@ -197,6 +262,7 @@ class Trainer:
         loop = payload["loop"]
         windows = {k: loop.pop(k) for k in ("eval_window", "log_window")}
         self.state = LoopState(**loop)
+        self._checkpoint_step = self.state.step
         for key, saved in windows.items():
             vars(getattr(self.state, key)).update(saved)
 
@@ -242,8 +308,7 @@ class Trainer:
             return
         if self.run.has_results():
             if not self.cfg.overwrite:
-                raise ConfigError(f"{self.run.path} holds an earlier run's results; continue it with "
-                                  f"resume={self.run.path}, or replace them with overwrite=true")
+                raise self.run.holds_results()
             self.run.clear()
         atomic_write_text(self.run.config, OmegaConf.to_yaml(self.cfg, resolve=True))
 
@@ -273,8 +338,7 @@ class Trainer:
                     try:
                         diagnostics = self.agent.update(source.sample(cfg.batch_size))
                     except NonFiniteLoss as e:
-                        raise Stop(f"stopped at step {s.step}: {e}; the last good checkpoint is "
-                                   f"{self.run.checkpoint}", 3) from None
+                        raise Stop(f"stopped at step {s.step}: {e}; {self.last_good_checkpoint()}", 3) from None
                     s.eval_window.add(diagnostics)
                     s.log_window.add(diagnostics)
                     window["updates"] += 1
@@ -312,8 +376,7 @@ class Trainer:
     def _log_train(self) -> None:
         s = self.state
         row = {"step": s.step, **self.source.log_row(s.step), **s.log_window.means()}
-        with open(self.run.train_log, "a") as f:  # append-only; truncated back to the checkpoint on resume
-            f.write(json.dumps(row) + "\n")
+        append_jsonl(self.run.train_log, row)  # truncated back to the checkpoint on resume
         for key, value in row.items():
             if key != "step":
                 self.tb.add_scalar(f"train/{key}", value, s.step)

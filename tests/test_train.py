@@ -7,7 +7,9 @@ import time
 
 import pandas as pd
 import pytest
+import torch
 
+from framework import api
 from framework.results import METRIC_COLUMNS, TIMING_COLUMNS, load_runs
 from framework.train import Trainer
 from tests.conftest import make_cfg
@@ -116,47 +118,93 @@ def test_multirun_sweep_as_typed_gives_one_dir_per_run(tmp_path):
     assert runs == ["0_decqn_cartpole_swingup_s0", "1_decqn_cartpole_swingup_s1"]
 
 
-class NaNRewardEnv:
-    """20-step episodes; every reward from the 150th step on is NaN."""
-
-    def __new__(cls):
-        import gymnasium
-        import numpy as np
-
-        class Env(gymnasium.Env):
-            observation_space = gymnasium.spaces.Box(-1, 1, (2,), np.float32)
-            action_space = gymnasium.spaces.Box(-1, 1, (1,), np.float32)
-
-            def __init__(self):
-                self.steps = 0
-
-            def reset(self, seed=None, options=None):
-                super().reset(seed=seed)
-                return np.zeros(2, np.float32), {}
-
-            def step(self, action):
-                self.steps += 1
-                reward = float("nan") if self.steps >= 150 else float(action[0])
-                return np.full(2, self.steps / 1000, np.float32), reward, False, False, {}
-
-        return gymnasium.wrappers.TimeLimit(Env(), max_episode_steps=20)
-
-
-def test_non_finite_loss_stops_with_the_step_and_keeps_the_last_good_checkpoint(tmp_path):
+def bad_reward_env(bad_from: int, bad_reward: float):
+    """20-step episodes; every reward from the `bad_from`-th step on is `bad_reward`."""
     import gymnasium
-    import torch
+    import numpy as np
+
+    class Env(gymnasium.Env):
+        observation_space = gymnasium.spaces.Box(-1, 1, (2,), np.float32)
+        action_space = gymnasium.spaces.Box(-1, 1, (1,), np.float32)
+
+        def __init__(self):
+            self.steps = 0
+
+        def reset(self, seed=None, options=None):
+            super().reset(seed=seed)
+            return np.zeros(2, np.float32), {}
+
+        def step(self, action):
+            self.steps += 1
+            reward = bad_reward if self.steps >= bad_from else float(action[0])
+            return np.full(2, self.steps / 1000, np.float32), reward, False, False, {}
+
+    return gymnasium.wrappers.TimeLimit(Env(), max_episode_steps=20)
+
+
+def run_until_stopped(tmp_path, bad_from, bad_reward, checkpoint_every=20):
+    import gymnasium
 
     from framework.train import Stop
 
-    if "NaNReward-v0" not in gymnasium.registry:
-        gymnasium.register(id="NaNReward-v0", entry_point=NaNRewardEnv)
-    cfg = make_cfg("env=gym", "env.id=NaNReward-v0", "critic.ensemble=2", "critic.hidden=16", "batch_size=32",
-                   "warmup_steps=40", "eval_every=1000", "checkpoint_every=20", "progress=false", "total_steps=400")
+    env_id = f"BadReward{bad_from}{'NaN' if bad_reward != bad_reward else 'Huge'}-v0"
+    if env_id not in gymnasium.registry:
+        gymnasium.register(id=env_id, entry_point=bad_reward_env, kwargs={"bad_from": bad_from, "bad_reward": bad_reward})
+    cfg = make_cfg("env=gym", f"env.id={env_id}", "critic.ensemble=2", "critic.hidden=16", "batch_size=32",
+                   "warmup_steps=40", "eval_every=1000", f"checkpoint_every={checkpoint_every}", "progress=false",
+                   "total_steps=400")
     with pytest.raises(Stop) as info:
         Trainer(cfg, tmp_path).train()
     assert info.value.code == 3
-    step = int(str(info.value).split("stopped at step ")[1].split(":")[0])
-    assert 150 <= step < 400 and "non-finite" in str(info.value)
-    saved = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    message = str(info.value)
+    return int(message.split("stopped at step ")[1].split(":")[0]), message
+
+
+def assert_names_the_checkpoint_from_before(run_dir, step, message):
+    saved = torch.load(run_dir / "checkpoint.pt", weights_only=False)
     assert saved["loop"]["step"] < step and saved["loop"]["step"] % 20 == 0
-    assert all(torch.isfinite(v).all() for v in saved["agent"]["critic"].values() if v.is_floating_point())
+    assert f"the last good checkpoint is {run_dir / 'checkpoint.pt'} (step {saved['loop']['step']})" in message
+    weights = [v for v in saved["agent"]["critic"].values() if v.is_floating_point()]
+    assert all(torch.isfinite(v).all() and v.abs().max() < 100 for v in weights)
+
+
+def test_non_finite_loss_stops_with_the_step_and_keeps_the_last_good_checkpoint(tmp_path):
+    step, message = run_until_stopped(tmp_path, 150, float("nan"))
+    assert 150 <= step < 400 and "non-finite critic_loss" in message
+    assert_names_the_checkpoint_from_before(tmp_path, step, message)
+
+
+def test_an_exploding_finite_loss_stops_like_a_non_finite_one(tmp_path):
+    # Rewards of 1e20 give Huber losses of ~1e20: finite in fp32, judged exploding above 1e10.
+    step, message = run_until_stopped(tmp_path, 150, 1e20)
+    assert 150 <= step < 400 and "exploding critic_loss" in message
+    assert_names_the_checkpoint_from_before(tmp_path, step, message)
+
+
+def test_a_non_finite_loss_before_the_first_checkpoint_names_no_file(tmp_path):
+    # The first checkpoint is due at step 1000; learning starts at step 40, on NaN rewards from step 30.
+    step, message = run_until_stopped(tmp_path, 30, float("nan"), checkpoint_every=1000)
+    assert step == 40 and "no checkpoint was written before it" in message
+    assert not (tmp_path / "checkpoint.pt").exists()
+
+
+def test_exploded_weights_are_never_checkpointed(tmp_path):
+    from framework.train import Stop
+
+    def blow_up(event):  # after the evaluation at step 125, before that step's checkpoint
+        with torch.no_grad():
+            next(event.agent.critic.parameters()).mul_(1e30)
+
+    with pytest.raises(Stop, match=r"stopped at step 125: the agent's weights exploded \(largest \|w\| .*e\+(29|30)"):
+        api.run(make_cfg(*TINY, "algo=decqn", "total_steps=250"), out_dir=tmp_path, callbacks=[blow_up])
+    assert not (tmp_path / "checkpoint.pt").exists()
+
+
+def test_a_checkpoint_of_another_algorithm_says_what_was_expected_and_found(tmp_path, full_run):
+    import shutil
+
+    other = tmp_path / "dac_ac"
+    train(other, "total_steps=125", "algo=dac_ac")
+    shutil.copy(full_run / "checkpoint.pt", other / "checkpoint.pt")  # revalued's checkpoint under dac_ac's config
+    assert_one_line_error(run_cli(f"resume={other}"), "does not fit this config: it was written with algo=revalued",
+                          "this config has algo=dac_ac")

@@ -82,9 +82,9 @@ class Temperature(nn.Module):
 class SACAgent(ContinuousAgent):
     """SAC behind the loop's agent interface.
 
-    `act(obs, epsilon, rng)`: epsilon == 0 is evaluation and returns tanh(mean(s)); any epsilon > 0
-    is training and returns a sample tanh(mean + std * xi) with xi drawn from `rng` (the loop's
-    checkpointed exploration generator). The value of epsilon is ignored.
+    `act(obs, epsilon, rng, evaluate)`: evaluation returns tanh(mean(s)); training returns a sample
+    tanh(mean + std * xi) with xi drawn from `rng` (the loop's checkpointed exploration generator).
+    epsilon is the discrete agents' and is ignored.
     """
 
     checkpointed = ContinuousAgent.checkpointed + ("actor", "actor_opt", "temperature", "alpha_opt")
@@ -107,10 +107,11 @@ class SACAgent(ContinuousAgent):
 
     # -- acting ----------------------------------------------------------------------------------
     @torch.inference_mode()
-    def act(self, obs: np.ndarray, epsilon: float, rng: np.random.Generator | None) -> np.ndarray:
+    def act(self, obs: np.ndarray, epsilon: float = 0.0, rng: np.random.Generator | None = None,
+            evaluate: bool = False) -> np.ndarray:
         mean, log_std = self.actor(torch.as_tensor(obs, device=self.device).unsqueeze(0))
         mean, std = mean[0].cpu().numpy(), np.exp(log_std[0].cpu().numpy())
-        if epsilon == 0:
+        if evaluate:
             return np.tanh(mean)
         return np.tanh(mean + std * rng.standard_normal(self.n_dims)).astype(np.float32)
 

@@ -37,9 +37,9 @@ class DeterministicActor(nn.Module):
 class TD3Agent(ContinuousAgent):
     """TD3 behind the loop's agent interface.
 
-    `act(obs, epsilon, rng)`: epsilon == 0 is evaluation and returns mu(s); any epsilon > 0 is
-    training and returns clip(mu(s) + N(0, td3.explore_noise^2), -1, 1) with the noise drawn
-    from `rng` (the loop's checkpointed exploration generator). The value of epsilon is ignored.
+    `act(obs, epsilon, rng, evaluate)`: evaluation returns mu(s); training returns
+    clip(mu(s) + N(0, td3.explore_noise^2), -1, 1) with the noise drawn from `rng` (the loop's
+    checkpointed exploration generator). epsilon is the discrete agents' and is ignored.
     """
 
     checkpointed = ContinuousAgent.checkpointed + ("actor", "actor_target", "actor_opt")
@@ -59,9 +59,10 @@ class TD3Agent(ContinuousAgent):
 
     # -- acting ----------------------------------------------------------------------------------
     @torch.inference_mode()
-    def act(self, obs: np.ndarray, epsilon: float, rng: np.random.Generator | None) -> np.ndarray:
+    def act(self, obs: np.ndarray, epsilon: float = 0.0, rng: np.random.Generator | None = None,
+            evaluate: bool = False) -> np.ndarray:
         mu = self.actor(torch.as_tensor(obs, device=self.device).unsqueeze(0))[0].cpu().numpy()
-        if epsilon == 0:
+        if evaluate:
             return mu
         return np.clip(mu + rng.normal(0.0, self.explore_noise, self.n_dims), -1.0, 1.0).astype(np.float32)
 

@@ -31,12 +31,15 @@ class ActorOnlyAgent:
         self.updates = 0
 
     @torch.inference_mode()
-    def act(self, obs: np.ndarray, epsilon: float, rng: np.random.Generator | None) -> np.ndarray:
-        """epsilon=0: argmax per dimension; otherwise a sample with each dimension uniformly random w.p. epsilon."""
+    def act(self, obs: np.ndarray, epsilon: float = 0.0, rng: np.random.Generator | None = None,
+            evaluate: bool = False) -> np.ndarray:
+        """`evaluate`: argmax per dimension; otherwise a sample with each dimension uniformly random w.p. epsilon."""
         obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
-        if epsilon == 0:
+        if evaluate:
             return self.actor.greedy(obs_t)[0].cpu().numpy()
         action = self.actor.sample(obs_t)[0].cpu().numpy()
+        if epsilon == 0:
+            return action
         explore = rng.random(self.n_dims) < epsilon
         return np.where(explore, rng.integers(0, self.bins, self.n_dims), action)
 

@@ -110,9 +110,10 @@ def test_act_evaluation_is_tanh_mean_and_training_samples_from_the_given_rng():
     obs = np.array([0.2, 0.1, -0.4], np.float32)
     with torch.no_grad():
         mean, log_std = agent.actor(torch.from_numpy(obs).unsqueeze(0))
-    np.testing.assert_allclose(agent.act(obs, 0.0, None), np.tanh(mean[0].numpy()), rtol=1e-6)
+    np.testing.assert_allclose(agent.act(obs, evaluate=True), np.tanh(mean[0].numpy()), rtol=1e-6)
     a = agent.act(obs, 0.3, np.random.default_rng(4))
     expected = np.tanh(mean[0].numpy() + np.exp(log_std[0].numpy()) * np.random.default_rng(4).standard_normal(2))
     np.testing.assert_allclose(a, expected, rtol=1e-5)
     np.testing.assert_array_equal(a, agent.act(obs, 1.0, np.random.default_rng(4)))
+    np.testing.assert_array_equal(a, agent.act(obs, 0.0, np.random.default_rng(4)))  # epsilon 0 is not evaluation
     assert a.dtype == np.float32

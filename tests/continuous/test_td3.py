@@ -109,10 +109,12 @@ def test_act_evaluation_is_mu_and_training_adds_noise_from_the_given_rng():
     obs = np.array([0.1, -0.3, 0.5], np.float32)
     with torch.no_grad():
         mu = agent.actor(torch.from_numpy(obs).unsqueeze(0))[0].numpy()
-    np.testing.assert_array_equal(agent.act(obs, 0.0, None), mu)
+    np.testing.assert_array_equal(agent.act(obs, evaluate=True), mu)
     a = agent.act(obs, 0.5, np.random.default_rng(3))
     b = agent.act(obs, 0.05, np.random.default_rng(3))  # the value of epsilon is ignored
+    c = agent.act(obs, 0.0, np.random.default_rng(3))   # even 0: training still explores (was evaluation)
     np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, c)
     expected = np.clip(mu + np.random.default_rng(3).normal(0, 0.1, 2), -1, 1)
     np.testing.assert_allclose(a, expected, rtol=1e-6)
     assert a.dtype == np.float32 and np.all(np.abs(a) <= 1)

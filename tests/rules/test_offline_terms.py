@@ -147,7 +147,7 @@ def test_iql_extraction_trades_utilities_against_the_bc_policy_by_lambda():
     agent = template_agent("algo=decqn_iql", "iql.temperature=1.0")
     pin_actor(agent.actor, PI)
     assert agent.rule.greedy_actions(torch.zeros(1, 1)).tolist() == [[1, 0]]
-    assert agent.act(np.zeros(1, np.float32), 0.0, None).tolist() == [1, 0]
+    assert agent.act(np.zeros(1, np.float32), evaluate=True).tolist() == [1, 0]
 
 
 # -- BC ----------------------------------------------------------------------------------------------
@@ -165,7 +165,7 @@ def test_bc_agent_has_no_critic_and_steps_the_actor_on_the_cross_entropy():
     assert d["actor_loss"] == pytest.approx(-(math.log(0.3) + math.log(0.2)) / 2, rel=1e-5)
     assert d["bc_loss"] == d["actor_loss"] and "critic_loss" not in d
     assert agent.update(batch())["actor_loss"] < d["actor_loss"]
-    assert agent.act(np.zeros(1, np.float32), 0.0, None).tolist() == agent.actor.greedy(torch.zeros(1, 1))[0].tolist()
+    assert agent.act(np.zeros(1, np.float32), evaluate=True).tolist() == agent.actor.greedy(torch.zeros(1, 1))[0].tolist()
 
 
 @pytest.mark.parametrize("overrides, expected", [
