@@ -60,6 +60,48 @@ class ReplayBuffer:
         self.size = min(self.size + 1, self.capacity)
         window.popleft()
 
+    def add_episodes(self, obs, action, reward, next_obs, terminated, truncated, lengths) -> None:
+        """Whole episodes at once (offline datasets): transition t of the concatenated arrays is
+        (obs[t], action[t], reward[t], next_obs[t]), `lengths[e]` of them to episode e. Stores exactly
+        what `add` for every transition with a `flush` after each episode stores (an episode also ends
+        at any terminated or truncated flag, as `add` ends it), with array operations in place of a
+        Python loop per transition: 1M transitions in seconds instead of a minute."""
+        if self._pending:
+            raise ValueError("add_episodes: an episode is pending from add(); flush() it first")
+        total = len(reward)
+        if int(np.sum(lengths)) != total:
+            raise ValueError(f"add_episodes: lengths sum to {int(np.sum(lengths))}, there are {total} transitions")
+        if total == 0:
+            return
+        # seg_end[t]: one past the last transition of t's segment (episode, or up to a flag inside it).
+        ends = np.zeros(total, bool)
+        ends[np.cumsum(lengths)[np.asarray(lengths) > 0] - 1] = True
+        ends |= np.asarray(terminated, bool) | np.asarray(truncated, bool)
+        last = np.flatnonzero(ends)
+        seg_end = last[np.searchsorted(last, np.arange(total))] + 1
+        m = np.minimum(self.n_step, seg_end - np.arange(total))  # [T] the window add() gives t
+        tail = np.arange(total) + m - 1  # [T] the window's last transition
+        # The n-step return summed in add()'s order (its dot product over the window): term j is
+        # gamma^j r_{t+j} where j < m, nothing beyond the window.
+        returns = np.zeros(total, np.float64)
+        rewards = np.asarray(reward, np.float64)
+        for j in range(self.n_step):
+            inside = j < m
+            terms = np.zeros(total, np.float64)
+            terms[inside] = rewards[np.arange(total)[inside] + j] * self._powers[j]
+            returns = returns + terms
+        discount = np.where(np.asarray(terminated, bool)[tail], 0.0, self._powers[m])
+        # Where they land: from ptr on, wrapping; of more than `capacity`, the last ones stay (as add's).
+        keep = slice(max(0, total - self.capacity), total)
+        where = (self.ptr + np.arange(total)[keep]) % self.capacity
+        self.obs[where] = obs[keep]
+        self.action[where] = action[keep]
+        self.next_obs[where] = next_obs[tail[keep]]
+        self.reward[where] = returns[keep]
+        self.discount[where] = discount[keep]
+        self.ptr = (self.ptr + total) % self.capacity
+        self.size = min(self.size + total, self.capacity)
+
     def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
         idx = rng.integers(0, self.size, batch_size)
         return {

@@ -89,3 +89,59 @@ def test_state_dict_round_trip_includes_pending():
     assert stored(b) == stored(c)
     with pytest.raises(ValueError, match="n_step"):
         ReplayBuffer(10, 1, 1, n_step=2, gamma=G).load_state_dict(b.state_dict())
+
+
+def episodes_by_add(buffer, obs, action, reward, next_obs, terminated, truncated, lengths):
+    start = 0
+    for n in lengths:
+        for t in range(start, start + n):
+            buffer.add(obs[t], action[t], reward[t], next_obs[t], terminated[t], truncated[t])
+        buffer.flush()  # as an offline dataset's episodes: each ends where it ends, flag or not
+        start += n
+
+
+def random_episodes(rng, lengths, flag_inside=False):
+    total = int(np.sum(lengths))
+    ends = np.cumsum(lengths) - 1
+    terminated, truncated = np.zeros(total, bool), np.zeros(total, bool)
+    kind = rng.integers(0, 3, len(ends))  # terminated, truncated, or cut without a flag
+    terminated[ends[kind == 0]], truncated[ends[kind == 1]] = True, True
+    if flag_inside:  # a flag in the middle of an episode: add() ends the window there
+        terminated[ends[0] - 2] = True
+    return (rng.normal(size=(total, 4)).astype(np.float32), rng.integers(0, 3, (total, 2)),
+            rng.normal(size=total) * 10, rng.normal(size=(total, 4)).astype(np.float32), terminated, truncated,
+            np.asarray(lengths))
+
+
+@pytest.mark.parametrize("n_step, gamma", [(1, 0.99), (3, 0.99), (3, 0.5), (5, 0.9), (10, 0.99)])
+def test_add_episodes_stores_exactly_what_add_stores(n_step, gamma):
+    rng = np.random.default_rng(n_step)
+    lengths = [7, 1, 2, n_step, n_step + 1, *rng.integers(1, 15, 60)]  # some shorter than n
+    data = random_episodes(rng, lengths, flag_inside=True)
+    total = int(np.sum(lengths))
+    one, whole = ReplayBuffer(total, 4, 2, n_step, gamma), ReplayBuffer(total, 4, 2, n_step, gamma)
+    episodes_by_add(one, *data)
+    whole.add_episodes(*data)
+    assert len(whole) == len(one) == total and whole.ptr == one.ptr
+    for key in ("obs", "next_obs", "action", "reward", "discount"):
+        np.testing.assert_array_equal(getattr(whole, key), getattr(one, key), err_msg=key)
+    assert (whole.discount == 0).sum() > 0 and (whole.discount == gamma ** n_step).sum() > 0
+
+
+def test_add_episodes_wraps_like_add_and_refuses_a_pending_episode():
+    rng = np.random.default_rng(0)
+    data = random_episodes(rng, [5, 9, 4, 8])  # 26 transitions into 10 places, after 3 already there
+    one, whole = ReplayBuffer(10, 4, 2, 3, 0.9), ReplayBuffer(10, 4, 2, 3, 0.9)
+    head = random_episodes(rng, [3])
+    for b in (one, whole):
+        episodes_by_add(b, *head)
+    episodes_by_add(one, *data)
+    whole.add_episodes(*data)
+    assert len(whole) == 10 and whole.ptr == one.ptr == (3 + 26) % 10
+    for key in ("obs", "next_obs", "action", "reward", "discount"):
+        np.testing.assert_array_equal(getattr(whole, key), getattr(one, key), err_msg=key)
+    whole.add(*[x[0] for x in head[:4]], False, False)
+    with pytest.raises(ValueError, match="pending"):
+        whole.add_episodes(*data)
+    with pytest.raises(ValueError, match="lengths sum to 25, there are 26"):
+        ReplayBuffer(30, 4, 2, 3, 0.9).add_episodes(*data[:6], np.array([5, 9, 4, 7]))

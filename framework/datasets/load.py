@@ -12,6 +12,7 @@ from framework.errors import ConfigError
 from framework.replay import ReplayBuffer
 
 NORMALISATION_EPS = 1e-3  # Beeson: std + 1e-3
+NORMALISE_BLOCK = 65536   # transitions normalised at a time (bounds the float64 temporaries)
 
 
 @dataclass
@@ -68,18 +69,18 @@ def load(name: str, env, data_path: str | None = None, env_cfg=None) -> Dataset:
 
 def fill_replay(episodes: Episodes, n_step: int, gamma: float, obs_mean: np.ndarray | None = None,
                 obs_std: np.ndarray | None = None) -> ReplayBuffer:
-    """A ReplayBuffer holding every transition of `episodes` in n-step form, built by the online
-    replay's own `add` (episode by episode, terminations and truncations as stored), so the n-step
-    returns and discounts are the online code's. States normalised by (mean, std) when given."""
-    obs, next_obs = episodes.obs, episodes.next_obs
-    if obs_mean is not None:
-        obs, next_obs = (obs - obs_mean) / obs_std, (next_obs - obs_mean) / obs_std
-    obs, next_obs = obs.astype(np.float32, copy=False), next_obs.astype(np.float32, copy=False)
-    buffer = ReplayBuffer(len(episodes), obs.shape[1], episodes.action.shape[1], n_step, gamma,
+    """A ReplayBuffer holding every transition of `episodes` in n-step form: `ReplayBuffer.add_episodes`,
+    which stores exactly what the online replay's `add` would, episode by episode (terminations and
+    truncations as stored; an episode cut short without a flag ends there too), without a Python loop
+    per transition. States normalised by (mean, std) when given, in place, a block at a time (float64
+    arithmetic, as `(obs - mean) / std` of the whole array, without its float64 copies)."""
+    buffer = ReplayBuffer(len(episodes), episodes.obs.shape[1], episodes.action.shape[1], n_step, gamma,
                           action_dtype=episodes.action.dtype)
-    for start, end in zip(np.concatenate([[0], episodes.ends[:-1]]), episodes.ends):
-        for t in range(start, end):
-            buffer.add(obs[t], episodes.action[t], episodes.reward[t], next_obs[t],
-                       episodes.terminated[t], episodes.truncated[t])
-        buffer.flush()  # an episode stored without an end flag (cut short) still ends here
+    buffer.add_episodes(episodes.obs, episodes.action, episodes.reward, episodes.next_obs, episodes.terminated,
+                        episodes.truncated, episodes.lengths)
+    if obs_mean is not None:
+        for array in (buffer.obs, buffer.next_obs):
+            for start in range(0, len(array), NORMALISE_BLOCK):
+                block = array[start:start + NORMALISE_BLOCK]
+                block[...] = (block - obs_mean) / obs_std
     return buffer

@@ -3,8 +3,8 @@
 A step is one gradient step: nothing is collected, every step is a point a checkpoint resumes
 exactly, and `total_steps`, `eval_every`, `log_every`, `checkpoint_every` count gradient steps.
 The dataset is loaded once into the online replay's layout (n-step returns through
-`ReplayBuffer.add`, terminations and truncations as stored; framework/datasets/load.py) and is
-never copied into a checkpoint: the checkpoint names the dataset and its content checksum, and a
+`ReplayBuffer.add_episodes`, which stores what `add` would, terminations and truncations as stored;
+framework/datasets/load.py) and is never copied into a checkpoint: the checkpoint names the dataset and its content checksum, and a
 resume refuses a dataset whose content changed. With `offline.normalise_states` the replay's
 states and the evaluation's observations are normalised by the dataset's mean and std + 1e-3.
 """
