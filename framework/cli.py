@@ -42,6 +42,18 @@ def _hydra_dir(argv: list[str], key: str) -> str | None:
     return values[-1] if values else None
 
 
+def _sweep_subdir(number: int, job: list[str], cfg: DictConfig) -> str:
+    """A job's directory under an explicit hydra.sweep.dir, as framework/conf/config.yaml names it:
+    <job number>_<algo choice>_<env choice>_s<seed>."""
+    from omegaconf import OmegaConf
+
+    defaults = {k: v for d in OmegaConf.load(CONF_DIR / "config.yaml").defaults if isinstance(d, dict)
+                for k, v in d.items()}
+    choices = {g: next((a.split("=", 1)[1] for a in reversed(job) if a.startswith(f"{g}=")), defaults.get(g))
+               for g in ("algo", "env")}
+    return f"{number}_{choices['algo']}_{choices['env']}_s{cfg.seed}"
+
+
 def check_command_line(argv: list[str]) -> None:
     """Compose and validate every job of this command line (all points of a sweep) before any runs,
     and the directories they will write: writable, not held by a live run, and (fresh runs) holding
@@ -69,7 +81,13 @@ def check_command_line(argv: list[str]) -> None:
         owners[out_dir] = number
         RunDir(out_dir).check_available(fresh=True, overwrite=cfg.overwrite)
     if multirun:
-        check_writable(Path(_hydra_dir(argv, "hydra.sweep.dir") or "multirun"), "hydra.sweep.dir")
+        sweep_dir = _hydra_dir(argv, "hydra.sweep.dir")
+        check_writable(Path(sweep_dir or "multirun"), "hydra.sweep.dir")
+        if sweep_dir is not None and _hydra_dir(argv, "hydra.sweep.subdir") is None:
+            for number, (job, cfg) in enumerate(zip(jobs, cfgs)):
+                if cfg.out_dir is None:  # Hydra's job directory is the run's (config.yaml's sweep.subdir)
+                    RunDir(Path(sweep_dir) / _sweep_subdir(number, job, cfg)).check_available(
+                        fresh=True, overwrite=cfg.overwrite, key="hydra.sweep.dir")
     elif cfgs[0].out_dir is None:  # the run writes where Hydra puts it
         run_dir = _hydra_dir(argv, "hydra.run.dir")
         if run_dir is None:
