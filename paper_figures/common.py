@@ -296,8 +296,9 @@ def curve_grid(frame, y: str, hue: str, hue_order, palette, col: str = "task", c
     legend = grid.legend
     entries = [(h, t.get_text()) for h, t in zip(legend.legend_handles, legend.texts) if t.get_text() not in (hue, style)]
     legend.remove()
+    columns = grid.axes.shape[1] if col_wrap is None else min(col_wrap, len(col_order or [0]))
     grid.figure.legend([h for h, _ in entries], [t for _, t in entries], loc="lower center",
-                       bbox_to_anchor=(0.5, 1.0), ncol=min(len(entries), 6), frameon=False)
+                       bbox_to_anchor=(0.5, 1.0), ncol=min(len(entries), 6, 3 * columns), frameon=False)
     return grid
 
 
