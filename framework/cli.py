@@ -39,6 +39,8 @@ def expand_sweeps(argv: list[str]) -> list[list[str]]:
 def _hydra_dir(argv: list[str], key: str) -> str | None:
     """The value of a `hydra.run.dir=` / `hydra.sweep.dir=` argument, if given."""
     values = [a.split("=", 1)[1] for a in argv if a.startswith(f"{key}=")]
+    if values and not values[-1]:
+        raise ConfigError(f"{key} must be a directory path, got ''")
     return values[-1] if values else None
 
 

@@ -21,7 +21,7 @@ from framework.nets import PRECISIONS
 POSITIVE_INTS = ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_step", "replay_capacity",
                  "checkpoint_every", "log_every", "critic.ensemble", "critic.hidden", "critic.layers",
                  "critic.head_hidden", "actor.hidden", "actor.layers", "actor_freq")
-NON_NEGATIVE_INTS = ("warmup_steps", "seed", "k")
+NON_NEGATIVE_INTS = ("warmup_steps", "seed", "k", "actor.best_response_rounds")
 OFFLINE_PRESETS = "bc, dac_ac_bc, dac_ddpg_bc, decqn_cql, decqn_iql"
 BOOLEANS = ("compile", "overwrite", "progress", "show_mask")
 
@@ -250,6 +250,7 @@ def validate(cfg: DictConfig) -> None:
     """Value checks that Hydra's schema-free composition cannot make."""
     import strategies  # noqa: F401  (registers the strategies)
     from framework.registry import ACTOR_RULES, EXTRA_LOSSES, STRATEGIES
+    from framework.critic import BACKBONES
     from framework.template import LOSS_MODES  # importing the template registers rules and losses
 
     for key in POSITIVE_INTS:
@@ -281,6 +282,14 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"batch_size ({cfg.batch_size}) must not exceed replay_capacity ({cfg.replay_capacity})")
     if cfg.critic.loss_mode not in LOSS_MODES:
         raise ConfigError(f"critic.loss_mode must be one of {', '.join(LOSS_MODES)}, got '{cfg.critic.loss_mode}'")
+    if cfg.critic.backbone not in BACKBONES:  # else only the agent's build would say so, a sweep's job late
+        raise ConfigError(f"critic.backbone must be one of {', '.join(BACKBONES)}, got {cfg.critic.backbone!r}")
+    _check_range(cfg, "actor.imitation_tau", 0.0, float("inf"), low_open=False)  # 0: hard labels
+    _check_range(cfg, "actor.gumbel_temperature", 0.0, float("inf"))
+    _check_range(cfg, "revalued.beta", 0.0, float("inf"), low_open=False)
+    if (not OmegaConf.is_interpolation(cfg, "out_dir") and cfg.out_dir is not None  # Hydra's own dir is fine
+            and (not isinstance(cfg.out_dir, str) or not cfg.out_dir)):
+        raise ConfigError(f"out_dir must be a directory path or null, got {cfg.out_dir!r}")
     STRATEGIES.get(cfg.strategy.name)
     ACTOR_RULES.get(cfg.actor.rule)
     from framework.rules.actor_rule import ACTOR_CHOICES

@@ -36,6 +36,13 @@ def run_cli(*args, cwd=None, timeout=300):
     (["compile=maybe"], "compile"),
     (["algo=td3", "precision=bf16"], "precision=bf16"),
     (["-m", "seed=0,-1"], "seed"),  # every point of a sweep is checked before the first runs
+    (["critic.backbone=nope"], "critic.backbone must be one of auto"),  # was found only when the agent was built
+    (["actor.gumbel_temperature=0"], "actor.gumbel_temperature"),
+    (["actor.imitation_tau=-1"], "actor.imitation_tau"),
+    (["actor.best_response_rounds=-1"], "actor.best_response_rounds"),
+    (["revalued.beta=-1"], "revalued.beta"),
+    (["out_dir="], "out_dir must be a directory path or null"),
+    (["hydra.run.dir="], "hydra.run.dir must be a directory path"),
 ])
 def test_config_errors_name_the_key(args, key):
     with pytest.raises(ConfigError) as info:
