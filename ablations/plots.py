@@ -50,11 +50,14 @@ def _curves(study_dir: Path, frame, x: str, hue: str | None, column: str, label:
     if not runs:
         return
     data = pd.concat(runs, ignore_index=True)
+    data[x] = data[x].astype(str)
+    levels = list(dict.fromkeys(data[x]))  # one colour per x value in every panel
+    palette = dict(zip(levels, sns.color_palette(n_colors=len(levels))))
     panels = list(dict.fromkeys(data[hue])) if hue else [None]
     fig, axes = plt.subplots(1, len(panels), figsize=(4.5 * len(panels), 3.6), squeeze=False, sharey=True)
     for ax, panel in zip(axes[0], panels):
         part = data if panel is None else data[data[hue] == panel]
-        sns.lineplot(data=part, x="step", y=column, hue=part[x].astype(str), errorbar="sd", ax=ax, marker="o")
+        sns.lineplot(data=part, x="step", y=column, hue=x, palette=palette, errorbar="sd", ax=ax, marker="o")
         ax.set(title=f"{hue}={panel}" if hue else "", xlabel="environment steps", ylabel=label)
         ax.legend(title=x, fontsize=7)
         if symlog:
