@@ -7,6 +7,7 @@ Only `framework.api` (and `framework.errors.ConfigError`) is used from the frame
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from dataclasses import dataclass
@@ -58,11 +59,12 @@ def algorithm_palette() -> dict[str, tuple]:
 
 
 def sequential_palette(labels) -> dict:
-    """Colours for the ordered levels of an ablation variable (|C_i|, actor frequency): light to dark."""
+    """Colours for the ordered levels of an ablation variable (|C_i|, actor frequency): viridis from
+    purple to green, without its pale yellow end (too faint on white)."""
     import seaborn as sns
 
     labels = list(labels)
-    return dict(zip(labels, sns.color_palette("crest", len(labels))))
+    return dict(zip(labels, sns.color_palette("viridis", len(labels) + 1)))
 
 
 # -- the command line ---------------------------------------------------------------------------
@@ -275,15 +277,17 @@ def order_tasks(found, preferred) -> list[str]:
 
 
 def curve_grid(frame, y: str, hue: str, hue_order, palette, col: str = "task", col_order=None, col_wrap=None,
-               row: str | None = None, row_order=None, style: str | None = None, style_order=None,
-               height: float = 2.6):
-    """One panel per `col` (and `row`) value: the mean over seeds as a line, +-1 std as a band."""
+               row: str | None = None, row_order=None, style: str | None = None, style_order=None):
+    """One panel per `col` (and `row`) value: the mean over seeds as a line, +-1 std as a band.
+    A lone panel is drawn larger, so it reads at the width of a grid of several."""
     import matplotlib
 
     matplotlib.use("Agg")
     import seaborn as sns
 
     sns.set_theme(style="whitegrid", context="paper", font_scale=1.1)
+    panels = frame[col].nunique() * (frame[row].nunique() if row else 1)
+    height = 3.4 if panels == 1 else 2.6
     grid = sns.relplot(data=frame, kind="line", x="env_steps", y=y, hue=hue, hue_order=hue_order, palette=palette,
                        style=style, style_order=style_order, col=col, col_order=col_order, col_wrap=col_wrap,
                        row=row, row_order=row_order, estimator="mean", errorbar="sd",
@@ -296,9 +300,10 @@ def curve_grid(frame, y: str, hue: str, hue_order, palette, col: str = "task", c
     legend = grid.legend
     entries = [(h, t.get_text()) for h, t in zip(legend.legend_handles, legend.texts) if t.get_text() not in (hue, style)]
     legend.remove()
-    columns = grid.axes.shape[1] if col_wrap is None else min(col_wrap, len(col_order or [0]))
+    most = min(6, 3 * (grid.axes.shape[1] if col_wrap is None else min(col_wrap, len(col_order or [0]))))
+    rows = math.ceil(len(entries) / most)
     grid.figure.legend([h for h, _ in entries], [t for _, t in entries], loc="lower center",
-                       bbox_to_anchor=(0.5, 1.0), ncol=min(len(entries), 6, 3 * columns), frameon=False)
+                       bbox_to_anchor=(0.5, 1.0), ncol=math.ceil(len(entries) / rows), frameon=False)
     return grid
 
 

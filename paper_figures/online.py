@@ -39,8 +39,7 @@ def plot_returns(frame, task_order, col_wrap: int):
     palette = common.algorithm_palette()
     hue_order = [a for a in common.ALGORITHMS.values() if a in set(frame["algorithm"])]
     grid = common.curve_grid(frame, y="return", hue="algorithm", hue_order=hue_order, palette=palette,
-                             col_order=task_order, col_wrap=min(col_wrap, len(task_order)),
-                             height=2.6 if len(task_order) > 1 else 3.4)
+                             col_order=task_order, col_wrap=min(col_wrap, len(task_order)))
     grid.set_titles("{col_name}")
     grid.set_ylabels("evaluation return")
     return grid.figure

@@ -19,7 +19,7 @@ task (the paper default, the pair the paper's numbers use). The table says which
 Scales:
     smoke  walker_walk and cheetah_run (N=6 each) at action repeat 4; a 10k-step DecQN_N behaviour
            run per task (2 critics of 128 units); 20k-transition datasets at the four levels; every
-           algorithm for 3000 gradient steps with 2 critics and 128-unit networks, batch 128, the
+           algorithm for 2000 gradient steps with 2 critics and 64-unit networks, batch 128, the
            final evaluation over 5 episodes; 3 seeds.
     paper  cheetah_run, quadruped_walk, humanoid_stand, dog_trot; `make`'s defaults (1M-step
            behaviour runs, 1M transitions, 200k for random-medium-expert); the presets' own settings
@@ -60,8 +60,8 @@ MAKE = {
     "paper": [],
 }
 BUDGETS = {
-    "smoke": [*SMOKE_ENV, "total_steps=3000", "eval_every=1500", "eval_episodes=5", "checkpoint_every=1500",
-              "log_every=500", "critic.ensemble=2", "critic.hidden=128", "actor.hidden=128", "iql.hidden=128",
+    "smoke": [*SMOKE_ENV, "total_steps=2000", "eval_every=1000", "eval_episodes=5", "checkpoint_every=1000",
+              "log_every=500", "critic.ensemble=2", "critic.hidden=64", "actor.hidden=64", "iql.hidden=64",
               "batch_size=128", "threads=1", "progress=false"],
     "paper": ["total_steps=1000000", "eval_every=10000", "eval_episodes=10", "progress=false"],
 }
