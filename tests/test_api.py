@@ -155,3 +155,19 @@ def test_resume_past_the_saved_step_is_refused(tmp_path, reference):
     shutil.copytree(reference, run_dir)
     with pytest.raises(ConfigError, match="already at step 500, past total_steps=250"):
         api.resume(run_dir, ["total_steps=250"])
+
+
+def test_resume_gives_keys_added_since_the_run_their_defaults(tmp_path, reference):
+    import shutil
+
+    from omegaconf import OmegaConf
+
+    run_dir = tmp_path / "older"
+    shutil.copytree(reference, run_dir)
+    saved = OmegaConf.load(run_dir / "config.yaml")
+    del saved.actor["behaviour"]  # as a run made before actor.behaviour existed
+    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(saved))
+    assert api.resume_config(run_dir).actor.behaviour == "sample"
+    (run_dir / "config.yaml").write_text("seed: 0\n")
+    with pytest.raises(ConfigError, match="not a run config"):
+        api.resume_config(run_dir)
