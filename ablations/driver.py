@@ -251,6 +251,10 @@ def cores() -> int:
 
 def run(spec: Study, args: list[str], runner: Runner = framework_runner, worker: bool = False) -> Path:
     """Run (or resume, or join) the study: `workers` local processes, or this one for workers=1."""
+    held = report.stored_name(spec.out_dir)
+    if held not in (None, spec.name):  # its runs would share run directories with this study's
+        raise ConfigError(f"{spec.out_dir} holds study '{held}'; a study directory holds one study: "
+                          "pass another out_dir=")
     storage, lock = open_storage(spec.storage, spec.out_dir, spec.name, spec.heartbeat)
     study = create_or_join(spec, storage, lock)
     threads = max(1, cores() // spec.workers)

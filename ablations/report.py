@@ -93,6 +93,12 @@ def write(spec: Study, study: optuna.Study, final: bool = False) -> None:
         plots.draw(out, study)
 
 
+def stored_name(study_dir: Path) -> str | None:
+    """The storage name of the study this directory holds, if any."""
+    path = study_dir / "study.yaml"
+    return yaml.safe_load(path.read_text())["name"] if path.is_file() else None
+
+
 def read(study_dir: Path) -> tuple[dict, pd.DataFrame]:
     meta = yaml.safe_load((study_dir / "study.yaml").read_text())
     return meta, pd.read_csv(study_dir / TRIALS_CSV)

@@ -112,12 +112,14 @@ def test_an_interrupted_study_resumes_without_running_a_point_twice(tmp_path):
     assert trials[trials["state"] == "FAIL"]["reason"].tolist() == ["interrupted"]
 
 
-def test_a_stored_study_with_another_space_is_refused(tmp_path):
+def test_a_stored_study_with_another_space_or_a_directory_of_another_study_is_refused(tmp_path):
     driver.run(build(_study(tmp_path, [1, 2])), [], HandMade(slope=lambda freq: 1.0))
     with pytest.raises(ConfigError, match=r"exists in the storage with a different space"):
         driver.run(build(_study(tmp_path, [1, 2, 4])), [], HandMade(slope=lambda freq: 1.0))
     with pytest.raises(ConfigError, match=r"with a different overrides"):
         driver.run(build([*_study(tmp_path, [1, 2]), "critic.lr=0.001"]), [], HandMade(slope=lambda freq: 1.0))
+    with pytest.raises(ConfigError, match=r"holds study 'hand_cartpole_swingup_paper'; a study directory holds one"):
+        driver.run(build([*_study(tmp_path, [1, 2]), "name=other"]), [], HandMade(slope=lambda freq: 1.0))
 
 
 def test_a_retried_seed_reuses_its_finished_run_and_replaces_an_unfinished_one(tmp_path):
