@@ -7,6 +7,8 @@ implementation and the machine's peak matmul rate.
     python -m framework.bench --algos "dac_ac[torso_heads]" --pair decqn   # update time over DecQN_N's
     python -m framework.bench --shapes tiny=5x2 --ensemble 2 --batch 16 --hidden 8 --no-overhead
     python -m framework.bench --dtype bf16 --compile --drift-updates 200
+    python -m framework.bench --algos bc dac_ac_bc dac_ddpg_bc decqn_cql decqn_iql   # offline rows, each beside
+                                                    # its online preset on the same networks (framework.bench.offline)
 
 No environment is built for the update benchmark: a shape is (obs_dim, n_dims) and the batches
 are fixed random tensors (seeded) on the chosen device. Configs are composed exactly as the

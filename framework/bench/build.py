@@ -30,12 +30,15 @@ def row_overrides(settings: BenchSettings, spec: AlgoSpec, device: torch.device,
         o += [f"critic.hidden={settings.hidden}", f"actor.hidden={settings.hidden}"]
     if settings.layers is not None:
         o += [f"critic.layers={settings.layers}", f"actor.layers={settings.layers}"]
-    return o + list(settings.overrides)
+    from framework.bench.offline import config_overrides
+
+    return o + config_overrides(spec.preset) + list(settings.overrides)
 
 
 def build_agent(cfg, obs_dim: int, n_dims: int, bins: int, device: torch.device, seed: int):
     from framework.envs.structure import EnvStructure
-    from framework.template import Agent
+    from framework.registry import AGENTS
+    import framework.template  # noqa: F401  (registers the template agent)
     from framework.train import build_conditioning
 
     if cfg.compile:
@@ -48,7 +51,7 @@ def build_agent(cfg, obs_dim: int, n_dims: int, bins: int, device: torch.device,
                                 structure=EnvStructure(actuator_names=tuple(f"a{i}" for i in range(n_dims))))
     conditioning = build_conditioning(cfg, shape_env)
     bin_values = np.tile(np.linspace(-1.0, 1.0, bins, dtype=np.float32), (n_dims, 1))
-    return Agent(cfg, obs_dim, bin_values, conditioning, device)
+    return AGENTS.get(cfg.agent)(cfg, obs_dim, bin_values, conditioning, device)  # template, or BC's actor_only
 
 
 def make_batches(n: int, batch: int, obs_dim: int, n_dims: int, bins: int, discount: float,

@@ -35,6 +35,10 @@ def forward_flop(module: nn.Module | None, rows: int) -> int:
 def update_flop(agent, batch: int) -> dict:
     """Matmul FLOP of one update, averaged over an actor cycle (the rule in `framework.bench`'s docstring)."""
     cfg = agent.cfg
+    if getattr(agent, "critic", None) is None:  # BC: the actor's forward and backward passes only
+        A = forward_flop(agent.actor, batch)
+        return {"critic_forward": 0, "actor_forward": A, "parts": {"actor_update": 3 * A}, "total": 3 * A,
+                "uncounted": list(cfg.extra_losses)}
     C = forward_flop(agent.critic, batch)
     A = forward_flop(agent.actor, batch)
     needs_actions = agent.critic.needs_actions

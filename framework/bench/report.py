@@ -42,7 +42,7 @@ def format_table(doc: dict) -> str:
              f"peak matmul ({p['gemm_n']}^3 GEMM, best of {doc['settings']['gemm_repeats']}): fp32 "
              f"{p['fp32_gflops']:.1f} GFLOP/s" + (f", bf16 {p['bf16_gflops']:.1f} GFLOP/s" if p["bf16_gflops"] else "")]
     variant = any(r.get("fp32") for r in doc["rows"])
-    paired = doc["settings"].get("pair")
+    paired = doc["settings"].get("pair") or any(r.get("pair") for r in doc["rows"])  # offline rows pair themselves
     head = (f"{'shape':<15} {'algo':<{w}} {'upd/s (min-max)':>22} {'s/10k':>8} {'GFLOP/upd':>9} {'GFLOP/s':>8} "
             f"{'%peak':>6} {'MiB':>7} {'base upd/s':>10} {'base MiB':>8} {'speed-up':>8}"
             + (f" {'fp32 upd/s':>10} {'fp32 x':>7}" if variant else "") + (f" {'x pair':>7}" if paired else ""))

@@ -13,6 +13,7 @@ from framework.bench.build import build_agent, compose_cfg, make_batches, row_ov
 from framework.bench.drift import loss_drift
 from framework.bench.flops import update_flop
 from framework.bench.memory import MemoryProbe, memory_record, persistent_bytes
+from framework.bench.offline import pair_spec as offline_pair
 from framework.bench.profiling import profile_cycle
 from framework.bench.settings import AlgoSpec, BenchSettings, is_variant, parse_algo
 from framework.bench.timing import Timed, paired_ratio
@@ -43,12 +44,14 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
     cycle = actor_cycle(agent)
     # The --pair algorithm on the same shape, options and batches, timed alternately with this row.
     pair_agent = None
-    if settings.pair and settings.pair != spec.name:
-        pair_spec = parse_algo(settings.pair)
+    pair_spec = offline_pair(spec, cfg) if not settings.pair else None  # an offline row's online preset
+    if pair_spec is not None or (settings.pair and settings.pair != spec.name):
+        pair_spec = pair_spec or parse_algo(settings.pair)
         pair_agent = build_agent(compose_cfg(row_overrides(settings, pair_spec, device)), obs_dim, n_dims,
                                  settings.bins, device, settings.seed)
     flop = update_flop(fp32_agent, settings.batch)
-    row = {"algo": spec.name, "preset": spec.preset, "backbone": agent.critic.backbone,
+    critic = getattr(agent, "critic", None)  # None: BC's actor-only agent
+    row = {"algo": spec.name, "preset": spec.preset, "backbone": critic.backbone if critic is not None else "-",
            "overrides": row_overrides(settings, spec, device), "shape": name, "obs_dim": obs_dim, "n_dims": n_dims,
            "bins": settings.bins, "ensemble": int(cfg.critic.ensemble), "batch": settings.batch,
            "hidden": int(cfg.critic.hidden), "layers": int(cfg.critic.layers), "dtype": settings.dtype,
@@ -59,7 +62,7 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
 
     # The baseline, checked against the fp32 eager agent on the same weights and batches.
     baseline = None
-    if settings.baseline:
+    if settings.baseline and critic is not None:
         try:
             baseline = BaselineAgent.from_agent(fp32_agent)
         except NotImplementedError as e:
@@ -97,8 +100,9 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
     # Memory last (the probe hands free heap back to the OS first, which would disturb timing).
     with MemoryProbe(device) as probe:
         batched.run(cycle)
-    row["memory"] = memory_record(persistent_bytes([agent.critic, agent.critic_target, agent.actor],
-                                                   [agent.critic_opt, agent.actor_opt]), probe.growth, probe.method)
+    row["memory"] = memory_record(persistent_bytes([critic, getattr(agent, "critic_target", None), agent.actor],
+                                                   [getattr(agent, "critic_opt", None), agent.actor_opt]),
+                                  probe.growth, probe.method)
     if base is not None:
         with MemoryProbe(device) as probe:
             base.run(cycle)
@@ -122,7 +126,7 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
                        "variant_over_fp32": paired_ratio(batched, fp32)["median"]}
     if pair is not None:  # this row's update time over the pair's = the pair's rate over this row's
         ratio = paired_ratio(pair, batched)
-        row["pair"] = {"algo": settings.pair, "updates_per_s": pair.summary(), "time_ratio": ratio["median"],
+        row["pair"] = {"algo": pair_spec.name, "updates_per_s": pair.summary(), "time_ratio": ratio["median"],
                        "time_ratio_min": ratio["min"], "time_ratio_max": ratio["max"]}
     if settings.profile:
         row["profile"] = profile_cycle(batched, cycles=4)  # phases steadier than over one cycle
