@@ -298,7 +298,8 @@ def curve_grid(frame, y: str, hue: str, hue_order, palette, col: str = "task", c
         ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
     # One legend row above the panels, without seaborn's "hue"/"style" sub-title entries.
     legend = grid.legend
-    entries = [(h, t.get_text()) for h, t in zip(legend.legend_handles, legend.texts) if t.get_text() not in (hue, style)]
+    entries = [(h, t.get_text()) for h, t in zip(legend.legend_handles, legend.texts)
+               if t.get_text() not in (hue, style)]
     legend.remove()
     most = min(6, 3 * (grid.axes.shape[1] if col_wrap is None else min(col_wrap, len(col_order or [0]))))
     rows = math.ceil(len(entries) / most)

@@ -1,5 +1,6 @@
 """Figure 3: DecQN_N, REValueD, DAC-AC and DAC-DDPG with and without LayerNorm in the critic:
-evaluation returns (left) and critic values on a log axis (right; symmetric-log where some are not positive), mean +- 1 std over seeds.
+evaluation returns (left) and critic values on a log axis (right; symmetric-log where some are not
+positive), mean +- 1 std over seeds.
 
     python -m paper_figures.fig3_layer_norm                  # smoke: the layer_norm study on cheetah-run
     python -m paper_figures.fig3_layer_norm --scale paper    # Dog-Walk, 1M steps, 5 seeds
@@ -26,7 +27,8 @@ def main(argv=None) -> int:
     hue_order = [a for a in ALGORITHMS.values() if a in set(data["algorithm"])]
     grid = common.curve_grid(data, y="value", hue="algorithm", hue_order=hue_order, palette=common.algorithm_palette(),
                              col="metric", col_order=list(studies.METRICS.values()), row="task", row_order=order,
-                             style="layer_norm", style_order=[s for s in LAYER_NORM.values() if s in set(data["layer_norm"])])
+                             style="layer_norm",
+                             style_order=[s for s in LAYER_NORM.values() if s in set(data["layer_norm"])])
     grid.set_titles("{row_name}")
     grid.set_ylabels("")
     for (row, col, _), _data in grid.facet_data():

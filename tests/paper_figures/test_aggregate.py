@@ -43,8 +43,9 @@ def test_performance_profile_counts_runs_strictly_above_tau():
     assert point.tolist() == pytest.approx([1.0, 0.5, 0.25, 0.0])
     assert low.tolist()[0] == high.tolist()[0] == 1.0 and low[-1] == high[-1] == 0.0
     assert np.all(low <= point) and np.all(point <= high)
-    # Stratified: at tau=0.5 task A always contributes 0 of 2 above... or 1-2 of its 0.5s, never above.
-    assert high[1] == pytest.approx(0.5)
+    # Stratified: at tau=0.5 no resample of task A {0.1, 0.5} has a run above, every resample of task B
+    # {0.9, 1.2} has both, so every replicate's fraction is exactly 2/4.
+    assert low[1] == high[1] == 0.5
 
 
 def curves_frame(rows):
@@ -92,7 +93,8 @@ def test_the_script_writes_intervals_profiles_and_scores(runs, tmp_path):
     assert row["score"].item() == pytest.approx(final / 1000)
     decqn_mean = intervals[(intervals.algorithm == "DecQN_N") & (intervals.metric == "Mean")]["estimate"].item()
     assert decqn_mean == pytest.approx(scores[scores.algorithm == "DecQN_N"]["score"].mean())
-    assert (intervals["low"] <= intervals["estimate"] + 1e-12).all() and (intervals["estimate"] <= intervals["high"] + 1e-12).all()
+    assert (intervals["low"] <= intervals["estimate"] + 1e-12).all()
+    assert (intervals["estimate"] <= intervals["high"] + 1e-12).all()
     profile = pd.read_csv(tmp_path / "aggregate_profile.csv")
     assert len(profile) == 2 * 101 and profile.groupby("algorithm")["fraction"].apply(
         lambda f: f.is_monotonic_decreasing).all()
