@@ -12,7 +12,6 @@ from framework.errors import ConfigError
 from framework.replay import ReplayBuffer
 
 NORMALISATION_EPS = 1e-3  # Beeson: std + 1e-3
-NORMALISE_BLOCK = 65536   # transitions normalised at a time (bounds the float64 temporaries)
 
 
 @dataclass
@@ -72,15 +71,15 @@ def fill_replay(episodes: Episodes, n_step: int, gamma: float, obs_mean: np.ndar
     """A ReplayBuffer holding every transition of `episodes` in n-step form: `ReplayBuffer.add_episodes`,
     which stores exactly what the online replay's `add` would, episode by episode (terminations and
     truncations as stored; an episode cut short without a flag ends there too), without a Python loop
-    per transition. States normalised by (mean, std) when given, in place, a block at a time (float64
-    arithmetic, as `(obs - mean) / std` of the whole array, without its float64 copies)."""
+    per transition. States normalised by (mean, std) when given, in place in float32 (no temporaries:
+    float64 arithmetic on 1M dog-sized states took a minute and two more copies of them)."""
     buffer = ReplayBuffer(len(episodes), episodes.obs.shape[1], episodes.action.shape[1], n_step, gamma,
                           action_dtype=episodes.action.dtype)
     buffer.add_episodes(episodes.obs, episodes.action, episodes.reward, episodes.next_obs, episodes.terminated,
                         episodes.truncated, episodes.lengths)
     if obs_mean is not None:
+        mean, std = np.asarray(obs_mean, np.float32), np.asarray(obs_std, np.float32)
         for array in (buffer.obs, buffer.next_obs):
-            for start in range(0, len(array), NORMALISE_BLOCK):
-                block = array[start:start + NORMALISE_BLOCK]
-                block[...] = (block - obs_mean) / obs_std
+            np.subtract(array, mean, out=array)
+            np.divide(array, std, out=array)
     return buffer

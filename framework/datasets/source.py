@@ -29,6 +29,7 @@ class DatasetSource:
         self.obs_mean = self.obs_std = None
         if cfg.offline.normalise_states:
             self.obs_mean, self.obs_std = self.dataset.state_statistics()
+            self.obs_mean32, self.obs_std32 = self.obs_mean.astype(np.float32), self.obs_std.astype(np.float32)
         self.buffer = fill_replay(self.dataset.episodes, cfg.n_step, cfg.gamma, self.obs_mean, self.obs_std)
         self.replay_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 3]))
 
@@ -45,7 +46,7 @@ class DatasetSource:
         """An evaluation observation as the agent learnt them (normalised like the dataset's states)."""
         if self.obs_mean is None:
             return obs
-        return ((obs - self.obs_mean) / self.obs_std).astype(np.float32)
+        return (np.asarray(obs, np.float32) - self.obs_mean32) / self.obs_std32  # as the replay's, in float32
 
     def eval_columns(self, returns: np.ndarray) -> dict:
         """`normalised_score` of the evaluation's mean return, with the dataset's reference returns."""
