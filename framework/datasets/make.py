@@ -263,6 +263,8 @@ def make(s: dict, behaviour_overrides: list[str]) -> Path:
 
     root = store.data_root(s["data_path"])
     name = dataset_id(s["env"], s["level"], s["version"])
+    if s["threads"]:  # collection too: one action at a time, where extra threads only wait on each other
+        torch.set_num_threads(s["threads"])
     if (root / name).exists() and not s["overwrite"]:
         raise ConfigError(f"make: dataset {name} already exists in {root}; pass overwrite=true to replace it")
     env_cfg = api.compose(["algo=decqn", f"env={s['env']}", *behaviour_overrides]).env
