@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     for (row, col, _), _data in grid.facet_data():
         grid.axes[row, col].set_ylabel(list(studies.METRICS.values())[col])
     studies.log_critic_axes(grid)
-    grid.figure.subplots_adjust(wspace=0.3)  # room for the right panel's own y label
+    grid.figure.subplots_adjust(wspace=0.45)  # room for the right panel's log tick labels and its y label
     common.write_figure(grid.figure, table, args.out, NAME)
     return 0
 
