@@ -1,8 +1,6 @@
-"""The framework functions a study calls, in one place: compose, run, action_dims.
+"""The framework functions a study calls, in one place: compose, run, action_dims (all `framework.api`'s).
 
-compose and run are `framework.api`'s. `action_dims` (N, to clip k to N-1 before the grid is
-made) builds the env once, as `framework.api.compose` does to check a config: the API offers no
-env spec of its own.
+`action_dims` is N, to clip k to N-1 before the grid is made (`api.env_spec`).
 """
 from __future__ import annotations
 
@@ -30,9 +28,7 @@ def compose(overrides: list[str]) -> DictConfig:
 
 
 def action_dims(cfg: DictConfig) -> int:
-    from framework.envs import make_env
-
-    return make_env(cfg.env, 0, cfg.action_space).n_dims
+    return api.env_spec(cfg).n_dims
 
 
 def run(cfg: DictConfig, out_dir: Path, on_eval: OnEval) -> RunOutcome:

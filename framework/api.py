@@ -27,7 +27,7 @@ from framework.errors import ConfigError
 from framework.results import load_runs
 from framework.train import Callback, EvalEvent, Stop, Trainer
 
-__all__ = ["compose", "compose_all", "run", "resume", "resume_config", "load_runs", "RunResult", "EvalEvent",
+__all__ = ["compose", "compose_all", "env_spec", "EnvSpec", "run", "resume", "resume_config", "load_runs", "RunResult", "EvalEvent",
            "Callback", "Stop", "ConfigError", "RESUME_OVERRIDABLE"]
 
 # Keys that do not change a run's arithmetic, or extend it: the only ones a resume may change.
@@ -47,6 +47,19 @@ def compose(overrides: Sequence[str] = ()) -> DictConfig:
     _config.validate(cfg)
     _config.check_buildable(cfg)
     return cfg
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    obs_dim: int
+    n_dims: int                     # N, the action dimensions
+    actuator_names: tuple[str, ...]
+
+
+def env_spec(cfg: DictConfig) -> EnvSpec:
+    """The shape of the env `cfg` names (e.g. to clip a study's k to N-1), from the env `compose` built."""
+    env = _config.built_env(cfg)
+    return EnvSpec(env.obs_dim, env.n_dims, tuple(env.structure.actuator_names))
 
 
 def compose_all(jobs: Iterable[Sequence[str]]) -> list[DictConfig]:

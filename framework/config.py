@@ -315,14 +315,20 @@ def validate(cfg: DictConfig) -> None:
 _built_envs: dict[str, object] = {}  # validation only: one env per distinct env config in this process
 
 
-def check_buildable(cfg: DictConfig) -> None:
-    """Build the env the config names and, for discrete agents, the strategy's conditioning on it."""
+def built_env(cfg: DictConfig):
+    """The env the config names, built once per distinct env config in this process."""
     from framework.envs import make_env
 
     key = OmegaConf.to_yaml(cfg.env) + cfg.action_space
     if key not in _built_envs:
         _built_envs[key] = make_env(cfg.env, 0, cfg.action_space)
+    return _built_envs[key]
+
+
+def check_buildable(cfg: DictConfig) -> None:
+    """Build the env the config names and, for discrete agents, the strategy's conditioning on it."""
+    env = built_env(cfg)
     if cfg.action_space == "discrete":
         from framework.train import build_conditioning
 
-        build_conditioning(cfg, _built_envs[key])
+        build_conditioning(cfg, env)

@@ -171,3 +171,8 @@ def test_resume_gives_keys_added_since_the_run_their_defaults(tmp_path, referenc
     (run_dir / "config.yaml").write_text("seed: 0\n")
     with pytest.raises(ConfigError, match="not a run config"):
         api.resume_config(run_dir)
+
+
+def test_env_spec_names_the_envs_shape():
+    spec = api.env_spec(api.compose(["env=cheetah_run"]))
+    assert (spec.obs_dim, spec.n_dims, len(spec.actuator_names)) == (17, 6, 6)
