@@ -87,10 +87,7 @@ def checksum(obs_per_episode: list[np.ndarray], episodes: Episodes) -> str:
     digest = hashlib.sha256()
     for o in obs_per_episode:
         digest.update(np.ascontiguousarray(o, np.float32).tobytes())
-    for array, dtype in ((episodes.action, np.float32), (episodes.reward, np.float64),
-                         (episodes.terminated, np.uint8), (episodes.truncated, np.uint8), (episodes.lengths, np.int64)):
-        digest.update(np.ascontiguousarray(array, dtype).tobytes())
-    return digest.hexdigest()
+    return _finish_checksum(digest, episodes)
 
 
 @contextlib.contextmanager
@@ -159,7 +156,9 @@ def read_metadata(data_dir: Path) -> dict:
 
 def read(data_dir: Path) -> Episodes:
     """Every episode of the dataset at `data_dir`, its checksum verified (when it records one).
-    A corrupt or truncated file is a one-line ConfigError."""
+    Episodes are read one at a time into arrays allocated once (at 1M dog-sized transitions, holding
+    every episode and then their concatenation took another GiB and most of the time). A corrupt or
+    truncated file is a one-line ConfigError."""
     from minari.dataset.minari_storage import MinariStorage
 
     name = data_dir.parent.name
@@ -168,31 +167,61 @@ def read(data_dir: Path) -> Episodes:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             storage = MinariStorage.read(data_dir)
-            raw = list(storage.get_episodes(range(storage.total_episodes)))
+            episodes, obs_digest = _read_episodes(storage, name, metadata)
+    except ConfigError:
+        raise
     except Exception as e:  # noqa: BLE001  (h5py / Minari raise many kinds for a damaged file)
         raise ConfigError(f"dataset {name}: cannot read {data_dir} (corrupt or truncated? "
                           f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from None
-    if not raw:
-        raise ConfigError(f"dataset {name}: no episodes")
-    try:
-        episode_obs = [np.asarray(ep["observations"], np.float32) for ep in raw]
-        lengths = np.array([len(ep["rewards"]) for ep in raw], np.int64)
-        if any(o.ndim != 2 or len(o) != n + 1 for o, n in zip(episode_obs, lengths)):
-            raise ValueError("observations are not [steps + 1, obs_dim] per episode")
-        episodes = Episodes(
-            obs=np.concatenate([o[:-1] for o in episode_obs]), next_obs=np.concatenate([o[1:] for o in episode_obs]),
-            action=np.concatenate([np.asarray(ep["actions"], np.float32).reshape(n, -1) for ep, n in zip(raw, lengths)]),
-            reward=np.concatenate([np.asarray(ep["rewards"], np.float64) for ep in raw]),
-            terminated=np.concatenate([np.asarray(ep["terminations"], bool) for ep in raw]),
-            truncated=np.concatenate([np.asarray(ep["truncations"], bool) for ep in raw]),
-            lengths=lengths, metadata=metadata)
-    except ValueError as e:
-        raise ConfigError(f"dataset {name}: malformed episodes ({e})") from None
-    episodes.checksum = checksum(episode_obs, episodes)
+    episodes.checksum = _finish_checksum(obs_digest, episodes)
     stored = metadata.get("framework", {}).get("checksum")
     if stored is not None and episodes.checksum != stored:
         raise ConfigError(f"dataset {name}: content checksum does not match its metadata (corrupt or changed)")
     return episodes
+
+
+def _read_episodes(storage, name: str, metadata: dict):
+    """-> (Episodes, the checksum's digest over the per-episode observations so far)."""
+    total, count = int(storage.total_steps), int(storage.total_episodes)
+    if count == 0:
+        raise ConfigError(f"dataset {name}: no episodes")
+    digest = hashlib.sha256()
+    arrays, lengths, t = None, np.zeros(count, np.int64), 0
+    for e, ep in enumerate(storage.get_episodes(range(count))):
+        obs = np.asarray(ep["observations"], np.float32)
+        n = len(ep["rewards"])
+        if obs.ndim != 2 or len(obs) != n + 1 or t + n > total:
+            raise ConfigError(f"dataset {name}: malformed episodes (episode {e}: observations are not "
+                              f"[steps + 1, obs_dim], or more steps than the {total} its metadata gives)")
+        if arrays is None:
+            width = int(np.prod(np.shape(ep["actions"])[1:]))
+            arrays = {"obs": np.empty((total, obs.shape[1]), np.float32),
+                      "next_obs": np.empty((total, obs.shape[1]), np.float32),
+                      "action": np.empty((total, width), np.float32), "reward": np.empty(total, np.float64),
+                      "terminated": np.empty(total, bool), "truncated": np.empty(total, bool)}
+        if obs.shape[1] != arrays["obs"].shape[1]:
+            raise ConfigError(f"dataset {name}: malformed episodes (episode {e} has {obs.shape[1]} state features)")
+        digest.update(np.ascontiguousarray(obs).tobytes())
+        arrays["obs"][t:t + n], arrays["next_obs"][t:t + n] = obs[:-1], obs[1:]
+        try:
+            arrays["action"][t:t + n] = np.asarray(ep["actions"], np.float32).reshape(n, -1)
+        except ValueError as err:
+            raise ConfigError(f"dataset {name}: malformed episodes ({err})") from None
+        arrays["reward"][t:t + n] = ep["rewards"]
+        arrays["terminated"][t:t + n] = ep["terminations"]
+        arrays["truncated"][t:t + n] = ep["truncations"]
+        lengths[e], t = n, t + n
+    if t != total:
+        raise ConfigError(f"dataset {name}: malformed episodes ({t} steps, its metadata gives {total})")
+    return Episodes(**arrays, lengths=lengths, metadata=metadata), digest
+
+
+def _finish_checksum(digest, episodes: Episodes) -> str:
+    """`checksum`'s digest, continued after the observations (the same bytes in the same order)."""
+    for array, dtype in ((episodes.action, np.float32), (episodes.reward, np.float64),
+                         (episodes.terminated, np.uint8), (episodes.truncated, np.uint8), (episodes.lengths, np.int64)):
+        digest.update(np.ascontiguousarray(array, dtype).tobytes())
+    return digest.hexdigest()
 
 
 def to_bins(values: np.ndarray, bin_values: np.ndarray, name: str) -> np.ndarray:
