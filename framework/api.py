@@ -24,10 +24,10 @@ from omegaconf import DictConfig, OmegaConf
 
 from framework import config as _config
 from framework.errors import ConfigError
-from framework.results import load_runs
+from framework.results import config_differences, load_runs
 from framework.train import Callback, EvalEvent, Stop, Trainer
 
-__all__ = ["compose", "compose_all", "env_spec", "EnvSpec", "run", "resume", "resume_config", "load_runs", "RunResult", "EvalEvent",
+__all__ = ["compose", "compose_all", "env_spec", "EnvSpec", "config_differences", "run", "resume", "resume_config", "load_runs", "RunResult", "EvalEvent",
            "Callback", "Stop", "ConfigError", "RESUME_OVERRIDABLE"]
 
 # Keys that do not change a run's arithmetic, or extend it: the only ones a resume may change.

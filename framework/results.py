@@ -232,6 +232,22 @@ def _flatten(config: dict, prefix: str = "") -> dict:
     return flat
 
 
+def flat_config(cfg) -> dict:
+    """key.path -> value of a config, resolved; `out_dir` dropped (it names where a run lives, and
+    outside Hydra its default does not resolve). Lists become their text, as in load_runs."""
+    container = OmegaConf.to_container(cfg, resolve=False)
+    container.pop("out_dir", None)
+    return _flatten(OmegaConf.to_container(OmegaConf.create(container), resolve=True))
+
+
+def config_differences(saved, wanted, may_differ: Iterable[str] = ()) -> dict[str, tuple]:
+    """{key: (saved value, wanted value)} for the keys both configs have whose values differ, except
+    `may_differ` (keys only one side has, e.g. added to the framework since, are not compared)."""
+    a, b = flat_config(saved), flat_config(wanted)
+    skip = set(may_differ)
+    return {k: (a[k], b[k]) for k in sorted(set(a) & set(b)) if k not in skip and a[k] != b[k]}
+
+
 def load_runs(paths: Iterable[str | os.PathLike]):
     """One tidy pandas frame: a row per (run, evaluation), config keys as columns, `run` = its dir.
 

@@ -125,24 +125,6 @@ def online_jobs(root: Path, scale: str, tasks, algorithms) -> list[Job]:
             for task in tasks for algo in algorithms for seed in range(SEEDS[scale])]
 
 
-def _flat(cfg) -> dict:
-    """key.path -> value of a config, resolved (out_dir dropped: it interpolates Hydra's output dir)."""
-    from omegaconf import OmegaConf
-
-    container = OmegaConf.to_container(cfg, resolve=False)
-    container.pop("out_dir", None)
-    out = {}
-
-    def walk(node, prefix):
-        for key, value in node.items():
-            if isinstance(value, dict):
-                walk(value, f"{prefix}{key}.")
-            else:
-                out[f"{prefix}{key}"] = value
-    walk(OmegaConf.to_container(OmegaConf.create(container), resolve=True), "")
-    return out
-
-
 def run_state(run_dir: Path, cfg) -> str:
     """'missing', 'finished' or 'unfinished' (resumable from its checkpoint) for the run `cfg` asks for.
 
@@ -155,11 +137,9 @@ def run_state(run_dir: Path, cfg) -> str:
     config, metrics, checkpoint = (run_dir / n for n in ("config.yaml", "metrics.csv", "checkpoint.pt"))
     if not config.is_file() or not checkpoint.is_file():
         return "missing"
-    saved, wanted = _flat(OmegaConf.load(config)), _flat(cfg)
-    for key in sorted(set(saved) & set(wanted)):
-        if key not in RUN_MAY_DIFFER and saved[key] != wanted[key]:
-            raise FigureError(f"{run_dir} was made with {key}={saved[key]!r}, this job asks for "
-                              f"{wanted[key]!r}; move it away or pass another --run-root")
+    for key, (saved, wanted) in api.config_differences(OmegaConf.load(config), cfg, RUN_MAY_DIFFER).items():
+        raise FigureError(f"{run_dir} was made with {key}={saved!r}, this job asks for "
+                          f"{wanted!r}; move it away or pass another --run-root")
     if not metrics.is_file():
         return "unfinished"
     import pandas as pd

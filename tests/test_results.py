@@ -55,3 +55,13 @@ def test_a_failed_write_keeps_the_old_file_and_raises_one_line(tmp_path):
     assert str(info.value) == f"cannot write {path}: No space left on device"
     assert info.value.errno == errno.ENOSPC and info.value.__cause__ is None
     assert path.read_bytes() == b"previous" and [p.name for p in tmp_path.iterdir()] == ["checkpoint.pt"]
+
+
+def test_config_differences_name_changed_keys_except_those_that_may_differ():
+    from framework.results import config_differences
+    from tests.conftest import make_cfg
+
+    saved = make_cfg("algo=decqn", "seed=1", "threads=1", "out_dir=/a")
+    wanted = make_cfg("algo=decqn", "seed=2", "threads=2", "out_dir=/b")
+    assert config_differences(saved, wanted, may_differ=["threads"]) == {"seed": (1, 2)}  # out_dir never compared
+    assert config_differences(saved, saved) == {}

@@ -155,11 +155,10 @@ def ensure_behaviour(s: dict, overrides: list[str], run_dir: Path) -> None:
     cfg = behaviour_config(s, overrides)
     saved_file, metrics, checkpoint = (run_dir / n for n in ("config.yaml", "metrics.csv", "checkpoint.pt"))
     if saved_file.is_file() and checkpoint.is_file():
-        saved, wanted = (_leaves(OmegaConf.load(saved_file)), _leaves(cfg))
-        for key in sorted(set(saved) & set(wanted)):
-            if key not in BEHAVIOUR_MAY_DIFFER and saved[key] != wanted[key]:
-                raise ConfigError(f"make: the behaviour run {run_dir} was made with {key}={saved[key]!r}, this make "
-                                  f"asks for {wanted[key]!r}; pass behaviour={run_dir} to use it, or move it away")
+        for key, (saved, wanted) in api.config_differences(OmegaConf.load(saved_file), cfg,
+                                                           BEHAVIOUR_MAY_DIFFER).items():
+            raise ConfigError(f"make: the behaviour run {run_dir} was made with {key}={saved!r}, this make "
+                              f"asks for {wanted!r}; pass behaviour={run_dir} to use it, or move it away")
         done = 0
         if metrics.is_file() and metrics.stat().st_size:
             import pandas as pd
@@ -176,21 +175,6 @@ def ensure_behaviour(s: dict, overrides: list[str], run_dir: Path) -> None:
     print(f"make: training the DecQN_N behaviour agent into {run_dir} ({s['behaviour_steps']} env steps)",
           file=sys.stderr)
     api.run(cfg, out_dir=run_dir, callbacks=[Snapshotter(run_dir)])
-
-
-def _leaves(cfg) -> dict:
-    container = OmegaConf.to_container(cfg, resolve=False)
-    container.pop("out_dir", None)
-    out = {}
-
-    def walk(node, prefix):
-        for key, value in node.items():
-            if isinstance(value, dict):
-                walk(value, f"{prefix}{key}.")
-            else:
-                out[f"{prefix}{key}"] = value
-    walk(OmegaConf.to_container(OmegaConf.create(container), resolve=True), "")
-    return out
 
 
 def behaviour_snapshots(run_dir: Path, s: dict) -> tuple[object, list[dict]]:
