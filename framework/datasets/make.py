@@ -290,7 +290,7 @@ def make(s: dict, behaviour_overrides: list[str]) -> Path:
     ref_min = float(np.mean(play(env, random_play, None, s["ref_episodes"], 2_000_000_000)["returns"]))
     if "expert" in policies:
         greedy = policies["expert"]
-        ref_max = float(np.mean(play(env, lambda o: greedy.act(o, 0.0, None), None, s["ref_episodes"],
+        ref_max = float(np.mean(play(env, lambda o: greedy.act(o, evaluate=True), None, s["ref_episodes"],
                                      2_000_000_000)["returns"]))
         if not s["allow_weak_expert"]:
             check_references(ref_min, ref_max, chosen["expert"], behaviour_dir)
