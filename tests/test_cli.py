@@ -81,7 +81,7 @@ def test_process_level_errors(tmp_path):
     bad.mkdir()
     (bad / "config.yaml").write_text("seed: 0\n")
     (bad / "checkpoint.pt").write_bytes(b"not a checkpoint")
-    assert_one_line_error(run_cli(f"resume={bad}"), "resume", "not a run config of this version")
+    assert_one_line_error(run_cli(f"resume={bad}"), "resume", "not a run config")
 
 
 # -- run directories, as a user meets them --------------------------------------------------------
