@@ -300,11 +300,12 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"out_dir must be a directory path or null, got {cfg.out_dir!r}")
     STRATEGIES.get(cfg.strategy.name)
     ACTOR_RULES.get(cfg.actor.rule)
-    from framework.rules.actor_rule import ACTOR_CHOICES
+    from framework.rules.actor_rule import ACTOR_CHOICES, OWN_NEXT_VALUES
 
-    for key in ("actor.behaviour", "actor.next_actions"):
-        if get(cfg, key) not in ACTOR_CHOICES:
-            raise ConfigError(f"{key} must be one of {', '.join(ACTOR_CHOICES)}, got {get(cfg, key)!r}")
+    for key, allowed in (("actor.behaviour", ACTOR_CHOICES), ("actor.next_actions", ACTOR_CHOICES),
+                         ("actor.own_next_value", OWN_NEXT_VALUES)):
+        if get(cfg, key) not in allowed:
+            raise ConfigError(f"{key} must be one of {', '.join(allowed)}, got {get(cfg, key)!r}")
     for name in cfg.extra_losses:
         EXTRA_LOSSES.get(name)
     _check_offline(cfg)

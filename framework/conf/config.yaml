@@ -61,6 +61,8 @@ actor:
   best_response_rounds: 2  # none with a conditioning set: best-response passes to find the greedy joint action
   behaviour: sample    # actor rules: explore around a sample of the actor | its argmax (greedy); epsilon on top
   next_actions: sample # actor rules: the others' next actions in the targets: a sample | the argmax (greedy)
+  own_next_value: max  # actor rules, C_i holding i (full): bootstrap from max_b Qbar_i(s', a')[b] (Algorithm 1)
+                       # | picked: Qbar_i(s', a')[a'_i], the only output trained for that input (MADDPG)
 actor_freq: 2          # critic updates per actor update (paper: 2)
 
 explore:

@@ -1,8 +1,12 @@
 """What the actor-based rules share: acting through the factorised actor.
 
-Two choices the paper leaves open are keys: `actor.behaviour` (the action the agent explores
-around: a sample of the actor, or its argmax; epsilon-greedy noise goes on top of either) and
-`actor.next_actions` (the others' next actions a' in the targets: a sample or the argmax).
+Choices the paper leaves open are keys: `actor.behaviour` (the action the agent explores
+around: a sample of the actor, or its argmax; epsilon-greedy noise goes on top of either),
+`actor.next_actions` (the others' next actions a' in the targets: a sample or the argmax) and
+`actor.own_next_value` for a dimension whose C_i holds i itself (DAC-DDPG's `full`): its critic
+sees a'_i among its inputs, so only the output at a'_i is ever trained for that input; `max`
+bootstraps from max_b Qbar_i(s_n, a'_{C_i})[b] as Algorithm 1 writes it (the other outputs are
+untrained there), `picked` from Qbar_i(s_n, a'_{C_i})[a'_i] (MADDPG's Q'(s', mu'(s'))).
 """
 from __future__ import annotations
 
@@ -11,6 +15,7 @@ import torch
 from framework.rules.base import Rule
 
 ACTOR_CHOICES = ("sample", "greedy")
+OWN_NEXT_VALUES = ("max", "picked")
 
 
 class ActorRule(Rule):
@@ -20,6 +25,7 @@ class ActorRule(Rule):
         self.agent = agent
         self.behaviour = cfg.actor.behaviour
         self.next_actions = cfg.actor.next_actions
+        self.own_next_value = cfg.actor.own_next_value
 
     def _pick(self, obs: torch.Tensor, how: str) -> torch.Tensor:
         return self.agent.actor.sample(obs) if how == "sample" else self.agent.actor.greedy(obs)
@@ -32,6 +38,18 @@ class ActorRule(Rule):
     def behaviour_actions(self, obs: torch.Tensor) -> torch.Tensor:
         """What the agent explores around (epsilon-greedy noise is added on top)."""
         return self._pick(obs, self.behaviour)
+
+    def next_values(self, next_obs: torch.Tensor) -> torch.Tensor:
+        """[B, N]: max_b Qbar_i(s_n, a'_{C_i})[b]; with `own_next_value=picked`, Qbar_i(...)[a'_i] for
+        the dimensions whose C_i holds i."""
+        agent = self.agent
+        own = agent.critic.mask.diagonal()  # [N] C_i holds i
+        if self.own_next_value == "max" or not own.any():
+            return super().next_values(next_obs)
+        next_actions = self._pick(next_obs, self.next_actions)  # [B, N]
+        q = agent.critic_target(next_obs, agent.action_values(next_actions)).mean(0)  # [B, N, bins]
+        picked = q.gather(-1, next_actions.unsqueeze(-1)).squeeze(-1)
+        return torch.where(own, picked, q.max(-1).values)
 
     @torch.no_grad()
     def next_action_values(self, next_obs: torch.Tensor) -> torch.Tensor | None:

@@ -95,3 +95,26 @@ def test_actor_choices_are_checked():
 
     with pytest.raises(ConfigError, match="actor.behaviour must be one of sample, greedy"):
         validate(make_cfg("actor.behaviour=argmax"))
+
+
+class OwnActionCritic(torch.nn.Module):
+    """C_i = every dimension, i included (`full`): both members output 1 at the bin whose value each
+    dimension's own input holds and 100 (never trained there) at the other bins."""
+    ensemble, needs_actions = 2, True
+
+    def __init__(self):
+        super().__init__()
+        self.register_buffer("mask", torch.ones(2, 2, dtype=torch.bool))
+
+    def forward(self, obs, action_values):
+        own_bin = (action_values.round().long() + 1)  # values -1, 0, +1 -> bins 0, 1, 2: [B, N]
+        q = torch.full((obs.shape[0], 2, 3), 100.0).scatter(-1, own_bin.unsqueeze(-1), 1.0)
+        return q.expand(2, -1, -1, -1)
+
+
+@pytest.mark.parametrize("own_next_value, expected", [("max", 100.0), ("picked", 1.0)])
+def test_own_next_value_reads_the_max_or_the_entry_at_the_picked_own_action(own_next_value, expected):
+    agent = agent_for("algo=dac_ddpg", "actor.next_actions=greedy", f"actor.own_next_value={own_next_value}")
+    pin_actor(agent, [0, 2])
+    agent.critic = agent.critic_target = OwnActionCritic()
+    assert agent.rule.next_values(torch.zeros(3, 1)).tolist() == [[expected, expected]] * 3
