@@ -13,7 +13,8 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from framework.config import CONF_DIR, GROUPS, check_group_choice, group_options, parse_overrides  # noqa: F401
+from framework.config import (CONF_DIR, GROUPS, check_group_choice, dataset_env_overrides, group_options,  # noqa: F401
+                              parse_overrides)
 from framework.errors import ConfigError
 from framework.results import RunDir, WriteFailed, check_writable
 
@@ -130,6 +131,8 @@ def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         check_command_line(argv)
+        # `dataset=` without an env: the env the dataset was made on, as compose takes it.
+        argv += dataset_env_overrides(parse_overrides([a for a in argv if not a.startswith("-")]))
         for arg in argv:
             if arg.startswith("resume="):
                 # Continue in the run's own directory, without a second .hydra folder.

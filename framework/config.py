@@ -101,6 +101,20 @@ def _hydra_on_our_configs():
                 GlobalHydra.instance().initialize(outer)
 
 
+def dataset_env_overrides(parsed) -> list[str]:
+    """With `dataset=` and no env key on the command line, the env the dataset was made on
+    (framework.datasets.load.env_overrides); [] otherwise."""
+    keys = {o.key_or_group: o for o in parsed}
+    if "dataset" not in keys or keys["dataset"].is_sweep_override() or not keys["dataset"].value():
+        return []
+    if any(k == "env" or k.startswith("env.") for k in keys):
+        return []
+    from framework.datasets.load import env_overrides
+
+    data_path = keys["offline.data_path"].value() if "offline.data_path" in keys else None
+    return env_overrides(str(keys["dataset"].value()), data_path)
+
+
 def compose(overrides: Sequence[str]) -> DictConfig:
     """The config `python -m framework <overrides>` would run (one job, no sweeps), its keys checked.
 
@@ -109,6 +123,7 @@ def compose(overrides: Sequence[str]) -> DictConfig:
     from hydra.errors import HydraException
 
     parsed = parse_overrides(overrides)
+    parsed += parse_overrides(dataset_env_overrides(parsed))
     for o in parsed:
         if o.is_sweep_override():
             raise ConfigError(f"'{o.input_line}' is a sweep; pass one value per job")

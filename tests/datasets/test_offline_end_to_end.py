@@ -37,3 +37,21 @@ def test_offline_run_resumes_to_the_same_metrics(root, tmp_path, algo):
     api.resume(tmp_path / "part", ["total_steps=60"])
     pd.testing.assert_frame_equal(learning_columns(tmp_path / "part"), learning_columns(tmp_path / "whole"))
     assert (learning_columns(tmp_path / "whole")["episodes"] == 0).all()  # no env episodes offline
+
+
+def test_without_env_keys_a_run_takes_the_env_the_dataset_was_made_on(root, tmp_path):
+    from omegaconf import OmegaConf
+
+    from tests.test_cli import run_cli
+
+    keys = [k for k in OFFLINE if not k.startswith("env")] + [f"offline.data_path={root}", "algo=bc"]
+    cfg = api.compose(keys)
+    assert (cfg.env.domain, cfg.env.task, cfg.env.action_repeat) == ("cartpole", "swingup", 8)
+    # ... and so does the command line, as typed (Hydra composes it again from the arguments)
+    result = run_cli(*keys, "total_steps=20", f"out_dir={tmp_path / 'cli'}")
+    assert result.returncode == 0, result.stderr
+    saved = OmegaConf.load(tmp_path / "cli" / "config.yaml")
+    assert (saved.env.task, saved.env.action_repeat) == ("swingup", 8)
+    # an explicit env is never replaced: the dataset source refuses the mismatch by name
+    with pytest.raises(api.ConfigError, match="pass env.action_repeat=8"):
+        api.run(api.compose([*keys, "env=cartpole_swingup", "total_steps=20"]), out_dir=tmp_path / "explicit")
