@@ -42,9 +42,11 @@ class ActorRule(Rule):
     def next_values(self, next_obs: torch.Tensor) -> torch.Tensor:
         """[B, N]: max_b Qbar_i(s_n, a'_{C_i})[b]; with `own_next_value=picked`, Qbar_i(...)[a'_i] for
         the dimensions whose C_i holds i."""
+        if self.own_next_value == "max":
+            return super().next_values(next_obs)
         agent = self.agent
         own = agent.critic.mask.diagonal()  # [N] C_i holds i
-        if self.own_next_value == "max" or not own.any():
+        if not own.any():
             return super().next_values(next_obs)
         next_actions = self._pick(next_obs, self.next_actions)  # [B, N]
         q = agent.critic_target(next_obs, agent.action_values(next_actions)).mean(0)  # [B, N, bins]
