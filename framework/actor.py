@@ -5,6 +5,7 @@ dimensions' actions, so the actor acts without the critics at evaluation time.
 """
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -46,3 +47,11 @@ class FactorisedActor(nn.Module):
 
     def greedy(self, obs: torch.Tensor) -> torch.Tensor:
         return self(obs).argmax(-1)
+
+
+def with_epsilon_noise(action: np.ndarray, epsilon: float, rng: np.random.Generator | None, bins: int) -> np.ndarray:
+    """Each dimension of `action` independently replaced by a uniformly random bin with probability epsilon."""
+    if epsilon == 0:
+        return action
+    explore = rng.random(action.shape[0]) < epsilon
+    return np.where(explore, rng.integers(0, bins, action.shape[0]), action)

@@ -17,7 +17,7 @@ import torch.nn.functional as F
 from torch.profiler import record_function
 
 from framework import rules  # noqa: F401  (registers rules and losses)
-from framework.actor import FactorisedActor
+from framework.actor import FactorisedActor, with_epsilon_noise
 from framework.critic import Critic
 from framework.nets import adam, autocast, compile_modules
 from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
@@ -118,11 +118,7 @@ class Agent:
         obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
         if evaluate:
             return self.rule.greedy_actions(obs_t)[0].cpu().numpy()
-        action = self.rule.behaviour_actions(obs_t)[0].cpu().numpy()
-        if epsilon == 0:
-            return action
-        explore = rng.random(self.n_dims) < epsilon
-        return np.where(explore, rng.integers(0, self.bins, self.n_dims), action)
+        return with_epsilon_noise(self.rule.behaviour_actions(obs_t)[0].cpu().numpy(), epsilon, rng, self.bins)
 
     @torch.inference_mode()
     def act_critic_greedy(self, obs: np.ndarray) -> np.ndarray:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from framework.actor import FactorisedActor
+from framework.actor import FactorisedActor, with_epsilon_noise
 from framework.nets import adam, autocast
 from framework.registry import AGENTS, EXTRA_LOSSES
 from framework.rules.base import UpdateContext
@@ -37,11 +37,7 @@ class ActorOnlyAgent:
         obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
         if evaluate:
             return self.actor.greedy(obs_t)[0].cpu().numpy()
-        action = self.actor.sample(obs_t)[0].cpu().numpy()
-        if epsilon == 0:
-            return action
-        explore = rng.random(self.n_dims) < epsilon
-        return np.where(explore, rng.integers(0, self.bins, self.n_dims), action)
+        return with_epsilon_noise(self.actor.sample(obs_t)[0].cpu().numpy(), epsilon, rng, self.bins)
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         from framework.template import scalar_diagnostics
