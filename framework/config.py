@@ -133,22 +133,24 @@ def compose(overrides: Sequence[str]) -> DictConfig:
     if not any(o.key_or_group == "out_dir" for o in parsed):
         overrides.append("out_dir=null")
     adds_or_deletes = any(o.input_line.startswith(("+", "~")) for o in parsed)
+    group_overrides = [o.input_line for o in parsed if o.key_or_group in GROUPS]
+
+    def compose_checking_keys() -> DictConfig:
+        # Keys are checked against the config the chosen pieces compose, so a misspelt key gets a
+        # suggestion instead of Hydra's "Could not override", and an added key must be one they read.
+        _check_keys(hydra_compose("config", overrides=group_overrides), parsed)
+        return hydra_compose("config", overrides=overrides)
+
     with _hydra_on_our_configs():
         try:
-            if not adds_or_deletes:  # Hydra itself refuses a key the config lacks: one compose suffices
-                return hydra_compose("config", overrides=overrides)
-        except HydraException as e:
-            failure = e
-        try:
-            # Keys are checked against the config the chosen pieces compose, so a misspelt key gets a
-            # suggestion instead of Hydra's "Could not override", and an added key must be one they read.
-            _check_keys(hydra_compose("config", overrides=[o.input_line for o in parsed if o.key_or_group in GROUPS]),
-                        parsed)
             if adds_or_deletes:
+                return compose_checking_keys()
+            try:  # Hydra itself refuses a key the config lacks: one compose suffices when all is well
                 return hydra_compose("config", overrides=overrides)
+            except HydraException:
+                return compose_checking_keys()  # the did-you-mean, or Hydra's own error again
         except HydraException as e:
-            failure = e
-        raise ConfigError(str(failure).strip().splitlines()[0]) from None
+            raise ConfigError(str(e).strip().splitlines()[0]) from None
 
 
 def get(cfg: DictConfig, key: str):
