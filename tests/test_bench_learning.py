@@ -1,4 +1,6 @@
 """framework.bench.learning: the learning table from hand-made run directories with known scores."""
+import json
+
 import pandas as pd
 import pytest
 from omegaconf import OmegaConf
@@ -8,7 +10,7 @@ from framework.results import METRIC_COLUMNS, write_metrics
 from tests.conftest import make_cfg
 
 
-def fake_run(path, algo, seed, returns, critic_greedy=None, **keys):
+def fake_run(path, algo, seed, returns, critic_greedy=None, train_rows=(), **keys):
     cfg = make_cfg(f"algo={algo}", "env=cartpole_swingup", f"seed={seed}", *[f"{k}={v}" for k, v in keys.items()])
     cfg.out_dir = str(path)
     path.mkdir(parents=True)
@@ -17,12 +19,15 @@ def fake_run(path, algo, seed, returns, critic_greedy=None, **keys):
                                                "eval_return_critic_greedy": (critic_greedy or returns)[i],
                                                "wall_s": 60.0 * (i + 1)} for i, r in enumerate(returns)]
     write_metrics(path / "metrics.csv", rows)
+    (path / "train.jsonl").write_text("".join(json.dumps(r) + "\n" for r in train_rows))
 
 
 def test_scores_are_the_mean_of_the_last_evaluations_then_mean_and_std_over_seeds(tmp_path, capsys):
     fake_run(tmp_path / "a0", "decqn", 0, [0, 10, 20, 30, 40])         # last four: 25
     fake_run(tmp_path / "a1", "decqn", 1, [0, 20, 30, 40, 50])         # 35
-    fake_run(tmp_path / "b0", "dac_ac", 0, [0, 1, 2, 3, 4], critic_greedy=[9, 9, 9, 9, 9])
+    fake_run(tmp_path / "b0", "dac_ac", 0, [0, 1, 2, 3, 4], critic_greedy=[9, 9, 9, 9, 9],
+             train_rows=[{"step": 1, "actor_entropy": 1.0, "actor_agreement": 0.1},
+                         {"step": 2, "actor_entropy": 0.25, "actor_agreement": 0.75}])  # the last row counts
     fake_run(tmp_path / "c0", "dac_ac", 0, [5, 5, 5, 5, 5], **{"actor.behaviour": "greedy"})
     learning.main([str(tmp_path)])
     lines = capsys.readouterr().out.splitlines()
@@ -34,6 +39,9 @@ def test_scores_are_the_mean_of_the_last_evaluations_then_mean_and_std_over_seed
     assert by_config[("decqn", "sample")]["per seed"] == "25.0, 35.0"
     assert by_config[("dac_ac", "sample")]["return"] == "2.5 +- 0.0"
     assert by_config[("dac_ac", "sample")]["critic greedy"] == "9.0 +- 0.0"
+    assert by_config[("dac_ac", "sample")]["actor entropy (end)"] == "0.25 +- 0.00"
+    assert by_config[("dac_ac", "sample")]["agreement (end)"] == "0.75 +- 0.00"
+    assert by_config[("decqn", "sample")]["actor entropy (end)"] == "-"  # no actor: nothing logged
     assert by_config[("dac_ac", "greedy")]["return"] == "5.0 +- 0.0"
     assert by_config[("decqn", "sample")]["wall min/run"] == "5.0" and rows[0]["env"] == "cartpole_swingup"
 

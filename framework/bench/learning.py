@@ -3,13 +3,17 @@
 One row per configuration (the config keys that differ between the runs found, seed excluded),
 with the number of seeds and, over seeds, the mean +- std of each run's score: the mean of its
 last `--last` evaluations (default 4) of the actor's greedy return and, where recorded, of the
-return greedy on the critic alone (`eval_return_critic_greedy`; the gap is the actor's lag).
+return greedy on the critic alone (`eval_return_critic_greedy`; the gap is the actor's lag), and
+the actor's diagnostics at the end of the run (`actor_entropy`, nats per dimension, and
+`actor_agreement`, from the last row of its train.jsonl; see the README's "A run's outputs").
 Also the wall time per run. Prints a Markdown table; `--csv PATH` writes the numbers.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -30,8 +34,21 @@ def run_scores(frame: pd.DataFrame, last: int) -> pd.DataFrame:
         row["score_critic_greedy"] = tail["eval_return_critic_greedy"].mean() \
             if "eval_return_critic_greedy" in tail else np.nan
         row["final_step"] = int(curve["step"].iloc[-1])
+        row |= last_diagnostics(Path(run) / "train.jsonl")
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+DIAGNOSTICS = ("actor_entropy", "actor_agreement")
+
+
+def last_diagnostics(train_log: Path) -> dict[str, float]:
+    """The actor's diagnostics in the last row of a run's train.jsonl (NaN where not logged)."""
+    last = {}
+    if train_log.exists():
+        lines = train_log.read_text().splitlines()
+        last = json.loads(lines[-1]) if lines else {}
+    return {key: float(last.get(key, np.nan)) for key in DIAGNOSTICS}
 
 
 def varying_keys(runs: pd.DataFrame) -> list[str]:
@@ -40,11 +57,11 @@ def varying_keys(runs: pd.DataFrame) -> list[str]:
     return sorted(c for c in config if c not in IGNORED and runs[c].astype(str).nunique() > 1)
 
 
-def mean_std(values: pd.Series) -> str:
+def mean_std(values: pd.Series, digits: int = 1) -> str:
     values = values.dropna()
     if values.empty:
         return "-"
-    return f"{values.mean():.1f} +- {values.std(ddof=0):.1f}"
+    return f"{values.mean():.{digits}f} +- {values.std(ddof=0):.{digits}f}"
 
 
 def table(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
@@ -57,6 +74,8 @@ def table(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
         values = values if isinstance(values, tuple) else (values,)
         out.append({**dict(zip(group, values)), "seeds": len(g), "steps": int(g["final_step"].max()),
                     "return": mean_std(g["score"]), "critic greedy": mean_std(g["score_critic_greedy"]),
+                    "actor entropy (end)": mean_std(g["actor_entropy"], 2),
+                    "agreement (end)": mean_std(g["actor_agreement"], 2),
                     "per seed": ", ".join(f"{v:.1f}" for v in g.sort_values("seed")["score"]),
                     "wall min/run": f"{g['wall_s'].mean() / 60:.1f}"})
     return pd.DataFrame(out)
