@@ -23,7 +23,7 @@ POSITIVE_INTS = ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_
                  "critic.head_hidden", "actor.hidden", "actor.layers", "actor_freq")
 NON_NEGATIVE_INTS = ("warmup_steps", "seed", "k", "actor.best_response_rounds")
 OFFLINE_PRESETS = "bc, dac_ac_bc, dac_ddpg_bc, decqn_cql, decqn_iql"
-BOOLEANS = ("compile", "overwrite", "progress", "show_mask")
+BOOLEANS = ("compile", "overwrite", "progress", "show_mask", "actor.gumbel_hard")
 
 CONF_DIR = Path(__file__).parent / "conf"
 GROUPS = ("algo", "env", "strategy")
@@ -318,9 +318,10 @@ def validate(cfg: DictConfig) -> None:
     STRATEGIES.get(cfg.strategy.name)
     ACTOR_RULES.get(cfg.actor.rule)
     from framework.rules.actor_rule import ACTOR_CHOICES, OWN_NEXT_VALUES
+    from framework.rules.gumbel import OWN_OUTPUTS
 
     for key, allowed in (("actor.behaviour", ACTOR_CHOICES), ("actor.next_actions", ACTOR_CHOICES),
-                         ("actor.own_next_value", OWN_NEXT_VALUES)):
+                         ("actor.own_next_value", OWN_NEXT_VALUES), ("actor.gumbel_own_output", OWN_OUTPUTS)):
         if get(cfg, key) not in allowed:
             raise ConfigError(f"{key} must be one of {', '.join(allowed)}, got {get(cfg, key)!r}")
     for name in cfg.extra_losses:

@@ -58,6 +58,9 @@ actor:
   lr: 1.0e-4
   imitation_tau: 0.0   # imitation: 0 = hard argmax labels; > 0 = soft labels softmax(Q / tau)
   gumbel_temperature: 1.0  # gumbel: Gumbel-softmax temperature (not given by the paper; MADDPG's code uses 1)
+  gumbel_hard: false   # gumbel: one-hot sample forward, soft gradient (straight-through); false: soft (MADDPG's code)
+  gumbel_own_output: all  # gumbel, C_i holding i (full): the loss reads all of Q_i's outputs weighted by the
+                          # sample | sampled: only the output at the sampled bin, the one trained for that input
   best_response_rounds: 2  # none with a conditioning set: best-response passes to find the greedy joint action
   behaviour: sample    # actor rules: explore around a sample of the actor | its argmax (greedy); epsilon on top
   next_actions: sample # actor rules: the others' next actions in the targets: a sample | the argmax (greedy)

@@ -1,9 +1,14 @@
 """`gumbel` (DAC-DDPG): maximise the critics through a Gumbel-softmax sample of the actor.
 
-    y_i = gumbel_softmax(logits_i, temperature)      (soft, no straight-through)
+    y_i = gumbel_softmax(logits_i, temperature)      (soft, as MADDPG's code; `actor.gumbel_hard`:
+                                                      one-hot forward, soft gradient: straight-through)
     v_i = sum_b y_ib * bin_value_i(b)                 (the critics see the expected bin value)
-    L_actor = -mean_{k, batch} sum_i sum_b y_ib Q_{k,i}(s, v)[b]
+    L_actor = -mean_{k, batch} sum_i sum_b w_ib Q_{k,i}(s, v)[b],   w_i = y_i
 The critic's parameters are frozen while this loss is formed: only the actor learns from it.
+Where C_i holds i (DAC-DDPG's `full`), dimension i's critic sees v_i among its inputs, and for
+the input bin_value(a_i) only its output at a_i is ever trained. `actor.gumbel_own_output=sampled`
+then reads only that output, w_i = one_hot(argmax_b y_ib) (no gradient through w_i: the actor
+learns through the critic's input v_i, as DDPG's dQ/da), instead of every output (`all`).
 The critics' best response to the sample, argmax_b mean_k Q_{k,i}(s, v)[b], is left in
 `steered_bins` for the actor-critic agreement diagnostic.
 """
@@ -16,21 +21,30 @@ from framework.nets import frozen
 from framework.registry import ACTOR_RULES
 from framework.rules.actor_rule import ActorRule
 
+OWN_OUTPUTS = ("all", "sampled")
+
 
 @ACTOR_RULES.register("gumbel")
 class GumbelRule(ActorRule):
     def __init__(self, cfg, agent):
         super().__init__(cfg, agent)
         self.temperature = float(cfg.actor.gumbel_temperature)
+        self.hard = bool(cfg.actor.gumbel_hard)
+        own = agent.critic.mask.diagonal()  # [N]: C_i holds i
+        self.read_sampled = own.unsqueeze(-1) if cfg.actor.gumbel_own_output == "sampled" and own.any() else None
 
     def loss_from_sample(self, obs: torch.Tensor, soft_sample: torch.Tensor) -> torch.Tensor:
         values = (soft_sample * self.agent.bin_values).sum(-1)  # [B, N]
         q = self.agent.critic(obs, values if self.agent.critic.needs_actions else None)  # [K, B, N, bins]
         self.steered_bins = q.detach().mean(0).argmax(-1)  # the critics' best response to the sample
-        return -(soft_sample * q).sum((-1, -2)).mean()
+        weights = soft_sample
+        if self.read_sampled is not None:  # [N, 1] against [B, N, bins]
+            sampled = F.one_hot(soft_sample.argmax(-1), self.agent.bins).to(soft_sample.dtype)
+            weights = torch.where(self.read_sampled, sampled, soft_sample)
+        return -(weights * q).sum((-1, -2)).mean()
 
     def actor_loss(self, obs: torch.Tensor, logits: torch.Tensor | None = None) -> torch.Tensor:
         logits = self.agent.actor(obs) if logits is None else logits
-        soft_sample = F.gumbel_softmax(logits, tau=self.temperature, hard=False)
+        soft_sample = F.gumbel_softmax(logits, tau=self.temperature, hard=self.hard)
         with frozen(self.agent.critic):
             return self.loss_from_sample(obs, soft_sample)

@@ -133,3 +133,56 @@ def test_greedy_rule_with_conditioning_finds_the_joint_action_by_best_responses(
     # one best response later dimension 0 follows it to +1.
     assert agent.rule.greedy_actions(torch.zeros(1, 1)).tolist() == [expected]
     assert agent.rule.next_action_values(torch.zeros(1, 1)).tolist() == [[BIN_VALUES[0, expected[0]], 1.0]]
+
+
+class OwnValueCritic(nn.Module):
+    """C_i holds i (`full`): Q_i(s, v)[b] = A[i, b] + S[i, b] * v_i, one member; records its inputs."""
+
+    def __init__(self):
+        super().__init__()
+        self.A = nn.Parameter(torch.tensor([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]))
+        self.S = nn.Parameter(torch.tensor([[0.5, -1.0, 2.0], [-3.0, 1.0, 0.25]]))
+        self.ensemble, self.needs_actions, self.seen = 1, True, []
+        self.register_buffer("mask", torch.ones(2, 2, dtype=torch.bool))
+
+    def forward(self, obs, action_values):
+        self.seen.append(action_values.detach().clone())
+        return (self.A + self.S * action_values.unsqueeze(-1)).unsqueeze(0)  # [1, B, N, bins]
+
+
+def full_agent(*overrides):
+    cfg = make_cfg("algo=dac_ddpg", "critic.ensemble=1", "critic.hidden=8", "actor.hidden=8", *overrides)
+    agent = Agent(cfg, obs_dim=1, bin_values=BIN_VALUES, conditioning=torch.ones(2, 2, dtype=torch.bool),
+                  device=torch.device("cpu"))
+    agent.critic = OwnValueCritic()
+    return agent
+
+
+@pytest.mark.parametrize("own_output", ["all", "sampled"])
+def test_gumbel_own_output_reads_every_output_or_only_the_sampled_one(own_output):
+    agent = full_agent(f"actor.gumbel_own_output={own_output}")
+    y = torch.tensor([[[0.2, 0.3, 0.5], [0.6, 0.4, 0.0]]], requires_grad=True)  # v = (0.3, -0.6); argmax (2, 0)
+    loss = agent.rule.loss_from_sample(torch.zeros(1, 1), y)
+    loss.backward()
+    v = torch.tensor([0.3, -0.6])
+    q = agent.critic.A.detach() + agent.critic.S.detach() * v[:, None]  # [N, bins]
+    bins = torch.tensor([-1.0, 0.0, 1.0])
+    if own_output == "all":  # -sum_b y_b Q[b]: the weights and the input both carry gradient
+        expected = -(y.detach()[0] * q).sum()
+        grad = -(q + (y.detach()[0] * agent.critic.S.detach()).sum(-1, keepdim=True) * bins)
+    else:  # -Q_0[2] - Q_1[0], gradient only through v_i = sum_b y_ib bin_b
+        expected = -(q[0, 2] + q[1, 0])
+        grad = -torch.stack([agent.critic.S[0, 2].detach() * bins, agent.critic.S[1, 0].detach() * bins])
+    assert loss.item() == pytest.approx(expected.item())
+    assert torch.allclose(y.grad[0], grad)
+
+
+@pytest.mark.parametrize("hard", [False, True])
+def test_gumbel_hard_feeds_the_critic_bin_values_and_still_trains_the_actor(hard):
+    agent = full_agent(f"actor.gumbel_hard={str(hard).lower()}")
+    torch.manual_seed(0)
+    loss = agent.rule.actor_loss(torch.randn(32, 1))
+    loss.backward()
+    on_grid = torch.isin(agent.critic.seen[-1], torch.tensor([-1.0, 0.0, 1.0])).all().item()
+    assert on_grid == hard
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in agent.actor.parameters())
