@@ -70,6 +70,7 @@ def test_flop_count_matches_hand_computation():
     actor = 2 * B * (OBS * 4 + 4 * (N * 3))                  # actor [5 -> 4 -> 6] = 1408
     per_dim = 2 * (K * N) * B * ((OBS + N) * 4 + 4 * 3)      # [7 -> 4 -> 3] per (member, dim) = 5120
     full = 2 * K * B * ((OBS + N) * 4 + 4 * (N * 3))         # DAC-DDPG shared on [s, a] = 3328
+    value = 2 * B * (OBS * 512 + 512 * 512 + 512 * 1)        # IQL's V(s), iql.hidden x iql.layers
     # torso [5 -> N*3 head units], masked actions [N -> N*3], block-diagonal heads [N*3 -> N*3] per member = 4992
     torso_heads = 2 * K * B * (OBS * (N * 3) + N * (N * 3) + (N * 3) * (N * 3))
     expected = {
@@ -78,6 +79,10 @@ def test_flop_count_matches_hand_computation():
         "dac_ac[per_dimension]": 3 * per_dim + per_dim + actor + (actor + per_dim + 3 * actor) / 2,
         "dac_ac[torso_heads]": 3 * torso_heads + torso_heads + actor + (actor + torso_heads + 3 * actor) / 2,
         "dac_ddpg": 3 * full + full + actor + (3 * actor + 2 * full) / 2,
+        "decqn_cql": 3 * shared + shared,                                       # the penalty reads the critic's Q
+        # V(s) keeps its own 2x512 ([5 -> 512 -> 512 -> 1]): V(s_n) for the targets, the target critics at
+        # (s, a_D) for Qhat, V(s) forward and backward, pi_BC forward and backward every update.
+        "decqn_iql": 3 * shared + value + shared + 3 * value + 3 * actor,
     }
     assert expected["decqn"] == 11264 and expected["dac_ac[per_dimension]"] == 27264
     for algo, flop in expected.items():

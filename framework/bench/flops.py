@@ -41,9 +41,11 @@ def update_flop(agent, batch: int) -> dict:
                 "uncounted": list(cfg.extra_losses)}
     C = forward_flop(agent.critic, batch)
     A = forward_flop(agent.actor, batch)
+    V = forward_flop(agent.term_modules.get("iql"), batch)  # IQL's V(s); 0 without it
     needs_actions = agent.critic.needs_actions
     rule = cfg.actor.rule
-    parts = {"critic_train": 3 * C, "target_next": C}
+    # IQL bootstraps from V(s_n) instead of the target critics at s_n.
+    parts = {"critic_train": 3 * C, "target_next": V if rule == "iql" else C}
     if rule == "none" and needs_actions:
         parts["best_response"] = (1 + int(getattr(agent.rule, "rounds", 0))) * C
     if agent.actor is not None and needs_actions:
@@ -52,7 +54,10 @@ def update_flop(agent, batch: int) -> dict:
     for name in cfg.extra_losses:
         if name == "revalued":
             parts["revalued_target"] = C
-        else:
+        elif name == "iql":
+            parts["iql_target_taken"] = C  # the target critics at (s, a_D) for Qhat
+            parts["iql_value"] = 3 * V     # V(s): forward and backward
+        elif name not in ("cql", "bc"):    # CQL reads the critic's Q, BC the actor's logits: no matmul of their own
             uncounted.append(name)
     if agent.actor is not None:
         f = 1.0 / cfg.actor_freq
@@ -60,6 +65,8 @@ def update_flop(agent, batch: int) -> dict:
             parts["actor_update"] = f * (A + C + 3 * A)
         elif rule == "gumbel":
             parts["actor_update"] = f * (3 * A + 2 * C)
+        elif rule == "iql":  # pi_BC: forward and backward for its cross-entropy
+            parts["actor_update"] = f * 3 * A
         else:
             uncounted.append(f"actor rule {rule}")
     total = sum(parts.values())
