@@ -54,7 +54,8 @@ def last_diagnostics(train_log: Path) -> dict[str, float]:
 def varying_keys(runs: pd.DataFrame) -> list[str]:
     config = [c for c in runs.columns if "." in c or c in ("algo", "k", "actor_freq", "updates_per_step",
                                                              "total_steps", "n_step", "batch_size")]
-    return sorted(c for c in config if c not in IGNORED and runs[c].astype(str).nunique() > 1)
+    # A key missing from a run's config (the run predates it; it ran with the key's default) counts as a value.
+    return sorted(c for c in config if c not in IGNORED and runs[c].map(str).nunique(dropna=False) > 1)
 
 
 def mean_std(values: pd.Series, digits: int = 1) -> str:
@@ -69,6 +70,7 @@ def table(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
         else runs.get("env.id", pd.Series(["env"] * len(runs)))
     runs = runs.assign(env=env)
     group = ["env", *[k for k in keys if not k.startswith("env.")]]
+    runs = runs.assign(**{k: runs[k].map(lambda v: "-" if pd.isna(v) else str(v)) for k in group[1:]})
     out = []
     for values, g in runs.groupby(group, sort=True, dropna=False):
         values = values if isinstance(values, tuple) else (values,)
