@@ -321,6 +321,7 @@ def validate(cfg: DictConfig) -> None:
     from framework.rules.gumbel import OWN_OUTPUTS
 
     for key, allowed in (("actor.behaviour", ACTOR_CHOICES), ("actor.next_actions", ACTOR_CHOICES),
+                         ("actor.label_others", ACTOR_CHOICES),
                          ("actor.own_next_value", OWN_NEXT_VALUES), ("actor.gumbel_own_output", OWN_OUTPUTS)):
         if get(cfg, key) not in allowed:
             raise ConfigError(f"{key} must be one of {', '.join(allowed)}, got {get(cfg, key)!r}")

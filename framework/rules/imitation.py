@@ -2,8 +2,10 @@
 
     a ~ pi(.|s);   label_i = argmax_b Qbar_i(s, a_{C_i})[b]   (Qbar the online ensemble mean)
     L_actor = mean_i CE(pi_i(.|s), label_i)
-With `actor.imitation_tau > 0` the labels are soft: softmax(Qbar_i / tau). The labels' bins (the
-argmax of soft labels) are left in `steered_bins` for the actor-critic agreement diagnostic.
+With `actor.imitation_tau > 0` the labels are soft: softmax(Qbar_i / tau). `actor.label_others=greedy`
+takes the others' actions from the actor's argmax instead of a sample (the labels are then best
+responses to the joint action the agent is evaluated with). The labels' bins (the argmax of soft
+labels) are left in `steered_bins` for the actor-critic agreement diagnostic.
 """
 from __future__ import annotations
 
@@ -19,13 +21,15 @@ class ImitationRule(ActorRule):
     def __init__(self, cfg, agent):
         super().__init__(cfg, agent)
         self.tau = float(cfg.actor.imitation_tau)
+        self.label_others = cfg.actor.label_others
 
     def labels(self, obs: torch.Tensor, logits: torch.Tensor) -> torch.Tensor:
         """[B, N] greedy bins (or [B, N, bins] soft labels) under the others' actions sampled from
-        the actor's `logits` at `obs`."""
+        the actor's `logits` at `obs` (or its argmax)."""
         with torch.no_grad():
-            sampled = self.agent.actor.sample_from_logits(logits.detach())
-            context = self.agent.action_values(sampled) if self.agent.critic.needs_actions else None
+            logits = logits.detach()
+            others = self.agent.actor.sample_from_logits(logits) if self.label_others == "sample" else logits.argmax(-1)
+            context = self.agent.action_values(others) if self.agent.critic.needs_actions else None
             q_mean = self.agent.critic(obs, context).mean(0)  # [B, N, bins]
             return q_mean.argmax(-1) if self.tau == 0 else (q_mean / self.tau).softmax(-1)
 

@@ -59,6 +59,23 @@ def test_imitation_labels_are_per_dimension_argmax_of_ensemble_mean_given_sample
     assert loss.item() == pytest.approx(expected.item(), rel=1e-5)
 
 
+@pytest.mark.parametrize("label_others", ["sample", "greedy"])
+def test_imitation_labels_best_respond_to_sampled_or_argmax_others(label_others):
+    agent = agent_for(f"actor.label_others={label_others}")
+    last = agent.actor.net[-1]
+    with torch.no_grad():  # dimension 1's argmax is +1, but a sample is often -1 or 0
+        last.weight.zero_()
+        last.bias.copy_(torch.tensor([0.0, 0.0, 0.0, 0.0, 0.0, 0.5]))
+    torch.manual_seed(0)
+    obs = torch.zeros(200, 1)
+    labels_0 = agent.rule.labels(obs, agent.actor(obs))[:, 0]
+    # dim 0's label is 1 where it sees a_1 = +1 (mean [0, 5, 1]), 0 otherwise (mean [9, 0, 0])
+    if label_others == "greedy":
+        assert (labels_0 == 1).all()
+    else:
+        assert 0.2 < (labels_0 == 0).float().mean() < 0.8
+
+
 def test_soft_imitation_labels():
     agent = agent_for("actor.imitation_tau=2.0")
     pin_actor(agent, [0, 2])
