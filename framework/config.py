@@ -311,6 +311,7 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"critic.backbone must be one of {', '.join(BACKBONES)}, got {cfg.critic.backbone!r}")
     _check_range(cfg, "actor.imitation_tau", 0.0, float("inf"), low_open=False)  # 0: hard labels
     _check_range(cfg, "actor.gumbel_temperature", 0.0, float("inf"))
+    _check_range(cfg, "actor.behaviour_temperature", 0.0, float("inf"))
     _check_range(cfg, "revalued.beta", 0.0, float("inf"), low_open=False)
     if (not OmegaConf.is_interpolation(cfg, "out_dir") and cfg.out_dir is not None  # Hydra's own dir is fine
             and (not isinstance(cfg.out_dir, str) or not cfg.out_dir)):

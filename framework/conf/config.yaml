@@ -64,6 +64,7 @@ actor:
                           # sample | sampled: only the output at the sampled bin, the one trained for that input
   best_response_rounds: 2  # none with a conditioning set: best-response passes to find the greedy joint action
   behaviour: sample    # actor rules: explore around a sample of the actor | its argmax (greedy); epsilon on top
+  behaviour_temperature: 1.0  # actor rules, behaviour=sample: sample from softmax(logits / T)
   next_actions: sample # actor rules: the others' next actions in the targets: a sample | the argmax (greedy)
   own_next_value: max  # actor rules, C_i holding i (full): bootstrap from max_b Qbar_i(s', a')[b] (Algorithm 1)
                        # | picked: Qbar_i(s', a')[a'_i], the only output trained for that input (MADDPG)

@@ -1,7 +1,8 @@
 """What the actor-based rules share: acting through the factorised actor.
 
 Choices the paper leaves open are keys: `actor.behaviour` (the action the agent explores
-around: a sample of the actor, or its argmax; epsilon-greedy noise goes on top of either),
+around: a sample of the actor, or its argmax; epsilon-greedy noise goes on top of either;
+`actor.behaviour_temperature` T samples from softmax(logits / T)),
 `actor.next_actions` (the others' next actions a' in the targets: a sample or the argmax) and
 `actor.own_next_value` for a dimension whose C_i holds i itself (DAC-DDPG's `full`): its critic
 sees a'_i among its inputs, so only the output at a'_i is ever trained for that input; `max`
@@ -26,6 +27,7 @@ class ActorRule(Rule):
         self.behaviour = cfg.actor.behaviour
         self.next_actions = cfg.actor.next_actions
         self.own_next_value = cfg.actor.own_next_value
+        self.behaviour_temperature = float(cfg.actor.behaviour_temperature)
 
     def _pick(self, obs: torch.Tensor, how: str) -> torch.Tensor:
         return self.agent.actor.sample(obs) if how == "sample" else self.agent.actor.greedy(obs)
@@ -37,6 +39,8 @@ class ActorRule(Rule):
     @torch.no_grad()
     def behaviour_actions(self, obs: torch.Tensor) -> torch.Tensor:
         """What the agent explores around (epsilon-greedy noise is added on top)."""
+        if self.behaviour == "sample" and self.behaviour_temperature != 1.0:
+            return self.agent.actor.sample_from_logits(self.agent.actor(obs) / self.behaviour_temperature)
         return self._pick(obs, self.behaviour)
 
     def next_values(self, next_obs: torch.Tensor) -> torch.Tensor:

@@ -82,6 +82,19 @@ def test_behaviour_explores_around_a_sample_or_the_argmax(behaviour):
     assert argmax_only == (behaviour == "greedy")  # 16 samples all at the argmax: p = 0.6^16 < 3e-4
 
 
+@pytest.mark.parametrize("temperature, argmax_share", [(1.0, 0.6), (0.25, 0.6 ** 4 / (2 * 0.2 ** 4 + 0.6 ** 4)),
+                                                       (100.0, 0.6 ** 0.01 / (2 * 0.2 ** 0.01 + 0.6 ** 0.01))])
+def test_behaviour_temperature_samples_from_the_tempered_actor(temperature, argmax_share):
+    agent = agent_for(f"actor.behaviour_temperature={temperature}")
+    last = agent.actor.net[-1]
+    with torch.no_grad():  # probabilities (0.2, 0.6, 0.2): tempered, p_b ~ p_b^(1/T)
+        last.weight.zero_()
+        last.bias.copy_(torch.log(torch.tensor([0.2, 0.6, 0.2])).repeat(2))
+    torch.manual_seed(0)
+    picks = agent.rule.behaviour_actions(torch.zeros(20000, 1))
+    assert (picks == 1).float().mean().item() == pytest.approx(argmax_share, abs=0.01)
+
+
 def test_next_actions_for_the_targets_are_a_sample_or_the_argmax():
     agent = agent_for("actor.next_actions=greedy")
     pin_actor(agent, [0, 2])
