@@ -101,12 +101,7 @@ def resume_config(run_dir: str | Path, overrides: Sequence[str] = ()) -> DictCon
         raise ConfigError(f"resume: {path} is not a run config")
     if not all(key in saved for key in ("algo", "agent", "env", "strategy")):
         raise ConfigError(f"resume: {path} is not a run config (it has no algo, agent, env or strategy)")
-    # A key added to the framework after the run was made takes its default, which by the project's
-    # rule keeps the earlier arithmetic; a piece's own keys (env.*, strategy.*) come with the piece.
-    defaults = _config.compose([])
-    for key in sorted(set(_config.leaf_keys(defaults)) - set(_config.leaf_keys(saved))):
-        if key.split(".")[0] not in ("env", "strategy", "resume", "out_dir"):
-            OmegaConf.update(saved, key, OmegaConf.select(defaults, key), force_add=True)
+    _config.with_added_defaults(saved)  # keys added to the framework since the run take their defaults
     saved_keys = set(_config.leaf_keys(saved))
     for o in _config.parse_overrides(overrides):
         key, value = o.key_or_group, o.value()

@@ -115,6 +115,22 @@ def dataset_env_overrides(parsed) -> list[str]:
     return env_overrides(str(keys["dataset"].value()), data_path)
 
 
+_default_config: DictConfig | None = None
+
+
+def with_added_defaults(saved: DictConfig) -> DictConfig:
+    """A run's saved config, in place, with every key added to the framework since the run was made
+    set to its default, which by the project's rule keeps the earlier arithmetic. A piece's own keys
+    (env.*, strategy.*) come with the piece, so they are left as saved."""
+    global _default_config
+    if _default_config is None:
+        _default_config = compose([])
+    for key in sorted(set(leaf_keys(_default_config)) - set(leaf_keys(saved))):
+        if key.split(".")[0] not in ("env", "strategy", "resume", "out_dir"):
+            OmegaConf.update(saved, key, OmegaConf.select(_default_config, key), force_add=True)
+    return saved
+
+
 def compose(overrides: Sequence[str]) -> DictConfig:
     """The config `python -m framework <overrides>` would run (one job, no sweeps), its keys checked.
 

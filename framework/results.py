@@ -255,13 +255,16 @@ def load_runs(paths: Iterable[str | os.PathLike]):
     """
     import pandas as pd
 
+    from framework.config import with_added_defaults
+
     frames = []
     for root in paths:
         root = Path(root)
         for metrics in sorted([root / "metrics.csv"] if (root / "metrics.csv").exists() else root.rglob("metrics.csv")):
             run = RunDir(metrics.parent)
             frame = pd.read_csv(metrics)
-            config = _flatten(OmegaConf.to_container(OmegaConf.load(run.config)))
+            # A key the run predates reads as its default, the value the run had in effect.
+            config = _flatten(OmegaConf.to_container(with_added_defaults(OmegaConf.load(run.config))))
             for key, value in config.items():
                 if key not in frame.columns:
                     frame[key] = value

@@ -52,13 +52,13 @@ def test_no_runs_is_one_line_and_exit_2(tmp_path, capsys):
     assert info.value.code == 2 and "no metrics.csv" in capsys.readouterr().err
 
 
-def test_a_run_that_predates_a_key_is_its_own_row_shown_as_a_dash(tmp_path, capsys):
+def test_a_run_that_predates_a_key_reads_as_its_default(tmp_path, capsys):
     fake_run(tmp_path / "old", "dac_ac", 0, [1, 1, 1, 1])
     fake_run(tmp_path / "new", "dac_ac", 0, [3, 3, 3, 3], **{"actor.behaviour": "greedy"})
     config = OmegaConf.load(tmp_path / "old" / "config.yaml")
-    del config.actor["behaviour"]  # written before the key existed
+    del config.actor["behaviour"]  # written before the key existed: it ran with the default, sample
     (tmp_path / "old" / "config.yaml").write_text(OmegaConf.to_yaml(config))
     learning.main([str(tmp_path)])
-    rows = [line for line in capsys.readouterr().out.splitlines()[2:]]
-    assert len(rows) == 2 and any("| - |" in r and "1.0 +- 0.0" in r for r in rows)
+    rows = capsys.readouterr().out.splitlines()[2:]
+    assert len(rows) == 2 and any("| sample |" in r and "1.0 +- 0.0" in r for r in rows)
     assert any("| greedy |" in r and "3.0 +- 0.0" in r for r in rows)
