@@ -217,8 +217,9 @@ class BaselineAgent:
         if self.actor is not None and self.updates % self.cfg.actor_freq == 0:
             if self.rule == "imitation":
                 with torch.no_grad():
-                    sampled = self.actor.sample(obs)
-                    q_mean = critic(obs, self.values_of(sampled) if critic.needs_actions else None).mean(0)
+                    greedy = self.cfg.actor.get("label_others", "sample") == "greedy"
+                    others = self.actor(obs).argmax(-1) if greedy else self.actor.sample(obs)
+                    q_mean = critic(obs, self.values_of(others) if critic.needs_actions else None).mean(0)
                     tau = float(self.cfg.actor.imitation_tau)
                     labels = q_mean.argmax(-1) if tau == 0 else (q_mean / tau).softmax(-1)
                 logits = self.actor(obs)
