@@ -71,9 +71,7 @@ def test_config_differences_know_what_a_run_that_predates_a_changed_default_ran_
     from framework.results import config_differences
     from tests.conftest import make_cfg
 
-    from omegaconf import OmegaConf
-
-    saved = OmegaConf.create(OmegaConf.to_container(make_cfg("algo=dac_ac")))
+    saved = make_cfg("algo=dac_ac")
     del saved.actor["label_others"]  # made before the key existed: it ran with `sample`
     assert config_differences(saved, make_cfg("algo=dac_ac")) == {"actor.label_others": ("sample", "greedy")}
     assert config_differences(saved, make_cfg("algo=dac_ac", "actor.label_others=sample")) == {}
