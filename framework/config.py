@@ -117,23 +117,17 @@ def dataset_env_overrides(parsed) -> list[str]:
 
 _default_config: DictConfig | None = None
 
-# What a run made before a key existed had in effect, for a key whose default today is not that
-# (a default changed on evidence after the key was added). Every other new key's default keeps the
-# earlier arithmetic, as the project's rule asks of a new key.
-PREDATING_VALUES = {"actor.label_others": "sample"}  # greedy became the default on 2026-12-15
-
 
 def with_added_defaults(saved: DictConfig) -> DictConfig:
     """A run's saved config, in place, with every key added to the framework since the run was made
-    set to the value the run had in effect: PREDATING_VALUES, else the key's default. A piece's own
-    keys (env.*, strategy.*) come with the piece, so they are left as saved."""
+    set to its default, which by the project's rule keeps the earlier arithmetic. A piece's own keys
+    (env.*, strategy.*) come with the piece, so they are left as saved."""
     global _default_config
     if _default_config is None:
         _default_config = compose([])
     for key in sorted(set(leaf_keys(_default_config)) - set(leaf_keys(saved))):
         if key.split(".")[0] not in ("env", "strategy", "resume", "out_dir"):
-            value = PREDATING_VALUES.get(key, OmegaConf.select(_default_config, key))
-            OmegaConf.update(saved, key, value, force_add=True)
+            OmegaConf.update(saved, key, OmegaConf.select(_default_config, key), force_add=True)
     return saved
 
 

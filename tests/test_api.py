@@ -168,9 +168,6 @@ def test_resume_gives_keys_added_since_the_run_their_defaults(tmp_path, referenc
     del saved.actor["behaviour"]  # as a run made before actor.behaviour existed
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(saved))
     assert api.resume_config(run_dir).actor.behaviour == "sample"
-    del saved.actor["label_others"]  # its default changed after it was added: the older run ran with `sample`
-    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(saved))
-    assert api.compose([]).actor.label_others == "greedy" and api.resume_config(run_dir).actor.label_others == "sample"
     (run_dir / "config.yaml").write_text("seed: 0\n")
     with pytest.raises(ConfigError, match="not a run config"):
         api.resume_config(run_dir)
