@@ -242,12 +242,8 @@ def flat_config(cfg) -> dict:
 
 def config_differences(saved, wanted, may_differ: Iterable[str] = ()) -> dict[str, tuple]:
     """{key: (saved value, wanted value)} for the keys both configs have whose values differ, except
-    `may_differ` (keys only one side has, e.g. added to the framework since, are not compared, save
-    those whose earlier value is known: config.PREDATING_VALUES)."""
-    from framework.config import PREDATING_VALUES
-
+    `may_differ` (keys only one side has, e.g. added to the framework since, are not compared)."""
     a, b = flat_config(saved), flat_config(wanted)
-    a |= {k: v for k, v in PREDATING_VALUES.items() if k not in a}
     skip = set(may_differ)
     return {k: (a[k], b[k]) for k in sorted(set(a) & set(b)) if k not in skip and a[k] != b[k]}
 

@@ -65,13 +65,3 @@ def test_config_differences_name_changed_keys_except_those_that_may_differ():
     wanted = make_cfg("algo=decqn", "seed=2", "threads=2", "out_dir=/b")
     assert config_differences(saved, wanted, may_differ=["threads"]) == {"seed": (1, 2)}  # out_dir never compared
     assert config_differences(saved, saved) == {}
-
-
-def test_config_differences_know_what_a_run_that_predates_a_changed_default_ran_with():
-    from framework.results import config_differences
-    from tests.conftest import make_cfg
-
-    saved = make_cfg("algo=dac_ac")
-    del saved.actor["label_others"]  # made before the key existed: it ran with `sample`
-    assert config_differences(saved, make_cfg("algo=dac_ac")) == {"actor.label_others": ("sample", "greedy")}
-    assert config_differences(saved, make_cfg("algo=dac_ac", "actor.label_others=sample")) == {}
