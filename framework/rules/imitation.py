@@ -1,11 +1,11 @@
 """`imitation` (DAC-AC): the actor imitates each dimension's best response to the others' actions.
 
-    a = argmax pi(.|s) (or a ~ pi(.|s));   label_i = argmax_b Qbar_i(s, a_{C_i})[b]   (Qbar the online ensemble mean)
+    a ~ pi(.|s) (or a = argmax pi(.|s));   label_i = argmax_b Qbar_i(s, a_{C_i})[b]   (Qbar the online ensemble mean)
     L_actor = mean_i CE(pi_i(.|s), label_i)
-`actor.label_others`: the others' actions from the actor's argmax (`greedy`, default: the labels
-are best responses to the joint action the agent is evaluated with) or a sample (`sample`: best
-responses to teammates as random as the actor; on walker its actor lagged its critic by 14 points,
-framework/bench/README.md). With `actor.imitation_tau > 0` the labels are soft: softmax(Qbar_i / tau).
+`actor.label_others`: the others' actions sampled from the actor (`sample`, default: best responses
+to teammates as random as the actor) or its argmax (`greedy`: best responses to the joint action the
+agent is evaluated with; measured in framework/bench/README.md). With `actor.imitation_tau > 0` the
+labels are soft: softmax(Qbar_i / tau).
 The labels' bins (the argmax of soft labels) are left in `steered_bins` for the agreement diagnostic.
 """
 from __future__ import annotations
