@@ -58,7 +58,7 @@ actor:
   lr: 1.0e-4
   imitation_tau: 0.0   # imitation: 0 = hard argmax labels; > 0 = soft labels softmax(Q / tau)
   label_others: sample # imitation: the others' actions the labels best-respond to: a sample | the actor's argmax
-                       # (greedy: walker better on 3 seeds, finger-spin worse on 2; framework/bench/README.md)
+                       # (greedy: walker better on 3 seeds, finger-spin and cheetah-run worse on 2; framework/bench/README.md)
   gumbel_temperature: 1.0  # gumbel: Gumbel-softmax temperature (not given by the paper; MADDPG's code uses 1)
   gumbel_hard: false   # gumbel: one-hot sample forward, soft gradient (straight-through); false: soft (MADDPG's code)
   gumbel_own_output: all  # gumbel, C_i holding i (full): the loss reads all of Q_i's outputs weighted by the
