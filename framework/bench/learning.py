@@ -54,7 +54,7 @@ def last_diagnostics(train_log: Path) -> dict[str, float]:
 def varying_keys(runs: pd.DataFrame) -> list[str]:
     config = [c for c in runs.columns if "." in c or c in ("algo", "k", "actor_freq", "updates_per_step",
                                                              "total_steps", "n_step", "batch_size")]
-    # A key missing from a run's config (the run predates it; it ran with the key's default) counts as a value.
+    # A key some runs lack (load_runs fills only framework keys added since; a piece's own keys differ) is a value.
     return sorted(c for c in config if c not in IGNORED and runs[c].map(str).nunique(dropna=False) > 1)
 
 
