@@ -28,8 +28,8 @@ class DatasetSource:
         self.dataset = load(cfg.dataset, env, cfg.offline.data_path, cfg.env)
         self.obs_mean = self.obs_std = None
         if cfg.offline.normalise_states:
-            self.obs_mean, self.obs_std = self.dataset.state_statistics()
-            self.obs_mean32, self.obs_std32 = self.obs_mean.astype(np.float32), self.obs_std.astype(np.float32)
+            # float32, as the replay's states are normalised (and so the evaluation's match them)
+            self.obs_mean, self.obs_std = (s.astype(np.float32) for s in self.dataset.state_statistics())
         self.buffer = fill_replay(self.dataset.episodes, cfg.n_step, cfg.gamma, self.obs_mean, self.obs_std)
         self.replay_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 3]))
 
@@ -46,7 +46,7 @@ class DatasetSource:
         """An evaluation observation as the agent learnt them (normalised like the dataset's states)."""
         if self.obs_mean is None:
             return obs
-        return (np.asarray(obs, np.float32) - self.obs_mean32) / self.obs_std32  # as the replay's, in float32
+        return (np.asarray(obs, np.float32) - self.obs_mean) / self.obs_std
 
     def eval_columns(self, returns: np.ndarray) -> dict:
         """`normalised_score` of the evaluation's mean return, with the dataset's reference returns."""
