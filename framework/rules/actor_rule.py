@@ -39,7 +39,7 @@ class ActorRule(Rule):
     @torch.no_grad()
     def behaviour_actions(self, obs: torch.Tensor) -> torch.Tensor:
         """What the agent explores around (epsilon-greedy noise is added on top)."""
-        if self.behaviour == "sample":  # at T = 1 the same numbers and draws as actor.sample
+        if self.behaviour == "sample" and self.behaviour_temperature != 1.0:
             return self.agent.actor.sample_from_logits(self.agent.actor(obs) / self.behaviour_temperature)
         return self._pick(obs, self.behaviour)
 
