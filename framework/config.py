@@ -335,11 +335,12 @@ def validate(cfg: DictConfig) -> None:
     STRATEGIES.get(cfg.strategy.name)
     ACTOR_RULES.get(cfg.actor.rule)
     from framework.rules.actor_rule import ACTOR_CHOICES, OWN_NEXT_VALUES
-    from framework.rules.gumbel import OWN_OUTPUTS
+    from framework.rules.gumbel import OWN_OUTPUTS, Q_SCALES
 
     for key, allowed in (("actor.behaviour", ACTOR_CHOICES), ("actor.next_actions", ACTOR_CHOICES),
                          ("actor.label_others", ACTOR_CHOICES),
-                         ("actor.own_next_value", OWN_NEXT_VALUES), ("actor.gumbel_own_output", OWN_OUTPUTS)):
+                         ("actor.own_next_value", OWN_NEXT_VALUES), ("actor.gumbel_own_output", OWN_OUTPUTS),
+                         ("actor.gumbel_q_scale", Q_SCALES)):
         if get(cfg, key) not in allowed:
             raise ConfigError(f"{key} must be one of {', '.join(allowed)}, got {get(cfg, key)!r}")
     for name in cfg.extra_losses:

@@ -39,6 +39,7 @@ def run_cli(*args, cwd=None, timeout=300):
     (["critic.backbone=nope"], "critic.backbone must be one of auto"),  # was found only when the agent was built
     (["actor.gumbel_temperature=0"], "actor.gumbel_temperature"),
     (["actor.imitation_tau=-1"], "actor.imitation_tau"),
+    (["actor.gumbel_q_scale=max"], "actor.gumbel_q_scale must be one of raw, mean_abs"),
     (["actor.best_response_rounds=-1"], "actor.best_response_rounds"),
     (["revalued.beta=-1"], "revalued.beta"),
     (["out_dir="], "out_dir must be a directory path or null"),

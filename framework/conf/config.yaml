@@ -63,6 +63,8 @@ actor:
   gumbel_hard: false   # gumbel: one-hot sample forward, soft gradient (straight-through); false: soft (MADDPG's code)
   gumbel_own_output: all  # gumbel, C_i holding i (full): the loss reads all of Q_i's outputs weighted by the
                           # sample | sampled: only the output at the sampled bin, the one trained for that input
+  gumbel_q_scale: raw  # gumbel: the critics' term as it is | mean_abs: over its detached batch mean |value|
+                       # (TD3+BC's normalisation: a BC term's lambda then means the same on every task)
   best_response_rounds: 2  # none with a conditioning set: best-response passes to find the greedy joint action
   behaviour: sample    # actor rules: explore around a sample of the actor | its argmax (greedy); epsilon on top
   behaviour_temperature: 1.0  # actor rules, behaviour=sample: sample from softmax(logits / T)

@@ -9,6 +9,9 @@ Where C_i holds i (DAC-DDPG's `full`), dimension i's critic sees v_i among its i
 the input bin_value(a_i) only its output at a_i is ever trained. `actor.gumbel_own_output=sampled`
 then reads only that output, w_i = one_hot(argmax_b y_ib) (no gradient through w_i: the actor
 learns through the critic's input v_i, as DDPG's dQ/da), instead of every output (`all`).
+`actor.gumbel_q_scale=mean_abs` divides L_actor by its batch mean magnitude, detached (TD3+BC's
+normalisation, Fujimoto & Gu 2021): the critics' term is then about 1 in size whatever the
+returns' scale, so a BC term's lambda weighs the same against it early and late, on every task.
 The critics' best response to the sample, argmax_b mean_k Q_{k,i}(s, v)[b], is left in
 `steered_bins` for the actor-critic agreement diagnostic.
 """
@@ -22,6 +25,7 @@ from framework.registry import ACTOR_RULES
 from framework.rules.actor_rule import ActorRule
 
 OWN_OUTPUTS = ("all", "sampled")
+Q_SCALES = ("raw", "mean_abs")
 
 
 @ACTOR_RULES.register("gumbel")
@@ -31,6 +35,7 @@ class GumbelRule(ActorRule):
         self.temperature = float(cfg.actor.gumbel_temperature)
         self.hard = bool(cfg.actor.gumbel_hard)
         own = agent.critic.mask.diagonal()  # [N]: C_i holds i
+        self.normalise = cfg.actor.gumbel_q_scale == "mean_abs"
         self.read_sampled = own.unsqueeze(-1) if cfg.actor.gumbel_own_output == "sampled" and own.any() else None
 
     def loss_from_sample(self, obs: torch.Tensor, soft_sample: torch.Tensor) -> torch.Tensor:
@@ -41,7 +46,10 @@ class GumbelRule(ActorRule):
         if self.read_sampled is not None:  # [N, 1] against [B, N, bins]
             sampled = F.one_hot(soft_sample.argmax(-1), self.agent.bins).to(soft_sample.dtype)
             weights = torch.where(self.read_sampled, sampled, soft_sample)
-        return -(weights * q).sum((-1, -2)).mean()
+        value = (weights * q).sum((-1, -2))  # [K, B]: sum_i sum_b w_ib Q_{k,i}(s, v)[b]
+        if self.normalise:
+            return -value.mean() / value.detach().abs().mean().clamp_min(1e-6)
+        return -value.mean()
 
     def actor_loss(self, obs: torch.Tensor, logits: torch.Tensor | None = None) -> torch.Tensor:
         logits = self.agent.actor(obs) if logits is None else logits

@@ -203,3 +203,21 @@ def test_gumbel_hard_feeds_the_critic_bin_values_and_still_trains_the_actor(hard
     on_grid = torch.isin(agent.critic.seen[-1], torch.tensor([-1.0, 0.0, 1.0])).all().item()
     assert on_grid == hard
     assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in agent.actor.parameters())
+
+
+def test_gumbel_q_scale_mean_abs_divides_the_critics_term_by_its_detached_magnitude():
+    """Two samples with values V_b = sum_i sum_b y Q: raw -mean(V); mean_abs -mean(V) / mean|V|, whose
+    gradient is the raw one over mean|V| (the divisor carries none)."""
+    y = torch.tensor([[[0.2, 0.3, 0.5], [0.6, 0.4, 0.0]], [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]])
+    v = (y * torch.tensor([-1.0, 0.0, 1.0])).sum(-1)  # [B, N]
+    A, S = OwnValueCritic().A.detach(), OwnValueCritic().S.detach()
+    values = (y * (A + S * v.unsqueeze(-1))).sum((-1, -2))  # [B]
+    losses, grads = {}, {}
+    for scale in ("raw", "mean_abs"):
+        sample = y.clone().requires_grad_(True)
+        loss = full_agent(f"actor.gumbel_q_scale={scale}").rule.loss_from_sample(torch.zeros(2, 1), sample)
+        loss.backward()
+        losses[scale], grads[scale] = loss.item(), sample.grad
+    assert losses["raw"] == pytest.approx(-values.mean().item())
+    assert losses["mean_abs"] == pytest.approx(-values.mean().item() / values.abs().mean().item())
+    assert torch.allclose(grads["mean_abs"], grads["raw"] / values.abs().mean())
