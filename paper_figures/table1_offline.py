@@ -17,10 +17,10 @@ their experts are what a short run reaches), `--reference published` Beeson et a
 task (the paper default, the pair the paper's numbers use). The table says which.
 
 Scales:
-    smoke  walker_walk and cheetah_run (N=6 each) at action repeat 4; a 10k-step DecQN_N behaviour
+    smoke  finger_spin (N=2) and cheetah_run (N=6) at action repeat 4; a 10k-step DecQN_N behaviour
            run per task (2 critics of 128 units); 20k-transition datasets at the four levels; every
-           algorithm for 2000 gradient steps with 2 critics and 64-unit networks, batch 128, the
-           final evaluation over 5 episodes; 3 seeds.
+           algorithm for 5000 gradient steps with 2 critics and 64-unit networks, batch 128, the
+           final evaluation over 10 episodes; 3 seeds.
     paper  cheetah_run, quadruped_walk, humanoid_stand, dog_trot; `make`'s defaults (1M-step
            behaviour runs, 1M transitions, 200k for random-medium-expert); the presets' own settings
            for 1M gradient steps, evaluation every 10k steps over 10 episodes; 5 seeds. The runs go
@@ -45,7 +45,7 @@ NAME = "table1_offline"
 ALGORITHMS = {"bc": "BC", "decqn_cql": "DecQN-CQL", "decqn_iql": "DecQN-IQL", "dac_ddpg_bc": "DAC-DDPG-BC",
               "dac_ac_bc": "DAC-AC-BC"}
 LEVELS = ("random-medium-expert", "medium", "medium-expert", "expert")
-TASKS = {"smoke": ("walker_walk", "cheetah_run"),
+TASKS = {"smoke": ("finger_spin", "cheetah_run"),
          "paper": ("cheetah_run", "quadruped_walk", "humanoid_stand", "dog_trot")}
 SEEDS = {"smoke": 3, "paper": 5}
 REFERENCE_DEFAULT = {"smoke": "dataset", "paper": "published"}
@@ -60,7 +60,7 @@ MAKE = {
     "paper": [],
 }
 BUDGETS = {
-    "smoke": [*SMOKE_ENV, "total_steps=2000", "eval_every=1000", "eval_episodes=5", "checkpoint_every=1000",
+    "smoke": [*SMOKE_ENV, "total_steps=5000", "eval_every=2500", "eval_episodes=10", "checkpoint_every=2500",
               "log_every=500", "critic.ensemble=2", "critic.hidden=64", "actor.hidden=64", "iql.hidden=64",
               "batch_size=128", "threads=1", "progress=false"],
     "paper": ["total_steps=1000000", "eval_every=10000", "eval_episodes=10", "progress=false"],

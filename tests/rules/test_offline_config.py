@@ -33,3 +33,9 @@ def test_bad_offline_configs_are_refused_in_one_line(overrides, message):
     with pytest.raises(ConfigError, match=message) as e:
         validate(make_cfg(*overrides))
     assert "\n" not in str(e.value)
+
+
+def test_dac_ddpg_bc_normalises_the_critics_term_and_online_dac_ddpg_keeps_it_raw():
+    """Offline, lambda meets the critics' term at a scale-free size; online DAC-DDPG's arithmetic is kept."""
+    assert make_cfg("algo=dac_ddpg_bc", "dataset=d").actor.gumbel_q_scale == "mean_abs"
+    assert make_cfg("algo=dac_ddpg").actor.gumbel_q_scale == "raw"
