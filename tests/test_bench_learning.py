@@ -62,3 +62,16 @@ def test_a_run_that_predates_a_key_reads_as_its_default(tmp_path, capsys):
     rows = capsys.readouterr().out.splitlines()[2:]
     assert len(rows) == 2 and any("| sample |" in r and "1.0 +- 0.0" in r for r in rows)
     assert any("| greedy |" in r and "3.0 +- 0.0" in r for r in rows)
+
+
+def test_grid_puts_envs_in_rows_and_a_keys_values_in_columns(tmp_path, capsys):
+    fake_run(tmp_path / "a0", "decqn", 0, [10, 10, 10, 10])
+    fake_run(tmp_path / "a1", "decqn", 1, [20, 20, 20, 20])
+    fake_run(tmp_path / "b0", "dac_ac", 0, [4, 4, 4, 4])
+    learning.main([str(tmp_path), "--grid", "algo"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "| env | dac_ac | decqn |"
+    assert lines[2] == "| cartpole_swingup | 4.0 +- 0.0 (1) | 15.0 +- 5.0 (2) |"
+    with pytest.raises(SystemExit) as info:
+        learning.main([str(tmp_path), "--grid", "nope"])
+    assert info.value.code == 2 and "--grid nope" in capsys.readouterr().err

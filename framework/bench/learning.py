@@ -6,7 +6,8 @@ last `--last` evaluations (default 4) of the actor's greedy return and, where re
 return greedy on the critic alone (`eval_return_critic_greedy`; the gap is the actor's lag), and
 the actor's diagnostics at the end of the run (`actor_entropy`, nats per dimension, and
 `actor_agreement`, from the last row of its train.jsonl; see the README's "A run's outputs").
-Also the wall time per run. Prints a Markdown table; `--csv PATH` writes the numbers.
+Also the wall time per run. Prints a Markdown table; `--csv PATH` writes the numbers; `--grid algo`
+prints the scores as a grid instead, a row per env and a column per value of the key.
 """
 from __future__ import annotations
 
@@ -65,10 +66,14 @@ def mean_std(values: pd.Series, digits: int = 1) -> str:
     return f"{values.mean():.{digits}f} +- {values.std(ddof=0):.{digits}f}"
 
 
-def table(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+def with_env(runs: pd.DataFrame) -> pd.DataFrame:
     env = runs["env.domain"].astype(str) + "_" + runs["env.task"].astype(str) if "env.domain" in runs \
         else runs.get("env.id", pd.Series(["env"] * len(runs)))
-    runs = runs.assign(env=env)
+    return runs.assign(env=env)
+
+
+def table(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+    runs = with_env(runs)
     group = ["env", *[k for k in keys if not k.startswith("env.")]]
     runs = runs.assign(**{k: runs[k].map(lambda v: "-" if pd.isna(v) else str(v)) for k in group[1:]})
     out = []
@@ -83,11 +88,20 @@ def table(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
+def grid(runs: pd.DataFrame, key: str) -> pd.DataFrame:
+    """Scores as a grid: a row per env, a column per value of `key`, cells `mean +- std (seeds)`."""
+    runs = with_env(runs).assign(**{key: runs[key].map(str)})
+    cells = runs.groupby(["env", key], sort=True)["score"].agg(lambda g: f"{mean_std(g)} ({g.count()})")
+    return cells.unstack(key).fillna("-").reset_index().rename_axis(columns=None)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dirs", nargs="+", help="run directories, or directories above them")
     parser.add_argument("--last", type=int, default=4, help="evaluations averaged per run (default 4)")
     parser.add_argument("--csv", help="also write the table as CSV here")
+    parser.add_argument("--grid", metavar="KEY", help="print the scores as a grid instead: a row per env, a "
+                                                     "column per value of KEY (e.g. algo), cells mean +- std (seeds)")
     args = parser.parse_args(argv)
     if args.last < 1:
         parser.error("--last must be a positive integer")
@@ -97,7 +111,11 @@ def main(argv: list[str] | None = None) -> None:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
     runs = run_scores(frame, args.last)
-    result = table(runs, varying_keys(runs))
+    if args.grid and args.grid not in runs:
+        print(f"error: --grid {args.grid}: no such key in the runs' configs (e.g. algo, critic.backbone)",
+              file=sys.stderr)
+        sys.exit(2)
+    result = grid(runs, args.grid) if args.grid else table(runs, varying_keys(runs))
     print(markdown(result))
     if args.csv:
         result.to_csv(args.csv, index=False)
