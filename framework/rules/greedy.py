@@ -3,7 +3,10 @@
 With a conditioning set the utilities of dimension i depend on the others' actions, so the
 greedy joint action is found by best responses: start from every dimension's argmax with the
 others' actions at zero, then let each dimension re-pick its argmax given the others' current
-choices, `actor.best_response_rounds` times. With C_i empty one pass is exact.
+choices, `actor.best_response_rounds` times. With C_i empty one pass is exact. Where C_i holds
+i itself (`full`), dimension i's output b is trained only for the input a_i = b, so a round scores
+bin b of dimension i with a_i set to b (the others' actions as they are), not the outputs of an
+input that names another bin.
 """
 from __future__ import annotations
 
@@ -20,9 +23,26 @@ def best_responses(agent, critic, obs: torch.Tensor, rounds: int) -> torch.Tenso
         return critic(obs).mean(0).argmax(-1)
     zeros = torch.zeros(obs.shape[0], agent.n_dims, device=obs.device)
     action = critic(obs, zeros).mean(0).argmax(-1)
+    own = critic.mask.diagonal()  # [N]: C_i holds i
     for _ in range(rounds):
-        action = critic(obs, agent.action_values(action)).mean(0).argmax(-1)
+        utilities = critic(obs, agent.action_values(action)).mean(0)  # [B, N, bins]
+        if own.any():
+            utilities = torch.where(own.unsqueeze(-1), own_consistent_utilities(agent, critic, obs, action),
+                                    utilities)
+        action = utilities.argmax(-1)
     return action
+
+
+def own_consistent_utilities(agent, critic, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """[B, N, bins]: entry (i, b) = mean_k Q_{k,i}(s, a with a_i = b)[b], every (i, b) in one batch."""
+    B, N, bins = action.shape[0], agent.n_dims, agent.bins
+    candidates = action[:, None, None, :].repeat(1, N, bins, 1)  # [B, i, b, N]: a, then a_i = b
+    dims = torch.arange(N, device=action.device)
+    candidates[:, dims, :, dims] = torch.arange(bins, device=action.device).expand(N, B, bins)
+    flat = candidates.reshape(B * N * bins, N)
+    q = critic(obs.repeat_interleave(N * bins, 0), agent.action_values(flat)).mean(0)  # [B*N*bins, N, bins]
+    q = q.view(B, N, bins, N, bins)[:, dims, :, dims, :]  # [N, B, b, c]: dimension i's outputs, a_i = b
+    return q.diagonal(dim1=-2, dim2=-1).transpose(0, 1)  # c = b
 
 
 @ACTOR_RULES.register("none")

@@ -131,6 +131,7 @@ class CoordinationCritic(nn.Module):
     def __init__(self):
         super().__init__()
         self.ensemble, self.needs_actions = 1, True
+        self.register_buffer("mask", torch.tensor([[False, True], [False, False]]))  # C_0 = {1}, C_1 = {}
 
     def forward(self, obs, action_values):
         B = obs.shape[0]
@@ -221,3 +222,29 @@ def test_gumbel_q_scale_mean_abs_divides_the_critics_term_by_its_detached_magnit
     assert losses["raw"] == pytest.approx(-values.mean().item())
     assert losses["mean_abs"] == pytest.approx(-values.mean().item() / values.abs().mean().item())
     assert torch.allclose(grads["mean_abs"], grads["raw"] / values.abs().mean())
+
+
+def test_critic_greedy_with_the_own_action_in_c_i_scores_each_bin_with_itself_as_input():
+    """Q_i(s, v)[b] = A[i, b] + S[i, b] v_i. Consistent: dimension 0 scores 1 - 0.5, 2, 3 + 2 -> bin 2;
+    dimension 1 scores 4 + 3, 5, 6 + 0.25 -> bin 0. Reading the outputs of the current input instead
+    (the plain best response) gives (2, 2) from the start (2, 2) and keeps it."""
+    agent = full_agent("actor.best_response_rounds=1")
+    assert agent.act_critic_greedy(np.zeros(1, np.float32)).tolist() == [2, 0]
+
+
+def test_own_consistent_utilities_equal_one_forward_pass_per_dimension_and_bin():
+    from framework.rules.greedy import own_consistent_utilities
+
+    torch.manual_seed(0)
+    agent = Agent(make_cfg("algo=dac_ddpg", "critic.ensemble=2", "critic.hidden=8", "actor.hidden=8"), obs_dim=3,
+                  bin_values=np.tile(np.array([-1.0, 0.0, 1.0], np.float32), (4, 1)),
+                  conditioning=torch.ones(4, 4, dtype=torch.bool), device=torch.device("cpu"))
+    obs, action = torch.randn(5, 3), torch.randint(0, 3, (5, 4))
+    with torch.no_grad():
+        got = own_consistent_utilities(agent, agent.critic, obs, action)
+        for i in range(4):
+            for b in range(3):
+                a = action.clone()
+                a[:, i] = b
+                expected = agent.critic(obs, agent.action_values(a)).mean(0)[:, i, b]
+                assert torch.allclose(got[:, i, b], expected, atol=1e-6)
