@@ -23,14 +23,21 @@ def best_responses(agent, critic, obs: torch.Tensor, rounds: int) -> torch.Tenso
         return critic(obs).mean(0).argmax(-1)
     zeros = torch.zeros(obs.shape[0], agent.n_dims, device=obs.device)
     action = critic(obs, zeros).mean(0).argmax(-1)
-    own = critic.mask.diagonal()  # [N]: C_i holds i
     for _ in range(rounds):
-        utilities = critic(obs, agent.action_values(action)).mean(0)  # [B, N, bins]
-        if own.any():
-            utilities = torch.where(own.unsqueeze(-1), own_consistent_utilities(agent, critic, obs, action),
-                                    utilities)
-        action = utilities.argmax(-1)
+        action = utilities_given(agent, critic, obs, action).argmax(-1)
     return action
+
+
+def utilities_given(agent, critic, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """[B, N, bins]: dimension i's ensemble-mean utilities given the others' actions `action`; for a
+    dimension whose C_i holds i, bin b is scored with a_i = b (its only trained output for that input)."""
+    own = critic.mask.diagonal()  # [N]: C_i holds i
+    if own.all():
+        return own_consistent_utilities(agent, critic, obs, action)
+    utilities = critic(obs, agent.action_values(action)).mean(0)
+    if own.any():
+        utilities = torch.where(own.unsqueeze(-1), own_consistent_utilities(agent, critic, obs, action), utilities)
+    return utilities
 
 
 def own_consistent_utilities(agent, critic, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

@@ -5,7 +5,9 @@
 `actor.label_others`: the others' actions sampled from the actor (`sample`, default: best responses
 to teammates as random as the actor) or its argmax (`greedy`: best responses to the joint action the
 agent is evaluated with; measured in framework/bench/README.md). With `actor.imitation_tau > 0` the
-labels are soft: softmax(Qbar_i / tau).
+labels are soft: softmax(Qbar_i / tau). Where C_i holds i (`full`), Qbar_i(s, a)[b] is trained only for
+a_i = b, so dimension i's label scores bin b with a_i set to b (framework/rules/greedy.py; N x bins
+critic passes, paid only by such strategies).
 The labels' bins (the argmax of soft labels) are left in `steered_bins` for the agreement diagnostic.
 """
 from __future__ import annotations
@@ -15,6 +17,7 @@ import torch.nn.functional as F
 
 from framework.registry import ACTOR_RULES
 from framework.rules.actor_rule import ActorRule
+from framework.rules.greedy import utilities_given
 
 
 @ACTOR_RULES.register("imitation")
@@ -30,8 +33,11 @@ class ImitationRule(ActorRule):
         with torch.no_grad():
             logits = logits.detach()
             others = self.agent.actor.sample_from_logits(logits) if self.label_others == "sample" else logits.argmax(-1)
-            context = self.agent.action_values(others) if self.agent.critic.needs_actions else None
-            q_mean = self.agent.critic(obs, context).mean(0)  # [B, N, bins]
+            critic = self.agent.critic
+            if not critic.needs_actions:
+                q_mean = critic(obs, None).mean(0)  # [B, N, bins]
+            else:
+                q_mean = utilities_given(self.agent, critic, obs, others)
             return q_mean.argmax(-1) if self.tau == 0 else (q_mean / self.tau).softmax(-1)
 
     def actor_loss(self, obs: torch.Tensor, logits: torch.Tensor | None = None) -> torch.Tensor:

@@ -21,6 +21,7 @@ class TwoDimCritic(nn.Module):
         self.table0 = nn.Parameter(torch.tensor([[[9.0, 0, 0], [0, 4, 5]], [[9.0, 0, 0], [0, 6, -3]]]))
         self.table1 = nn.Parameter(torch.tensor([[-3.0, 0, 1], [-1.0, 0, 1]]))
         self.ensemble, self.needs_actions = 2, True
+        self.register_buffer("mask", ~torch.eye(2, dtype=torch.bool))
 
     def forward(self, obs, action_values):
         up = (action_values[:, 1] > 0).long()  # [B]
@@ -168,8 +169,8 @@ class OwnValueCritic(nn.Module):
         return (self.A + self.S * action_values.unsqueeze(-1)).unsqueeze(0)  # [1, B, N, bins]
 
 
-def full_agent(*overrides):
-    cfg = make_cfg("algo=dac_ddpg", "critic.ensemble=1", "critic.hidden=8", "actor.hidden=8", *overrides)
+def full_agent(*overrides, algo="dac_ddpg"):
+    cfg = make_cfg(f"algo={algo}", "strategy=full", "critic.ensemble=1", "critic.hidden=8", "actor.hidden=8", *overrides)
     agent = Agent(cfg, obs_dim=1, bin_values=BIN_VALUES, conditioning=torch.ones(2, 2, dtype=torch.bool),
                   device=torch.device("cpu"))
     agent.critic = OwnValueCritic()
@@ -230,6 +231,16 @@ def test_critic_greedy_with_the_own_action_in_c_i_scores_each_bin_with_itself_as
     (the plain best response) gives (2, 2) from the start (2, 2) and keeps it."""
     agent = full_agent("actor.best_response_rounds=1")
     assert agent.act_critic_greedy(np.zeros(1, np.float32)).tolist() == [2, 0]
+
+
+def test_imitation_labels_with_the_own_action_in_c_i_score_each_bin_with_itself_as_input():
+    """The actor's argmax is (1, 1), the input v = (0, 0): reading that input's outputs gives labels
+    argmax A = (2, 2); dimension 0's consistent scores are 1 - 0.5, 2, 3 + 2 -> 2 and dimension 1's
+    4 + 3, 5, 6 + 0.25 -> 0."""
+    agent = full_agent("actor.label_others=greedy", algo="dac_ac")
+    pin_actor(agent, [1, 1])
+    obs = torch.zeros(3, 1)
+    assert agent.rule.labels(obs, agent.actor(obs)).tolist() == [[2, 0]] * 3
 
 
 def test_own_consistent_utilities_equal_one_forward_pass_per_dimension_and_bin():
