@@ -79,6 +79,8 @@ def test_flop_count_matches_hand_computation():
         "dac_ac[per_dimension]": 3 * per_dim + per_dim + actor + (actor + per_dim + 3 * actor) / 2,
         "dac_ac[torso_heads]": 3 * torso_heads + torso_heads + actor + (actor + torso_heads + 3 * actor) / 2,
         "dac_ddpg": 3 * full + full + actor + (3 * actor + 2 * full) / 2,
+        # every C_i holds i: the labels score each (i, b) with a_i = b, N x bins critic rows in one pass
+        "dac_ac[strategy=full]": 3 * full + full + actor + (actor + N * 3 * full + 3 * actor) / 2,
         "decqn_cql": 3 * shared + shared,                                       # the penalty reads the critic's Q
         # V(s) keeps its own 2x512 ([5 -> 512 -> 512 -> 1]): V(s_n) for the targets, the target critics at
         # (s, a_D) for Qhat, V(s) forward and backward, pi_BC forward and backward every update.

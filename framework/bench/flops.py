@@ -32,6 +32,15 @@ def forward_flop(module: nn.Module | None, rows: int) -> int:
     return sum(2 * m * rows * i * o for m, i, o in linear_shapes(module))
 
 
+def passes_given_actions(agent) -> int:
+    """Critic passes of `utilities_given`: one plain pass unless every C_i holds i, and N x bins more
+    (one batch) where some C_i does."""
+    if not agent.critic.needs_actions:
+        return 1
+    own = agent.critic.mask.diagonal()
+    return int(not own.all()) + (agent.n_dims * agent.bins if own.any() else 0)
+
+
 def update_flop(agent, batch: int) -> dict:
     """Matmul FLOP of one update, averaged over an actor cycle (the rule in `framework.bench`'s docstring)."""
     cfg = agent.cfg
@@ -46,8 +55,9 @@ def update_flop(agent, batch: int) -> dict:
     rule = cfg.actor.rule
     # IQL bootstraps from V(s_n) instead of the target critics at s_n.
     parts = {"critic_train": 3 * C, "target_next": V if rule == "iql" else C}
+    given = passes_given_actions(agent) * C  # the utilities given the others' actions (greedy.py)
     if rule == "none" and needs_actions:
-        parts["best_response"] = (1 + int(getattr(agent.rule, "rounds", 0))) * C
+        parts["best_response"] = C + int(getattr(agent.rule, "rounds", 0)) * given
     if agent.actor is not None and needs_actions:
         parts["next_actions"] = A
     uncounted = []
@@ -62,7 +72,7 @@ def update_flop(agent, batch: int) -> dict:
     if agent.actor is not None:
         f = 1.0 / cfg.actor_freq
         if rule == "imitation":
-            parts["actor_update"] = f * (A + C + 3 * A)
+            parts["actor_update"] = f * (A + (given if needs_actions else C) + 3 * A)
         elif rule == "gumbel":
             parts["actor_update"] = f * (3 * A + 2 * C)
         elif rule == "iql":  # pi_BC: forward and backward for its cross-entropy
