@@ -72,7 +72,7 @@ def update_flop(agent, batch: int) -> dict:
     if agent.actor is not None:
         f = 1.0 / cfg.actor_freq
         if rule == "imitation":
-            parts["actor_update"] = f * (A + (given if needs_actions else C) + 3 * A)
+            parts["actor_update"] = f * (A + given + 3 * A)
         elif rule == "gumbel":
             parts["actor_update"] = f * (3 * A + 2 * C)
         elif rule == "iql":  # pi_BC: forward and backward for its cross-entropy
