@@ -31,6 +31,8 @@ def best_responses(agent, critic, obs: torch.Tensor, rounds: int) -> torch.Tenso
 def utilities_given(agent, critic, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     """[B, N, bins]: dimension i's ensemble-mean utilities given the others' actions `action`; for a
     dimension whose C_i holds i, bin b is scored with a_i = b (its only trained output for that input)."""
+    if not critic.needs_actions:
+        return critic(obs).mean(0)  # C_i empty everywhere: the actions change nothing
     own = critic.mask.diagonal()  # [N]: C_i holds i
     if own.all():
         return own_consistent_utilities(agent, critic, obs, action)

@@ -33,11 +33,7 @@ class ImitationRule(ActorRule):
         with torch.no_grad():
             logits = logits.detach()
             others = self.agent.actor.sample_from_logits(logits) if self.label_others == "sample" else logits.argmax(-1)
-            critic = self.agent.critic
-            if not critic.needs_actions:
-                q_mean = critic(obs, None).mean(0)  # [B, N, bins]
-            else:
-                q_mean = utilities_given(self.agent, critic, obs, others)
+            q_mean = utilities_given(self.agent, self.agent.critic, obs, others)  # [B, N, bins]
             return q_mean.argmax(-1) if self.tau == 0 else (q_mean / self.tau).softmax(-1)
 
     def actor_loss(self, obs: torch.Tensor, logits: torch.Tensor | None = None) -> torch.Tensor:
