@@ -334,10 +334,10 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"out_dir must be a directory path or null, got {cfg.out_dir!r}")
     STRATEGIES.get(cfg.strategy.name)
     ACTOR_RULES.get(cfg.actor.rule)
-    from framework.rules.actor_rule import ACTOR_CHOICES, OWN_NEXT_VALUES
+    from framework.rules.actor_rule import ACTOR_CHOICES, BEHAVIOURS, OWN_NEXT_VALUES
     from framework.rules.gumbel import OWN_OUTPUTS, Q_SCALES
 
-    for key, allowed in (("actor.behaviour", ACTOR_CHOICES), ("actor.next_actions", ACTOR_CHOICES),
+    for key, allowed in (("actor.behaviour", BEHAVIOURS), ("actor.next_actions", ACTOR_CHOICES),
                          ("actor.label_others", ACTOR_CHOICES),
                          ("actor.own_next_value", OWN_NEXT_VALUES), ("actor.gumbel_own_output", OWN_OUTPUTS),
                          ("actor.gumbel_q_scale", Q_SCALES)):

@@ -22,7 +22,7 @@ from framework.critic import Critic
 from framework.nets import adam, autocast, compile_modules
 from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
 from framework.rules.base import UpdateContext
-from framework.rules.greedy import best_responses
+from framework.rules.greedy import critic_greedy
 
 LOSS_MODES = ("joint", "per_dimension")
 
@@ -125,8 +125,7 @@ class Agent:
         """Greedy on the critic alone (best responses, as actor.rule=none acts), for an agent with an
         actor: evaluating both shows how far the actor lags its critic."""
         obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
-        rounds = int(self.cfg.actor.best_response_rounds) if self.critic.needs_actions else 0
-        return best_responses(self, self.critic, obs_t, rounds)[0].cpu().numpy()
+        return critic_greedy(self, obs_t)[0].cpu().numpy()
 
     # -- learning --------------------------------------------------------------------------------
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:

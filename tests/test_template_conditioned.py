@@ -22,7 +22,7 @@ TARGET_MEAN = {0: {-1.0: [1.0, 0.0, 0.0], 0.0: [0.0, 0.0, 0.0], 1.0: [0.0, 0.0, 
 class ConditionedTargetCritic(nn.Module):
     """Q[K, B, N, bins] at s_n looked up by the other dimension's value; member 0 holds twice the
     mean and member 1 zero, so only the ensemble mean gives TARGET_MEAN."""
-    ensemble, needs_actions = 2, True
+    ensemble, needs_actions, mask = 2, True, OTHERS
 
     def forward(self, obs, action_values):
         assert action_values is not None, "a conditioned critic needs the next actions"
@@ -60,8 +60,8 @@ class PinnedActor(nn.Module):
     sample = greedy  # all the mass on one bin: a sample is the argmax
 
 
-def conditioned_agent(next_bins):
-    cfg = make_cfg("algo=dac_ac", "critic.ensemble=2", "critic.grad_clip=null", "actor.next_actions=sample")
+def conditioned_agent(next_bins, *overrides):
+    cfg = make_cfg("algo=dac_ac", "critic.ensemble=2", "critic.grad_clip=null", "actor.next_actions=sample", *overrides)
     agent = Agent(cfg, obs_dim=1, bin_values=BIN_VALUES, conditioning=OTHERS, device=torch.device("cpu"))
     agent.critic, agent.critic_target = ZeroCritic(), ConditionedTargetCritic()
     agent.critic_opt = torch.optim.SGD(agent.critic.parameters(), lr=0.0)
@@ -97,3 +97,14 @@ def test_act_evaluates_only_when_asked_and_a_training_epsilon_of_zero_still_samp
     expected_rng = np.random.default_rng(0)
     expected_rng.random(2)
     assert noisy.tolist() == expected_rng.integers(0, 3, 2).tolist()
+
+
+def test_behaviour_critic_explores_around_the_critics_best_responses_not_the_actor():
+    agent = conditioned_agent([2, 0], "actor.behaviour=critic")
+    agent.critic = ConditionedTargetCritic()  # as the online critic: greedy bins by best responses
+    agent.actor.sample = lambda obs: torch.tensor([[1, 0]])
+    obs = np.zeros(1, np.float32)
+    # From a = 0 (values 0): every Q_i is 0, argmax bin 0 (value -1); then Q_0 | v_1=-1 = [1, 0, 0] and
+    # Q_1 | v_0=-1 = [0.5, 0, 0]: both stay at bin 0. The actor's argmax [2, 0] and sample [1, 0] differ.
+    assert agent.act(obs, 0.0, np.random.default_rng(0)).tolist() == [0, 0]
+    assert agent.act(obs, evaluate=True).tolist() == [2, 0]  # evaluation still acts on the actor

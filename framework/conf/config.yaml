@@ -66,7 +66,7 @@ actor:
   gumbel_q_scale: raw  # gumbel: the critics' term as it is | mean_abs: over its detached batch mean |value|
                        # (TD3+BC's normalisation: a BC term's lambda then means the same on every task)
   best_response_rounds: 2  # none with a conditioning set: best-response passes to find the greedy joint action
-  behaviour: sample    # actor rules: explore around a sample of the actor | its argmax (greedy); epsilon on top
+  behaviour: sample    # actor rules: explore around a sample of the actor | its argmax (greedy) | the critic's greedy action (critic); epsilon on top
   behaviour_temperature: 1.0  # actor rules, behaviour=sample: sample from softmax(logits / T)
   next_actions: sample # actor rules: the others' next actions in the targets: a sample | the argmax (greedy)
   own_next_value: max  # actor rules, C_i holding i (full): bootstrap from max_b Qbar_i(s', a')[b] (Algorithm 1)

@@ -1,8 +1,9 @@
 """What the actor-based rules share: acting through the factorised actor.
 
 Choices the paper leaves open are keys: `actor.behaviour` (the action the agent explores
-around: a sample of the actor, or its argmax; epsilon-greedy noise goes on top of either;
-`actor.behaviour_temperature` T samples from softmax(logits / T)),
+around: a sample of the actor, its argmax, or the critic's greedy action (best responses, as the
+`none` rule acts: the data then follow the critic, not the actor's lag behind it); epsilon-greedy
+noise goes on top of each; `actor.behaviour_temperature` T samples from softmax(logits / T)),
 `actor.next_actions` (the others' next actions a' in the targets: a sample or the argmax) and
 `actor.own_next_value` for a dimension whose C_i holds i itself (DAC-DDPG's `full`): its critic
 sees a'_i among its inputs, so only the output at a'_i is ever trained for that input; `max`
@@ -14,8 +15,10 @@ from __future__ import annotations
 import torch
 
 from framework.rules.base import Rule
+from framework.rules.greedy import critic_greedy
 
 ACTOR_CHOICES = ("sample", "greedy")
+BEHAVIOURS = ACTOR_CHOICES + ("critic",)
 OWN_NEXT_VALUES = ("max", "picked")
 
 
@@ -39,6 +42,8 @@ class ActorRule(Rule):
     @torch.no_grad()
     def behaviour_actions(self, obs: torch.Tensor) -> torch.Tensor:
         """What the agent explores around (epsilon-greedy noise is added on top)."""
+        if self.behaviour == "critic":
+            return critic_greedy(self.agent, obs)
         if self.behaviour == "sample" and self.behaviour_temperature != 1.0:
             return self.agent.actor.sample_from_logits(self.agent.actor(obs) / self.behaviour_temperature)
         return self._pick(obs, self.behaviour)

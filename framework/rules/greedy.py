@@ -28,6 +28,13 @@ def best_responses(agent, critic, obs: torch.Tensor, rounds: int) -> torch.Tenso
     return action
 
 
+def critic_greedy(agent, obs: torch.Tensor) -> torch.Tensor:
+    """[B, N] the online critic's greedy bins with the configured best-response rounds (how the
+    `none` rule acts; for an actor rule, its critic-greedy evaluation and `actor.behaviour=critic`)."""
+    rounds = int(agent.cfg.actor.best_response_rounds) if agent.critic.needs_actions else 0
+    return best_responses(agent, agent.critic, obs, rounds)
+
+
 def utilities_given(agent, critic, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     """[B, N, bins]: dimension i's ensemble-mean utilities given the others' actions `action`; for a
     dimension whose C_i holds i, bin b is scored with a_i = b (its only trained output for that input)."""
