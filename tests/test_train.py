@@ -213,3 +213,20 @@ def test_a_checkpoint_of_another_algorithm_says_what_was_expected_and_found(tmp_
     shutil.copy(full_run / "checkpoint.pt", other / "checkpoint.pt")  # revalued's checkpoint under dac_ac's config
     assert_one_line_error(run_cli(f"resume={other}"), "does not fit this config: it was written with algo=revalued",
                           "this config has algo=dac_ac")
+
+
+def test_dac_ac_with_empty_sets_joint_loss_and_critic_behaviour_trains_decqns_critic_on_decqns_data(tmp_path):
+    """The actor then only watches: every critic weight and every critic-greedy return equal DecQN_N's."""
+    tiny = [o for o in TINY if not o.startswith("env=")] + ["env=cheetah_run", "total_steps=375", "seed=3"]
+    decqn = Trainer(make_cfg(*tiny, "algo=decqn"), tmp_path / "decqn")
+    decqn_metrics = decqn.train()
+    dac = Trainer(make_cfg(*tiny, "algo=dac_ac", "strategy=empty", "critic.loss_mode=joint",
+                           "actor.behaviour=critic"), tmp_path / "dac")
+    dac_metrics = dac.train()
+    for name, weight in decqn.agent.critic.state_dict().items():
+        assert torch.equal(weight, dac.agent.critic.state_dict()[name]), name
+    assert [m["eval_return_critic_greedy"] for m in dac_metrics] == [m["eval_return_mean"] for m in decqn_metrics]
+    # the control: exploring around the actor's sample collects other data, so another critic
+    sampled = Trainer(make_cfg(*tiny, "algo=dac_ac", "strategy=empty", "critic.loss_mode=joint"), tmp_path / "sampled")
+    sampled.train()
+    assert not all(torch.equal(w, sampled.agent.critic.state_dict()[n]) for n, w in decqn.agent.critic.state_dict().items())
