@@ -106,8 +106,10 @@ def test_actor_choices_are_checked():
     from framework.config import validate
     from framework.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="actor.behaviour must be one of sample, greedy"):
+    with pytest.raises(ConfigError, match="actor.behaviour must be one of sample, greedy, critic, got 'argmax'"):
         validate(make_cfg("actor.behaviour=argmax"))
+    with pytest.raises(ConfigError, match="actor.next_actions must be one of sample, greedy, got 'critic'"):
+        validate(make_cfg("actor.next_actions=critic"))  # only the behaviour can follow the critic
 
 
 class OwnActionCritic(torch.nn.Module):
