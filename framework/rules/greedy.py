@@ -28,11 +28,12 @@ def best_responses(agent, critic, obs: torch.Tensor, rounds: int) -> torch.Tenso
     return action
 
 
-def critic_greedy(agent, obs: torch.Tensor) -> torch.Tensor:
-    """[B, N] the online critic's greedy bins with the configured best-response rounds (how the
-    `none` rule acts; for an actor rule, its critic-greedy evaluation and `actor.behaviour=critic`)."""
-    rounds = int(agent.cfg.actor.best_response_rounds) if agent.critic.needs_actions else 0
-    return best_responses(agent, agent.critic, obs, rounds)
+def critic_greedy(agent, obs: torch.Tensor, critic=None) -> torch.Tensor:
+    """[B, N] greedy bins of `critic` (default: the online one) with the configured best-response
+    rounds: how the `none` rule acts and picks next actions; for an actor rule, its critic-greedy
+    evaluation and `actor.behaviour=critic`."""
+    critic = agent.critic if critic is None else critic
+    return best_responses(agent, critic, obs, int(agent.cfg.actor.best_response_rounds))
 
 
 def utilities_given(agent, critic, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -66,10 +67,9 @@ class GreedyRule(Rule):
 
     def __init__(self, cfg, agent):
         self.agent = agent
-        self.rounds = int(cfg.actor.best_response_rounds) if agent.critic.needs_actions else 0
 
     def _greedy(self, critic, obs: torch.Tensor) -> torch.Tensor:
-        return best_responses(self.agent, critic, obs, self.rounds)
+        return critic_greedy(self.agent, obs, critic)
 
     @torch.no_grad()
     def greedy_actions(self, obs: torch.Tensor) -> torch.Tensor:
