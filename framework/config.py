@@ -20,7 +20,7 @@ from framework.nets import PRECISIONS
 
 POSITIVE_INTS = ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_step", "replay_capacity",
                  "checkpoint_every", "log_every", "critic.ensemble", "critic.hidden", "critic.layers",
-                 "critic.head_hidden", "actor.hidden", "actor.layers", "actor_freq")
+                 "actor.hidden", "actor.layers", "actor_freq")
 NON_NEGATIVE_INTS = ("warmup_steps", "seed", "k", "actor.best_response_rounds")
 OFFLINE_PRESETS = "bc, dac_ac_bc, dac_ddpg_bc, decqn_cql, decqn_iql"
 BOOLEANS = ("compile", "overwrite", "progress", "show_mask", "actor.gumbel_hard")
@@ -323,6 +323,9 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"batch_size ({cfg.batch_size}) must not exceed replay_capacity ({cfg.replay_capacity})")
     if cfg.critic.loss_mode not in LOSS_MODES:
         raise ConfigError(f"critic.loss_mode must be one of {', '.join(LOSS_MODES)}, got '{cfg.critic.loss_mode}'")
+    head_hidden = cfg.critic.head_hidden
+    if head_hidden != "auto" and (not _is_int(head_hidden) or head_hidden <= 0):
+        raise ConfigError(f"critic.head_hidden must be a positive integer or auto, got {head_hidden!r}")
     if cfg.critic.backbone not in BACKBONES:  # else only the agent's build would say so, a sweep's job late
         raise ConfigError(f"critic.backbone must be one of {', '.join(BACKBONES)}, got {cfg.critic.backbone!r}")
     _check_range(cfg, "actor.imitation_tau", 0.0, float("inf"), low_open=False)  # 0: hard labels

@@ -12,11 +12,11 @@ Backbones, all batched (no loop over members or dimensions):
 - `per_dimension`: K*N MLPs, one per (member, dimension), each on `[s, c_i]`; exact for any
   context (the paper's DAC critic), at K*N times the hidden-layer work.
 - `torso_heads`: per member, a state torso (layers-1 hidden layers) whose output layer gives
-  each dimension's head the state part of its hidden layer, `head_hidden` units; head i adds
-  the part from its context c_i (a masked matmul), then ReLU -> bins outputs (LayerNorm, where
-  on, is in the torso's hidden layers). The heads together are one more hidden layer,
+  each dimension's head the state part of its hidden layer, `head_hidden` units (`auto`: see
+  `head_width`); head i adds the part from its context c_i (a masked matmul), then ReLU -> bins
+  outputs (LayerNorm, where on, is in the torso's hidden layers). The heads together are one more hidden layer,
   N*head_hidden wide, block-structured so that head i sees only c_i (`EnsembleBlockHeads`):
-  exact for any context, at 0.7-1.7x the matmul work of `shared` (cheetah to dog).
+  exact for any context, at 1.0-1.7x the matmul work of `shared` (cheetah to dog, `auto` width).
 `auto` picks `shared` where it is exact and `per_dimension` otherwise.
 """
 from __future__ import annotations
@@ -28,6 +28,16 @@ from framework.errors import ConfigError
 from framework.nets import EnsembleBlockHeads, EnsembleInputLinear, EnsembleLinear, EnsembleMLP
 
 BACKBONES = ("auto", "shared", "per_dimension", "torso_heads")
+MIN_HEAD_HIDDEN = 16  # narrower heads learned finger-spin and cheetah-run worse (framework/bench/README.md)
+
+
+def head_width(head_hidden: int | str, hidden: int, n_dims: int) -> int:
+    """torso_heads' units per head. `auto`: the heads together at least as wide as the hidden layer
+    they replace (16 units each, 96 in all at N=6, held DAC-AC back at 200k steps), and at least
+    MIN_HEAD_HIDDEN each, so that large N (dog: 38 x 16) keeps its cost."""
+    if head_hidden == "auto":
+        return max(MIN_HEAD_HIDDEN, -(-hidden // n_dims))
+    return int(head_hidden)
 
 
 def rows_all_equal(mask: torch.Tensor) -> bool:
@@ -36,7 +46,7 @@ def rows_all_equal(mask: torch.Tensor) -> bool:
 
 class Critic(nn.Module):
     def __init__(self, obs_dim: int, n_dims: int, bins: int, conditioning, *, ensemble: int, hidden: int,
-                 layers: int, layer_norm: bool, backbone: str = "auto", head_hidden: int = 16):
+                 layers: int, layer_norm: bool, backbone: str = "auto", head_hidden: int | str = "auto"):
         """`conditioning`: a boolean mask [N, N], or a learned context module (with `context_dim`
         and `mask`, the C_i it may read) from the strategy."""
         super().__init__()
@@ -72,8 +82,8 @@ class Critic(nn.Module):
                                             shared_features=obs_dim)
             self.net = EnsembleMLP(ensemble * n_dims, first, bins, hidden, layers, layer_norm)
         else:
+            self.head_hidden = head_hidden = head_width(head_hidden, hidden, n_dims)
             width = n_dims * head_hidden  # all heads' hidden units side by side: column i*head_hidden + h
-            self.head_hidden = head_hidden
             self.torso = EnsembleMLP(ensemble, obs_dim, width, hidden, layers - 1, layer_norm)
             if fixed:  # a [B, N] -> [K, B, N*head_hidden] matmul; head i's columns read only a_{C_i}
                 reads = mask.T.repeat_interleave(head_hidden, dim=1).repeat(ensemble, 1, 1)  # [K, N_j, width]

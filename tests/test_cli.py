@@ -37,6 +37,8 @@ def run_cli(*args, cwd=None, timeout=300):
     (["algo=td3", "precision=bf16"], "precision=bf16"),
     (["-m", "seed=0,-1"], "seed"),  # every point of a sweep is checked before the first runs
     (["critic.backbone=nope"], "critic.backbone must be one of auto"),  # was found only when the agent was built
+    (["critic.head_hidden=0"], "critic.head_hidden must be a positive integer or auto, got 0"),
+    (["critic.head_hidden=wide"], "critic.head_hidden must be a positive integer or auto, got 'wide'"),
     (["actor.gumbel_temperature=0"], "actor.gumbel_temperature"),
     (["actor.imitation_tau=-1"], "actor.imitation_tau"),
     (["actor.gumbel_q_scale=max"], "actor.gumbel_q_scale must be one of raw, mean_abs"),

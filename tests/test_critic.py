@@ -4,7 +4,7 @@ import torch
 from omegaconf import OmegaConf
 from torch import nn
 
-from framework.critic import Critic
+from framework.critic import Critic, head_width
 from framework.envs import make_env
 from framework.nets import EnsembleInputLinear, EnsembleLayerNorm, EnsembleLinear
 from framework.train import build_conditioning
@@ -111,3 +111,13 @@ def test_auto_backbone_is_shared_only_where_exact(cheetah):
     from framework.errors import ConfigError
     with pytest.raises(ConfigError, match="critic.backbone=shared"):
         build("knn", "shared", cheetah)
+
+
+@pytest.mark.parametrize("n_dims, units", [(1, 256), (2, 128), (6, 43), (12, 22), (21, 16), (38, 16)])
+def test_auto_head_width_matches_the_replaced_layer_and_keeps_16_per_head(n_dims, units):
+    # ceil(256 / N), at least 16: cheetah's six heads are 258 units together, dog's 38 stay 16 each.
+    assert head_width("auto", 256, n_dims) == units
+    assert head_width(8, 256, n_dims) == 8  # a number is taken as given
+    critic = Critic(OBS_DIM, n_dims, BINS, torch.zeros(n_dims, n_dims, dtype=torch.bool), ensemble=K, hidden=256,
+                    layers=3, layer_norm=True, backbone="torso_heads")
+    assert critic.head_hidden == units and critic.torso(torch.randn(B, OBS_DIM)).shape == (K, B, n_dims * units)

@@ -49,7 +49,7 @@ critic:
   tau: 1.0e-3          # Polyak target update rate
   grad_clip: 40.0      # global gradient-norm clip; null disables
   loss_mode: joint     # joint (Huber on mean_i TD, DecQN) | per_dimension (Algorithm 1)
-  head_hidden: 16      # torso_heads: hidden units of each (member, dimension) head (N*head_hidden in all)
+  head_hidden: auto    # torso_heads: units of each (member, dimension) head; auto = max(16, ceil(hidden / N))
 
 actor:
   rule: none           # none (greedy on utilities) | imitation (DAC-AC) | gumbel (DAC-DDPG)
