@@ -64,6 +64,20 @@ def test_a_run_that_predates_a_key_reads_as_its_default(tmp_path, capsys):
     assert any("| greedy |" in r and "3.0 +- 0.0" in r for r in rows)
 
 
+def test_head_width_splits_only_torso_heads_runs(tmp_path, capsys):
+    fake_run(tmp_path / "d0", "decqn", 0, [10, 10, 10, 10], **{"critic.head_hidden": 16})  # DecQN never reads it
+    fake_run(tmp_path / "d1", "decqn", 1, [20, 20, 20, 20])
+    fake_run(tmp_path / "t0", "dac_ac", 0, [1, 1, 1, 1], **{"critic.backbone": "torso_heads", "critic.head_hidden": 16})
+    fake_run(tmp_path / "t1", "dac_ac", 0, [3, 3, 3, 3], **{"critic.backbone": "torso_heads"})
+    learning.main([str(tmp_path)])
+    lines = capsys.readouterr().out.splitlines()
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    rows = [dict(zip(header, (c.strip() for c in line.strip("|").split("|")))) for line in lines[2:]]
+    by_config = {(r["algo"], r["critic.head_hidden"]): (r["seeds"], r["return"]) for r in rows}
+    assert by_config == {("decqn", "-"): ("2", "15.0 +- 5.0"), ("dac_ac", "16"): ("1", "1.0 +- 0.0"),
+                         ("dac_ac", "auto"): ("1", "3.0 +- 0.0")}
+
+
 def test_grid_puts_envs_in_rows_and_a_keys_values_in_columns(tmp_path, capsys):
     fake_run(tmp_path / "a0", "decqn", 0, [10, 10, 10, 10])
     fake_run(tmp_path / "a1", "decqn", 1, [20, 20, 20, 20])

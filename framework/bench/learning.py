@@ -52,6 +52,19 @@ def last_diagnostics(train_log: Path) -> dict[str, float]:
     return {key: float(last.get(key, np.nan)) for key in DIAGNOSTICS}
 
 
+# Keys a run reads only where another key has a given value; elsewhere they are no part of its
+# configuration (DecQN's runs from before and after critic.head_hidden became auto are one config).
+READ_ONLY_WHERE = {"critic.head_hidden": ("critic.backbone", "torso_heads")}
+
+
+def blank_unread_keys(runs: pd.DataFrame) -> pd.DataFrame:
+    runs = runs.copy()
+    for key, (other, value) in READ_ONLY_WHERE.items():
+        if key in runs and other in runs:
+            runs[key] = runs[key].where(runs[other].map(str) == value)
+    return runs
+
+
 def varying_keys(runs: pd.DataFrame) -> list[str]:
     config = [c for c in runs.columns if "." in c or c in ("algo", "k", "actor_freq", "updates_per_step",
                                                              "total_steps", "n_step", "batch_size")]
@@ -110,7 +123,7 @@ def main(argv: list[str] | None = None) -> None:
     except FileNotFoundError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
-    runs = run_scores(frame, args.last)
+    runs = blank_unread_keys(run_scores(frame, args.last))
     if args.grid and args.grid not in runs:
         print(f"error: --grid {args.grid}: no such key in the runs' configs (e.g. algo, critic.backbone)",
               file=sys.stderr)
