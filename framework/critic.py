@@ -16,8 +16,8 @@ Backbones, all batched (no loop over members or dimensions):
   `head_width`); head i adds the part from its context c_i (a masked matmul), then ReLU -> bins
   outputs (LayerNorm, where on, is in the torso's hidden layers). The heads together are one
   more hidden layer, N*head_hidden wide, block-structured so that head i sees only c_i
-  (`EnsembleBlockHeads`):
-  exact for any context, at 1.0-1.7x the matmul work of `shared` (cheetah to dog, `auto` width).
+  (`EnsembleBlockHeads`): exact for any context, at 1.0-1.7x the matmul work of `shared`
+  (cheetah to dog, `auto` width).
 `auto` picks `shared` where it is exact and `per_dimension` otherwise.
 """
 from __future__ import annotations
