@@ -12,13 +12,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
+from ablations import driver
+from ablations.spec import build
+
 __all__ = ["run_study", "study_dir"]
 
 
 def study_dir(study: str, overrides: Sequence[str] = ()) -> Path:
     """Where the study with these overrides keeps its storage, trials.csv, runs and plots (nothing runs)."""
-    from ablations.spec import build
-
     return build([f"study={study}", *overrides]).out_dir
 
 
@@ -26,11 +27,8 @@ def run_study(study: str, overrides: Sequence[str] = ()) -> Path:
     """Run the study, or resume it (finished points are not run again); returns its directory.
 
     `overrides` are the command line's: study keys (seeds=, workers=, scale=, storage=, ...),
-    space keys (k=0,2,4) and framework keys for every trial. Raises framework.errors.ConfigError
+    space keys (k=0,2,4) and framework keys for every trial. Raises framework.api.ConfigError
     (one line) on bad input before any trial runs.
     """
-    from ablations import driver
-    from ablations.spec import build
-
     args = [f"study={study}", *overrides]
     return driver.run(build(args), args)

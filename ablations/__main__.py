@@ -1,18 +1,20 @@
 """python -m ablations study=<name> [key=value ...]   |   python -m ablations show <study dir>"""
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
-from framework.errors import ConfigError
+import optuna
+
+from ablations import driver, plots, report
+from ablations.spec import build
+from ablations.storage import HeartbeatJournalStorage
+from framework.api import ConfigError
 
 USAGE = "usage: python -m ablations study=<name> [key=value ...]  |  python -m ablations show <study dir>"
 
 
 def show(study_dir: Path, draw: bool = True) -> None:
-    from ablations import plots, report
-
     if not (study_dir / report.TRIALS_CSV).is_file():
         raise ConfigError(f"show: {study_dir} has no {report.TRIALS_CSV}; pass a study directory")
     meta, frame = report.read(study_dir)
@@ -25,19 +27,12 @@ def show(study_dir: Path, draw: bool = True) -> None:
         return
     study = None
     if (study_dir / "journal.log").is_file():
-        from ablations.storage import HeartbeatJournalStorage
-        import optuna
-
         study = optuna.load_study(study_name=meta["name"], storage=HeartbeatJournalStorage(study_dir / "journal.log", 30))
     for path in plots.draw(study_dir, study):
         print(f"wrote {path}")
 
 
 def main(argv: list[str]) -> int:
-    os.environ.setdefault("MUJOCO_GL", "disable")
-    from ablations import driver
-    from ablations.spec import build
-
     worker = "--worker" in argv  # a process started by workers=N: join the study its parent checked, and work
     args = [a for a in argv if a != "--worker"]
     try:

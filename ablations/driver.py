@@ -27,10 +27,10 @@ import optuna
 from omegaconf import OmegaConf
 from optuna.trial import TrialState
 
-from ablations import _framework, report
+from ablations import _framework, plots, report
 from ablations.spec import Study, point_name
 from ablations.storage import Heartbeat, open_storage
-from framework.errors import ConfigError
+from framework.api import ConfigError
 
 # runner(overrides, run_dir, on_eval) -> RunOutcome; tests pass a hand-made one
 Runner = Callable[[list[str], Path, _framework.OnEval], _framework.RunOutcome]
@@ -278,5 +278,6 @@ def run(spec: Study, args: list[str], runner: Runner = framework_runner, worker:
                 raise Interrupted
             raise RuntimeError(f"workers exited with codes {codes}")
     if not worker:
-        report.write(spec, study, final=True)
+        report.write(spec, study)
+        plots.draw(spec.out_dir, study)
     return spec.out_dir

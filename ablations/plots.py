@@ -17,7 +17,7 @@ from pathlib import Path
 import optuna
 
 from ablations import report
-from framework.results import atomic_write
+from framework.api import atomic_write
 
 
 def _save(fig, path: Path) -> None:

@@ -16,7 +16,7 @@ from optuna.trial import TrialState
 
 from ablations.spec import Study, point_overrides
 from ablations.storage import GRACE, redact
-from framework.results import atomic_write_text
+from framework.api import atomic_write_text
 
 TRIALS_CSV = "trials.csv"
 RUN_COLUMNS = ("seed", "objective", "final_return", "auc", "final_q_mean", "steps", "state", "reason",
@@ -70,8 +70,8 @@ def space_keys(spec: Study) -> list[str]:
     return list(spec.choices()) if spec.sampler == "grid" else list(spec.distributions)
 
 
-def write(spec: Study, study: optuna.Study, final: bool = False) -> None:
-    """trials.csv, best.yaml and study.yaml in the study directory; the plots too when `final`."""
+def write(spec: Study, study: optuna.Study) -> None:
+    """trials.csv, best.yaml and study.yaml in the study directory."""
     keys = space_keys(spec)
     frame = trials_frame(study, keys, spec.heartbeat)
     out = spec.out_dir
@@ -87,10 +87,6 @@ def write(spec: Study, study: optuna.Study, final: bool = False) -> None:
             {"trial": best.number, "point": best.user_attrs.get("point"), "objective": best.value,
              "direction": spec.direction, "params": params,
              "overrides": [*spec.base, *point_overrides(params)]}, sort_keys=False))
-    if final:
-        from ablations import plots
-
-        plots.draw(out, study)
 
 
 def stored_name(study_dir: Path) -> str | None:

@@ -33,7 +33,8 @@ from pathlib import Path
 import yaml
 
 from ablations import _framework
-from framework.errors import ConfigError
+from ablations.storage import check_url
+from framework.api import ConfigError
 
 STUDY_DIR = Path(__file__).parent / "conf" / "study"
 STUDY_KEYS = ("study", "seeds", "trials", "workers", "storage", "scale", "out_dir", "name", "heartbeat",
@@ -247,8 +248,6 @@ def build(args: list[str], check: bool = True) -> Study:
     retry_failed = _parse_value(study_args.get("retry_failed", "false"))
     if not isinstance(retry_failed, bool):
         raise ConfigError(f"retry_failed must be true or false, got {study_args['retry_failed']!r}")
-    from ablations.storage import check_url
-
     check_url(study_args.get("storage") or None)
     sampler = _choice("sampler", data.get("sampler", "grid"), SAMPLERS)
     objective = _choice("objective", data.get("objective", "final"), OBJECTIVES)

@@ -27,7 +27,7 @@ from optuna.storages._heartbeat import BaseHeartbeat  # optuna's own heartbeat i
 from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
 
-from framework.errors import ConfigError
+from framework.api import ConfigError
 
 # Heartbeats outside Study.optimize, fail_stale_trials and the retry callback are what studies are built on.
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)

@@ -12,7 +12,7 @@ from torch import nn
 
 def mlp(in_features: int, out_features: int, hidden: int, layers: int) -> nn.Sequential:
     """`layers` hidden Linear -> ReLU blocks of width `hidden`, then a linear output layer (the actors'
-    network here and in framework/continuous)."""
+    network here and in framework/agents/td3.py, sac.py)."""
     blocks: list[nn.Module] = []
     width = in_features
     for _ in range(layers):

@@ -11,10 +11,13 @@ import sys
 from pathlib import Path
 
 import hydra
-from omegaconf import DictConfig
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
 
-from framework.config import (CONF_DIR, GROUPS, check_group_choice, dataset_env_overrides, group_options,  # noqa: F401
-                              parse_overrides)
+from framework import api
+from framework.allocator import tune_allocator
+from framework.build import describe_conditioning
+from framework.config import CONF_DIR, GROUPS, check_group_choice, dataset_env_overrides, parse_overrides
 from framework.errors import ConfigError
 from framework.results import RunDir, WriteFailed, check_writable
 
@@ -48,8 +51,6 @@ def _hydra_dir(argv: list[str], key: str) -> str | None:
 def _sweep_subdir(number: int, job: list[str], cfg: DictConfig) -> str:
     """A job's directory under an explicit hydra.sweep.dir, as framework/conf/config.yaml names it:
     <job number>_<algo choice>_<env choice>_s<seed>."""
-    from omegaconf import OmegaConf
-
     defaults = {k: v for d in OmegaConf.load(CONF_DIR / "config.yaml").defaults if isinstance(d, dict)
                 for k, v in d.items()}
     choices = {g: next((a.split("=", 1)[1] for a in reversed(job) if a.startswith(f"{g}=")), defaults.get(g))
@@ -61,8 +62,6 @@ def check_command_line(argv: list[str]) -> None:
     """Compose and validate every job of this command line (all points of a sweep) before any runs,
     and the directories they will write: writable, not held by a live run, and (fresh runs) holding
     no earlier results unless overwrite=true. All before Hydra writes its .hydra/ folder anywhere."""
-    from framework import api
-
     jobs = expand_sweeps(argv)
     resumes = [job for job in jobs if any(a.startswith("resume=") for a in job)]
     if resumes:
@@ -101,12 +100,6 @@ def check_command_line(argv: list[str]) -> None:
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
 def hydra_entry(cfg: DictConfig) -> None:
-    from hydra.core.hydra_config import HydraConfig
-
-    from framework import api
-    from framework.allocator import tune_allocator
-    from framework.train import describe_conditioning
-
     tune_allocator()  # keep freed update buffers for reuse instead of page-faulting them in again
     try:
         if cfg.show_mask:

@@ -1,8 +1,7 @@
 """Composing a run's config and checking it before any work starts: one ConfigError line per problem.
 
 `compose(overrides)` is the config `python -m framework <overrides>` runs; `validate(cfg)` checks its
-values; `check_buildable(cfg)` builds the env and the strategy's conditioning for it, so env keys
-(`env.bins`, gym ids) and a strategy that does not fit the env fail here, not when a job's turn comes.
+values (framework.build.check_buildable then builds the env and the strategy's conditioning for it).
 """
 from __future__ import annotations
 
@@ -12,11 +11,26 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Sequence
 
-import torch
+from hydra import compose as hydra_compose
+from hydra import initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
 
+import framework.agents  # noqa: F401  (registers the agents, rules and loss terms the checks consult)
+import strategies  # noqa: F401  (registers the strategies)
+from framework.agents import needed_action_space
+from framework.agents.template import LOSS_MODES
+from framework.critic import BACKBONES
+from framework.datasets.load import recorded_env
+from framework.envs import ACTION_SPACES
 from framework.errors import ConfigError
+from framework.hardware import resolve_device
 from framework.nets import PRECISIONS
+from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES, STRATEGIES
+from framework.rules.actor_rule import ACTOR_CHOICES, BEHAVIOURS, OWN_NEXT_VALUES
+from framework.rules.gumbel import OWN_OUTPUTS, Q_SCALES
 
 POSITIVE_INTS = ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_step", "replay_capacity",
                  "checkpoint_every", "log_every", "critic.ensemble", "critic.hidden", "critic.layers",
@@ -55,9 +69,6 @@ def unknown_key_error(key: str, known: list[str]) -> ConfigError:
 
 def parse_overrides(overrides: Sequence[str]) -> list:
     """Hydra's parsed overrides, or a one-line ConfigError."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import HydraException
-
     try:
         return OverridesParser.create().parse_overrides(list(overrides))
     except HydraException as e:
@@ -87,9 +98,6 @@ def _check_keys(pieces: DictConfig, parsed) -> None:
 def _hydra_on_our_configs():
     """Hydra's compose API on framework/conf, also from inside a running Hydra app (whose global
     state is put back afterwards)."""
-    from hydra import initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
     with _HYDRA_LOCK:
         outer = GlobalHydra.instance().hydra if GlobalHydra.instance().is_initialized() else None
         GlobalHydra.instance().clear()
@@ -102,17 +110,20 @@ def _hydra_on_our_configs():
 
 
 def dataset_env_overrides(parsed) -> list[str]:
-    """With `dataset=` and no env key on the command line, the env the dataset was made on
-    (framework.datasets.load.env_overrides); [] otherwise."""
+    """With `dataset=` and no env key on the command line, the env a dataset made here was collected on
+    (`env=<task>` where framework/conf/env has it, with its recorded bins and action repeat); []
+    otherwise, and for a dataset from elsewhere or one not found (the dataset source says why, later)."""
     keys = {o.key_or_group: o for o in parsed}
     if "dataset" not in keys or keys["dataset"].is_sweep_override() or not keys["dataset"].value():
         return []
     if any(k == "env" or k.startswith("env.") for k in keys):
         return []
-    from framework.datasets.load import env_overrides
-
     data_path = keys["offline.data_path"].value() if "offline.data_path" in keys else None
-    return env_overrides(str(keys["dataset"].value()), data_path)
+    made_on = recorded_env(str(keys["dataset"].value()), data_path)
+    if made_on is None or made_on["env"] not in group_options("env"):
+        return []
+    recorded = made_on.get("env_config") or {}
+    return [f"env={made_on['env']}", *(f"env.{k}={v}" for k, v in sorted(recorded.items()) if k in ("bins", "action_repeat"))]
 
 
 _default_config: DictConfig | None = None
@@ -135,9 +146,6 @@ def compose(overrides: Sequence[str]) -> DictConfig:
     """The config `python -m framework <overrides>` would run (one job, no sweeps), its keys checked.
 
     `out_dir` stays unset (None) unless an override names it: outside Hydra nothing provides it."""
-    from hydra import compose as hydra_compose
-    from hydra.errors import HydraException
-
     parsed = parse_overrides(overrides)
     parsed += parse_overrides(dataset_env_overrides(parsed))
     for o in parsed:
@@ -189,23 +197,9 @@ def _check_range(cfg, key: str, low: float, high: float, low_open: bool = True) 
         raise ConfigError(f"{key} must be a number in {bracket}{low}, {high}], got {value!r}")
 
 
-def resolve_device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("device=cuda but no CUDA device is available; use device=cpu or device=auto")
-    if name not in ("cpu", "cuda"):
-        raise ConfigError(f"device must be one of auto, cpu, cuda, got '{name}'")
-    return torch.device(name)
-
-
 def _check_action_space(cfg: DictConfig) -> None:
     """The agent kind (`agent`) acts in the declared `action_space`; a continuous agent takes no
     discrete-only piece (strategy, actor.rule, extra_losses) and valid td3/sac keys."""
-    from framework.continuous import needed_action_space
-    from framework.envs import ACTION_SPACES
-    from framework.registry import AGENTS
-
     if cfg.action_space not in ACTION_SPACES:
         raise ConfigError(f"action_space must be one of {', '.join(ACTION_SPACES)}, got '{cfg.action_space}'")
     needed = needed_action_space(AGENTS.get(cfg.agent))
@@ -241,9 +235,6 @@ def _check_offline(cfg: DictConfig) -> None:
     """Offline pieces (a loss term or agent with `offline = True`) need `dataset=`, and `dataset=` needs
     one; actor-side terms need an actor; the actor-only agent takes actor-side terms alone; the keys
     of bc, cql and iql are in range."""
-    from framework.continuous import needed_action_space
-    from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
-
     agent_class = AGENTS.get(cfg.agent)
     terms = [EXTRA_LOSSES.get(name) for name in cfg.extra_losses]
     offline = getattr(agent_class, "offline", False) or any(getattr(t, "offline", False) for t in terms)
@@ -289,11 +280,6 @@ def _check_offline(cfg: DictConfig) -> None:
 
 def validate(cfg: DictConfig) -> None:
     """Value checks that Hydra's schema-free composition cannot make."""
-    import strategies  # noqa: F401  (registers the strategies)
-    from framework.registry import ACTOR_RULES, EXTRA_LOSSES, STRATEGIES
-    from framework.critic import BACKBONES
-    from framework.template import LOSS_MODES  # importing the template registers rules and losses
-
     for key in POSITIVE_INTS:
         value = get(cfg, key)
         if not _is_int(value) or value <= 0:
@@ -337,9 +323,6 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"out_dir must be a directory path or null, got {cfg.out_dir!r}")
     STRATEGIES.get(cfg.strategy.name)
     ACTOR_RULES.get(cfg.actor.rule)
-    from framework.rules.actor_rule import ACTOR_CHOICES, BEHAVIOURS, OWN_NEXT_VALUES
-    from framework.rules.gumbel import OWN_OUTPUTS, Q_SCALES
-
     for key, allowed in (("actor.behaviour", BEHAVIOURS), ("actor.next_actions", ACTOR_CHOICES),
                          ("actor.label_others", ACTOR_CHOICES),
                          ("actor.own_next_value", OWN_NEXT_VALUES), ("actor.gumbel_own_output", OWN_OUTPUTS),
@@ -351,25 +334,3 @@ def validate(cfg: DictConfig) -> None:
     _check_offline(cfg)
     _check_action_space(cfg)
     resolve_device(cfg.device)
-
-
-_built_envs: dict[str, object] = {}  # validation only: one env per distinct env config in this process
-
-
-def built_env(cfg: DictConfig):
-    """The env the config names, built once per distinct env config in this process."""
-    from framework.envs import make_env
-
-    key = OmegaConf.to_yaml(cfg.env) + cfg.action_space
-    if key not in _built_envs:
-        _built_envs[key] = make_env(cfg.env, 0, cfg.action_space)
-    return _built_envs[key]
-
-
-def check_buildable(cfg: DictConfig) -> None:
-    """Build the env the config names and, for discrete agents, the strategy's conditioning on it."""
-    env = built_env(cfg)
-    if cfg.action_space == "discrete":
-        from framework.train import build_conditioning
-
-        build_conditioning(cfg, env)

@@ -35,5 +35,5 @@ ENV_SUITES: Registry = Registry("env.suite")  # (env_cfg, seed, bins, action_rep
 STRATEGIES: Registry = Registry("strategy")  # (cfg, structure) -> conditioning mask or module
 ACTOR_RULES: Registry = Registry("actor.rule")
 EXTRA_LOSSES: Registry = Registry("extra loss")
-# agent kind (root key `agent`) -> agent class; importing framework.continuous registers them all
+# agent kind (root key `agent`) -> agent class; importing framework.agents registers them all
 AGENTS: Registry = Registry("agent")

@@ -1,4 +1,4 @@
-"""A run directory and its files (DESIGN section 5); loading many runs into one tidy frame.
+"""A run directory and its files (DESIGN section 5): its lock, atomic writes, the metrics and logs.
 
     config.yaml    the resolved config
     metrics.csv    one row per evaluation, columns METRIC_COLUMNS
@@ -24,8 +24,6 @@ import tempfile
 from pathlib import Path
 from typing import Iterable
 
-from omegaconf import OmegaConf
-
 from framework.errors import ConfigError
 
 METRIC_COLUMNS = ("step", "episodes", "eval_return_mean", "eval_return_std", "eval_return_critic_greedy",
@@ -33,6 +31,11 @@ METRIC_COLUMNS = ("step", "episodes", "eval_return_mean", "eval_return_std", "ev
                   "wall_s")
 # Columns that measure the machine, not the learning: they differ between identical runs.
 TIMING_COLUMNS = ("updates_per_s", "env_steps_per_s", "wall_s")
+# Config keys that change neither what a run computes nor what its checkpoint holds: a run's saved
+# config and the job that continues or reuses it may differ in these (and only these).
+RUNTIME_KEYS = ("total_steps", "progress", "device", "threads", "out_dir", "resume", "overwrite")
+# Of those, the ones a resume may set (framework.api.resume_config): a longer budget, another machine.
+RESUME_OVERRIDABLE = ("total_steps", "progress", "device", "threads")
 
 
 class RunDir:
@@ -201,75 +204,3 @@ def read_jsonl(path: Path) -> list[dict]:
     if not path.exists():
         return []
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-
-
-def plot_curve(rows: list[dict], path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    steps = [r["step"] for r in rows]
-    mean = [r["eval_return_mean"] for r in rows]
-    std = [r["eval_return_std"] for r in rows]
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(steps, mean, marker="o")
-    ax.fill_between(steps, [m - s for m, s in zip(mean, std)], [m + s for m, s in zip(mean, std)], alpha=0.25)
-    ax.set(xlabel="environment steps", ylabel="evaluation return", title=title)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=100))
-    plt.close(fig)
-
-
-def _flatten(config: dict, prefix: str = "") -> dict:
-    flat = {}
-    for key, value in config.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = str(value) if isinstance(value, list) else value
-    return flat
-
-
-def flat_config(cfg) -> dict:
-    """key.path -> value of a config, resolved; `out_dir` dropped (it names where a run lives, and
-    outside Hydra its default does not resolve). Lists become their text, as in load_runs."""
-    container = OmegaConf.to_container(cfg, resolve=False)
-    container.pop("out_dir", None)
-    return _flatten(OmegaConf.to_container(OmegaConf.create(container), resolve=True))
-
-
-def config_differences(saved, wanted, may_differ: Iterable[str] = ()) -> dict[str, tuple]:
-    """{key: (saved value, wanted value)} for the keys both configs have whose values differ, except
-    `may_differ` (keys only one side has, e.g. added to the framework since, are not compared)."""
-    a, b = flat_config(saved), flat_config(wanted)
-    skip = set(may_differ)
-    return {k: (a[k], b[k]) for k in sorted(set(a) & set(b)) if k not in skip and a[k] != b[k]}
-
-
-def load_runs(paths: Iterable[str | os.PathLike]):
-    """One tidy pandas frame: a row per (run, evaluation), config keys as columns, `run` = its dir.
-
-    A path may be a run directory or any directory above run directories.
-    """
-    import pandas as pd
-
-    from framework.config import with_added_defaults
-
-    frames = []
-    for root in paths:
-        root = Path(root)
-        for metrics in sorted([root / "metrics.csv"] if (root / "metrics.csv").exists() else root.rglob("metrics.csv")):
-            run = RunDir(metrics.parent)
-            frame = pd.read_csv(metrics)
-            # A key the run predates reads as its default, the value the run had in effect.
-            config = _flatten(OmegaConf.to_container(with_added_defaults(OmegaConf.load(run.config))))
-            for key, value in config.items():
-                if key not in frame.columns:
-                    frame[key] = value
-            frame["run"] = str(run.path)
-            frames.append(frame)
-    if not frames:
-        raise FileNotFoundError(f"no metrics.csv under {[str(p) for p in paths]}")
-    return pd.concat(frames, ignore_index=True)

@@ -9,17 +9,7 @@ evaluates every `eval_every` of them, logs and checkpoints.
     dataset source a step is one gradient step on a fixed dataset, loaded once into the same
                    replay layout (framework/datasets).
 
-The interface the loop uses:
-    counts              what a step is ("env steps" or "gradient steps")
-    updates_per_step    gradient updates per step on average
-    advance(step)       take one step; True where a checkpoint taken now resumes exactly
-    can_update(step)    whether updates may run after this step
-    sample(batch_size)  a batch of tensors: obs, action, reward, discount, next_obs
-    episodes            episodes the source has finished (env episodes; 0 offline)
-    log_row(step)       extra columns for train.jsonl
-    eval_obs(obs)       an evaluation observation as the agent learnt them (offline: normalised states)
-    eval_columns(returns)  extra metrics.csv columns of an evaluation (offline: normalised_score)
-    state_dict(), load_state_dict(state), on_stop()
+The interface the loop uses is `framework.interfaces.Source`.
 """
 from __future__ import annotations
 
@@ -47,8 +37,6 @@ class OnlineSource:
     sampling), all of them in `state_dict`. An episode cut by a checkpoint mid-episode (Ctrl-C, a
     callback's stop, the end of the run) is over on resume: its tail is kept as a truncation.
     """
-
-    counts = "env steps"
 
     def __init__(self, cfg, env, agent):
         self.cfg, self.env, self.agent = cfg, env, agent
@@ -110,11 +98,3 @@ class OnlineSource:
             self.episodes += 1
         self.obs = None
 
-
-def make_source(cfg, env, agent):
-    """The source the config asks for: online unless a dataset is named."""
-    if cfg.get("dataset"):
-        from framework.datasets.source import DatasetSource
-
-        return DatasetSource(cfg, env, agent)
-    return OnlineSource(cfg, env, agent)

@@ -29,16 +29,15 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-import framework.continuous  # noqa: F401  (registers the agent kinds: template, td3, sac)
-import strategies  # noqa: F401  (registers the strategies)
-from framework.config import resolve_device
+from framework.agents.diagnostics import NonFiniteLoss
+from framework.analysis import config_differences, plot_curve
+from framework.build import build_agent, build_source
 from framework.envs import env_label, make_env
 from framework.errors import ConfigError
-from framework.registry import AGENTS, STRATEGIES
-from framework.results import (RunDir, append_jsonl, atomic_write, atomic_write_text, plot_curve, read_jsonl,
+from framework.hardware import resolve_device
+from framework.results import (RUNTIME_KEYS, RunDir, append_jsonl, atomic_write, atomic_write_text, read_jsonl,
                                write_jsonl, write_metrics)
-from framework.sources import EVAL_EPISODES, TRAIN_EPISODES, episode_seed, make_source
-from framework.template import Agent, NonFiniteLoss
+from framework.sources import EVAL_EPISODES, TRAIN_EPISODES, episode_seed
 
 CHECKPOINT_FORMAT = 2
 
@@ -93,34 +92,6 @@ class EvalEvent:
 Callback = Callable[[EvalEvent], "bool | None"]
 
 
-def build_conditioning(cfg, env):
-    """The strategy's boolean mask [N, N], or its learned context module built for this env."""
-    built = STRATEGIES.get(cfg.strategy.name)(cfg, env.n_dims, env.structure)
-    return built if isinstance(built, torch.Tensor) else built(obs_dim=env.obs_dim)
-
-
-def build_agent(cfg, env, device: torch.device):
-    """The agent kind the preset names (registry AGENTS): discrete agents take the bin table and the
-    strategy's conditioning, continuous ones ([-1, 1]^N actions) the number of dimensions."""
-    agent_class = AGENTS.get(cfg.agent)
-    if cfg.action_space == "continuous":
-        return agent_class(cfg, env.obs_dim, env.n_dims, device)
-    return agent_class(cfg, env.obs_dim, env.bin_values, build_conditioning(cfg, env), device)
-
-
-def describe_conditioning(cfg) -> str:
-    """The text `show_mask=true` prints: each dimension's C_i on this env."""
-    from strategies.show import format_mask
-
-    env = make_env(cfg.env, 0)
-    built = build_conditioning(cfg, env)
-    learned = not isinstance(built, torch.Tensor)
-    mask = built.mask if learned else built
-    note = " (learned: attention weights over these)" if learned else ""
-    header = f"strategy={cfg.strategy.name} k={cfg.k} on {env_label(cfg.env)}: C_i per row, N={env.n_dims}{note}"
-    return header + "\n" + format_mask(mask, env.structure.actuator_names)
-
-
 def evaluate(policy: Callable[[np.ndarray], np.ndarray], env, cfg, eval_index: int,
              observe: Callable[[np.ndarray], np.ndarray] = lambda obs: obs) -> np.ndarray:
     """Returns of `cfg.eval_episodes` episodes of `policy(observe(obs))`; evaluation `eval_index`'s
@@ -143,11 +114,6 @@ def greedy_policy(agent) -> Callable[[np.ndarray], np.ndarray]:
 # A weight beyond this in magnitude has exploded. Adam moves a weight by about lr per update at most,
 # so a healthy run's weights stay within their init + lr * updates (100 after 1e6 updates at 1e-4).
 EXPLODED_WEIGHT = 1e6
-# Keys a resume may change without changing what the checkpoint holds (framework.api.RESUME_OVERRIDABLE
-# and where the run lives).
-_RUNTIME_KEYS = ("total_steps", "progress", "device", "threads", "out_dir", "resume", "overwrite")
-
-
 def exploded_weights(agent) -> str | None:
     """What is wrong with the agent's network weights (non-finite, or beyond EXPLODED_WEIGHT), or None."""
     modules = [m for m in vars(agent).values() if isinstance(m, torch.nn.Module)]
@@ -165,26 +131,6 @@ def exploded_weights(agent) -> str | None:
     return None
 
 
-def config_differences(saved, cfg) -> list[tuple[str, object, object]]:
-    """(key, checkpoint's value, config's value) for the keys that shape what a checkpoint holds (all but
-    _RUNTIME_KEYS) where the checkpoint's config and `cfg` disagree; at most three."""
-    if not isinstance(saved, dict):
-        return []
-
-    def flat(node, prefix=""):
-        out = {}
-        for key, value in node.items():
-            if isinstance(value, dict):
-                out.update(flat(value, f"{prefix}{key}."))
-            else:
-                out[f"{prefix}{key}"] = value
-        return out
-
-    mine, theirs = flat(OmegaConf.to_container(cfg, resolve=True)), flat(saved)
-    keys = [k for k in mine if k in theirs and k.split(".")[0] not in _RUNTIME_KEYS and mine[k] != theirs[k]]
-    return [(k, theirs[k], mine[k]) for k in keys[:3]]
-
-
 class Trainer:
     def __init__(self, cfg, out_dir: str | Path, callbacks: Iterable[Callback] = ()):
         self.cfg = cfg
@@ -198,7 +144,7 @@ class Trainer:
         self.env = make_env(cfg.env, episode_seed(cfg.seed, TRAIN_EPISODES, 0), cfg.action_space)
         self.eval_env = make_env(cfg.env, episode_seed(cfg.seed, EVAL_EPISODES, 0), cfg.action_space)
         self.agent = build_agent(cfg, self.env, self.device)
-        self.source = make_source(cfg, self.env, self.agent)
+        self.source = build_source(cfg, self.env, self.agent)
         self.state = LoopState()
         self.stopped = False  # a callback ended the run
         self._started = False  # a second train() call continues in memory (e.g. after raising total_steps)
@@ -241,11 +187,13 @@ class Trainer:
             raise ConfigError(f"resume: cannot read checkpoint {path}: {type(e).__name__}") from None
         if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
             raise ConfigError(f"resume: {path} is not a checkpoint of format {CHECKPOINT_FORMAT}")
-        differences = config_differences(payload.get("config"), self.cfg)
+        saved = payload.get("config")
+        differences = list(config_differences(saved, self.cfg, RUNTIME_KEYS).items())[:3] if isinstance(
+            saved, dict) else []
         if differences:
             raise ConfigError(f"resume: checkpoint {path} does not fit this config: it was written with "
-                              f"{', '.join(f'{k}={a}' for k, a, _ in differences)}; this config has "
-                              f"{', '.join(f'{k}={b}' for k, _, b in differences)}")
+                              f"{', '.join(f'{k}={a}' for k, (a, _) in differences)}; this config has "
+                              f"{', '.join(f'{k}={b}' for k, (_, b) in differences)}")
         try:
             self.agent.load_state_dict(payload["agent"])
             self.source.load_state_dict(payload["source"])

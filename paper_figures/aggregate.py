@@ -26,6 +26,7 @@ import sys
 import numpy as np
 from scipy import stats
 
+from framework import api
 from paper_figures import common, fig2_online, online
 
 NAME = "aggregate"
@@ -175,11 +176,9 @@ def main(argv=None) -> int:
     taus = np.linspace(0.0, max(1.0, float(scores["score"].max())), 101)
     intervals, profiles = summarise(scores, args.reps, taus)
     common.write_figure(plot(intervals, profiles, args.normalise), intervals, args.out, NAME)
-    from framework.results import atomic_write_text
-
     for suffix, frame in (("profile", profiles), ("scores", scores)):
         path = args.out / f"{NAME}_{suffix}.csv"
-        atomic_write_text(path, frame.to_csv(index=False))
+        api.atomic_write_text(path, frame.to_csv(index=False))
         print(f"wrote {path}", file=sys.stderr)
     print(intervals.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
     return 0

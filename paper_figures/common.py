@@ -2,7 +2,7 @@
 launching the runs a figure is missing (skip finished, resume unfinished), tidy curve frames,
 one colour per algorithm, the seaborn panel grid, and writing PNG + PDF + CSV into --out.
 
-Only `framework.api` (and `framework.errors.ConfigError`) is used from the framework.
+Only `framework.api` is used from the framework.
 """
 from __future__ import annotations
 
@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from framework import api
-from framework.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parent
 DEFAULT_OUT = ROOT / "out"
@@ -38,8 +37,8 @@ BUDGETS = {
     "paper": ["total_steps=1000000", "eval_every=10000", "eval_episodes=10", "progress=false"],
 }
 SEEDS = {"smoke": 2, "paper": 5}
-# Keys a finished or unfinished run may differ in from the job asking for it.
-RUN_MAY_DIFFER = ("total_steps", "progress", "device", "out_dir", "resume", "threads", "overwrite")
+# What to do with a run directory made with another config than the job's.
+RUN_HINT = "move it away or pass another --run-root"
 
 
 class FigureError(Exception):
@@ -92,7 +91,7 @@ def main_guard(main) -> None:
     """Run a script's main(argv); bad input is one line on stderr and exit code 2."""
     try:
         sys.exit(main(sys.argv[1:]))
-    except (FigureError, ConfigError) as e:
+    except (FigureError, api.ConfigError) as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
 
@@ -126,45 +125,15 @@ def online_jobs(root: Path, scale: str, tasks, algorithms) -> list[Job]:
 
 
 def run_state(run_dir: Path, cfg) -> str:
-    """'missing', 'finished' or 'unfinished' (resumable from its checkpoint) for the run `cfg` asks for.
-
-    A directory made with another config (beyond total_steps and the machine's keys) is refused:
-    plotting it beside the others would mix two experiments. Keys only one side has (added to the
-    framework since the run was made) are not compared.
-    """
-    from omegaconf import OmegaConf
-
-    config, metrics, checkpoint = (run_dir / n for n in ("config.yaml", "metrics.csv", "checkpoint.pt"))
-    if not config.is_file() or not checkpoint.is_file():
-        return "missing"
-    for key, (saved, wanted) in api.config_differences(OmegaConf.load(config), cfg, RUN_MAY_DIFFER).items():
-        raise FigureError(f"{run_dir} was made with {key}={saved!r}, this job asks for "
-                          f"{wanted!r}; move it away or pass another --run-root")
-    if not metrics.is_file():
-        return "unfinished"
-    import pandas as pd
-
-    steps = pd.read_csv(metrics)["step"]
-    return "finished" if len(steps) and steps.iloc[-1] >= cfg.total_steps else "unfinished"
+    """'missing', 'finished' or 'unfinished' for the run `cfg` asks for (framework.api.run_state); a
+    directory made with another config is refused: plotting it beside the others would mix two experiments."""
+    return api.run_state(run_dir, cfg, hint=RUN_HINT)
 
 
 def ensure_run(run_dir: Path, cfg, label: str = "") -> str:
-    """Skip a finished run, resume an unfinished one, start a missing one. Returns what it did."""
-    state = run_state(run_dir, cfg)
-    print(f"{label}{run_dir}: {state}", file=sys.stderr)
-    if state == "unfinished":
-        api.resume(run_dir, overrides=[f"total_steps={cfg.total_steps}"])
-    elif state == "missing":
-        # Results without a checkpoint are a run killed before its first one: nothing to resume, so
-        # replace them (the framework still refuses a directory a live run holds).
-        api.run(_overwriting(cfg) if run_dir.exists() else cfg, out_dir=run_dir)
-    return state
-
-
-def _overwriting(cfg):
-    cfg = cfg.copy()
-    cfg.overwrite = True
-    return cfg
+    """Skip a finished run, resume an unfinished one, start a missing one. Returns what it found."""
+    print(f"{label}{run_dir}: {run_state(run_dir, cfg)}", file=sys.stderr)
+    return api.ensure_run(run_dir, cfg, hint=RUN_HINT)
 
 
 def ensure_runs(jobs: list[Job], launcher: str | None = None, launcher_args=()) -> None:
@@ -199,9 +168,7 @@ def launch_with_hydra(jobs: list[Job], launcher: str, launcher_args=()) -> None:
     from hydra.types import HydraContext, RunMode
     from hydra._internal.callbacks import Callbacks
 
-    import framework
-
-    conf_dir = Path(framework.__file__).parent / "conf"  # the config tree api.compose reads
+    conf_dir = api.CONF_DIR  # the config tree api.compose reads
     root = Path(os.path.commonpath([str(j.run_dir.resolve()) for j in jobs])) if len(jobs) > 1 \
         else jobs[0].run_dir.resolve().parent
     setup_globals()
@@ -218,7 +185,7 @@ def launch_with_hydra(jobs: list[Job], launcher: str, launcher_args=()) -> None:
                      for job in jobs]
             plugin.launch(batch, initial_job_idx=0)
     except HydraException as e:
-        raise ConfigError(f"--launcher {launcher}: {str(e).strip().splitlines()[0]}") from None
+        raise api.ConfigError(f"--launcher {launcher}: {str(e).strip().splitlines()[0]}") from None
 
 
 # -- loading and plotting -----------------------------------------------------------------------
@@ -290,13 +257,11 @@ def curve_grid(frame, y: str, hue: str, hue_order, palette, col: str = "task", c
 
 def write_figure(fig, frame, out: Path, name: str) -> list[Path]:
     """<out>/<name>.png, .pdf and .csv (the frame: exactly the numbers plotted), each written atomically."""
-    from framework.results import atomic_write, atomic_write_text
-
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / f"{name}.{ext}" for ext in ("png", "pdf", "csv")]
-    atomic_write(paths[0], lambda f: fig.savefig(f, format="png", dpi=110, bbox_inches="tight"))
-    atomic_write(paths[1], lambda f: fig.savefig(f, format="pdf", bbox_inches="tight"))
-    atomic_write_text(paths[2], frame.to_csv(index=False))
+    api.atomic_write(paths[0], lambda f: fig.savefig(f, format="png", dpi=110, bbox_inches="tight"))
+    api.atomic_write(paths[1], lambda f: fig.savefig(f, format="pdf", bbox_inches="tight"))
+    api.atomic_write_text(paths[2], frame.to_csv(index=False))
     for p in paths:
         print(f"wrote {p}", file=sys.stderr)
     return paths

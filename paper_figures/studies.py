@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import ablations
 from paper_figures import common
 
 METRICS = {"return": "evaluation return", "q_mean": "critic value (mean Q)"}
@@ -27,8 +28,6 @@ def study_runs(args, study: str, tasks: dict[str, tuple]) -> list[Path]:
         raise common.FigureError(f"--launcher: this figure runs the {study} study, which fans out through its own "
                                  "storage: pass --study-arg storage=<url> and start the same command (or "
                                  "`python -m ablations`) on each cluster worker")
-    import ablations  # only here: the figure imports and plots --runs without the studies package
-
     jobs = []
     for task in args.tasks or tasks[args.scale]:
         overrides = [f"env={task}", f"scale={args.scale}", *args.study_arg]

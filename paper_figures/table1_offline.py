@@ -38,6 +38,10 @@ from pathlib import Path
 if __package__ in (None, ""):  # `python paper_figures/table1_offline.py`: the repository root on the path
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from framework import api  # noqa: E402
 from paper_figures import common  # noqa: E402
 
 NAME = "table1_offline"
@@ -132,9 +136,7 @@ def parse_args(argv):
 
 
 def dataset_id(task: str, level: str) -> str:
-    from framework.datasets.naming import dataset_id as make_id
-
-    return make_id(task, level)
+    return api.dataset_id(task, level)
 
 
 def offline_jobs(args) -> list[common.Job]:
@@ -154,22 +156,17 @@ def make_argv(args, task: str, level: str) -> list[str]:
 
 def _make_dataset(argv: list[str]) -> str:
     """One `framework.datasets make` (a worker process's job)."""
-    from framework.datasets.make import make, parse_args as make_args
-
-    return str(make(*make_args(argv)))
+    return str(api.make_dataset(*api.parse_make_args(argv)))
 
 
 def ensure_datasets(args) -> None:
     """Make the missing datasets: per task the first missing level trains (or resumes) the behaviour
     run, then the task's other levels come from its snapshots. All `make` keys are checked first."""
-    from framework.datasets.make import parse_args as make_args
-    from framework.datasets.store import data_root
-
-    root = data_root(str(args.data_path) if args.data_path else None)
+    root = api.data_root(str(args.data_path) if args.data_path else None)
     missing = {task: [lv for lv in args.levels if not (root / dataset_id(task, lv)).exists()] for task in args.tasks}
     for task, levels in missing.items():
         for level in levels:
-            make_args(make_argv(args, task, level))  # a bad --make-arg stops here, before any work
+            api.parse_make_args(make_argv(args, task, level))  # a bad --make-arg stops here, before any work
     for task in args.tasks:
         present = [lv for lv in args.levels if lv not in missing[task]]
         print(f"datasets for {task}: {len(present)} present{', making ' + ', '.join(missing[task]) if missing[task] else ''}",
@@ -188,8 +185,6 @@ def _map(function, calls: list[tuple], workers: int) -> list:
 
 
 def _ensure_run(run_dir: Path, overrides: list[str], label: str) -> str:
-    from framework import api
-
     return common.ensure_run(run_dir, api.compose(overrides), label=label)
 
 
@@ -205,13 +200,6 @@ def ensure_runs(args, jobs: list[common.Job]) -> None:
 def final_scores(paths, reference: str):
     """One row per run: task, level, algorithm (its label), seed, dataset, score (the final
     evaluation's normalised return under `reference`), return, ref_min, ref_max."""
-    import numpy as np
-    import pandas as pd
-
-    from framework import api
-    from framework.datasets.naming import parse_dataset_id
-    from framework.datasets.references import PUBLISHED, normalised_score
-
     frame = api.load_runs([Path(p) for p in paths])
     frame = frame[frame["algo"].isin(list(ALGORITHMS)) & frame.get("dataset", pd.Series(None, index=frame.index)).notna()]
     if frame.empty:
@@ -219,15 +207,15 @@ def final_scores(paths, reference: str):
     last = frame.sort_values("step").groupby("run", sort=False).tail(1)
     rows = []
     for _, r in last.iterrows():
-        parsed = parse_dataset_id(r["dataset"])
+        parsed = api.parse_dataset_id(r["dataset"])
         task = common.task_of(pd.DataFrame([r])).iloc[0]
         level = parsed[1] if parsed else Path(str(r["dataset"])).name
         if reference == "published":
-            if task not in PUBLISHED:
+            if task not in api.PUBLISHED:
                 raise common.FigureError(f"--reference published: Beeson et al. publish no reference returns for "
                                          f"{task}; use --reference dataset")
-            ref = PUBLISHED[task]
-            score = normalised_score(float(r["eval_return_mean"]), *ref)
+            ref = api.PUBLISHED[task]
+            score = api.normalised_score(float(r["eval_return_mean"]), *ref)
         else:
             ref = dataset_references(r)
             score = float(r["normalised_score"])
@@ -245,12 +233,9 @@ def final_scores(paths, reference: str):
 
 def dataset_references(row) -> tuple[float, float]:
     """The (ref_min_score, ref_max_score) the run's dataset stores; NaN where it is not on this machine."""
-    from framework.datasets.store import data_root, read_metadata, resolve
-    from framework.errors import ConfigError
-
     try:
-        meta = read_metadata(resolve(str(row["dataset"]), data_root(data_path_of(row))))
-    except ConfigError:
+        meta = api.read_metadata(api.resolve(str(row["dataset"]), api.data_root(data_path_of(row))))
+    except api.ConfigError:
         return (math.nan, math.nan)
     return (float(meta.get("ref_min_score", math.nan)), float(meta.get("ref_max_score", math.nan)))
 
@@ -264,32 +249,23 @@ def data_path_of(row) -> str | None:
 def dataset_scores(runs) -> dict:
     """(task, level) -> the normalised mean return of the dataset's episodes (those that end in the
     data, not the one cut at `transitions`): the behaviour the dataset holds, for BC to be judged by."""
-    import numpy as np
-
-    from framework.datasets.references import normalised_score
-    from framework.datasets.store import data_root, read, resolve
-    from framework.errors import ConfigError
-
     out = {}
     for (task, level), group in runs.groupby(["task", "level"]):
         first = group.iloc[0]
         try:
-            episodes = read(resolve(str(first["dataset"]), data_root(first["data_path"])))
-        except ConfigError:
+            episodes = api.read(api.resolve(str(first["dataset"]), api.data_root(first["data_path"])))
+        except api.ConfigError:
             continue
         ends = np.cumsum(episodes.lengths)
         returns = np.add.reduceat(episodes.reward, ends - episodes.lengths)
         whole = episodes.terminated[ends - 1] | episodes.truncated[ends - 1]
         if whole.any():
-            out[(task, level)] = normalised_score(float(returns[whole].mean()), first["ref_min"], first["ref_max"])
+            out[(task, level)] = api.normalised_score(float(returns[whole].mean()), first["ref_min"], first["ref_max"])
     return out
 
 
 def summarise(runs, levels_order, tasks_order):
     """One row per (task, level, algorithm): seeds, mean, standard error, the paper's mean and error."""
-    import numpy as np
-    import pandas as pd
-
     rows = []
     for (task, level, label), group in runs.groupby(["task", "level", "algorithm"]):
         scores = group["score"].to_numpy()
@@ -365,9 +341,6 @@ def ordering(table, behaviour: dict) -> list[str]:
 
 
 def main(argv=None) -> int:
-    from framework import api
-    from framework.results import atomic_write_text
-
     args = parse_args(argv)
     if args.runs is not None:
         common.check_runs_dir(args.runs)
@@ -391,9 +364,9 @@ def main(argv=None) -> int:
     checks = ordering(table, behaviour)
     text += "\n" + "\n".join(f"- {c}" for c in checks) + "\n" if checks else ""
     args.out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.out / f"{NAME}.md", text)
-    atomic_write_text(args.out / f"{NAME}.csv", table.to_csv(index=False))
-    atomic_write_text(args.out / f"{NAME}_runs.csv", runs.drop(columns=["data_path"]).to_csv(index=False))
+    api.atomic_write_text(args.out / f"{NAME}.md", text)
+    api.atomic_write_text(args.out / f"{NAME}.csv", table.to_csv(index=False))
+    api.atomic_write_text(args.out / f"{NAME}_runs.csv", runs.drop(columns=["data_path"]).to_csv(index=False))
     print(text)
     for ext in ("md", "csv"):
         print(f"wrote {args.out / f'{NAME}.{ext}'}", file=sys.stderr)

@@ -7,7 +7,7 @@ from torch import nn
 from framework.critic import Critic, head_width
 from framework.envs import make_env
 from framework.nets import EnsembleInputLinear, EnsembleLayerNorm, EnsembleLinear
-from framework.train import build_conditioning
+from framework.build import build_conditioning
 from tests.conftest import make_cfg
 
 OBS_DIM, B, BINS, K = 5, 8, 3, 2

@@ -3,7 +3,8 @@ import errno
 
 import pytest
 
-from framework.results import WriteFailed, atomic_write, load_runs, write_metrics
+from framework.analysis import load_runs
+from framework.results import WriteFailed, atomic_write, write_metrics
 
 
 def fake_run(path, config: str, steps, returns):
@@ -58,7 +59,7 @@ def test_a_failed_write_keeps_the_old_file_and_raises_one_line(tmp_path):
 
 
 def test_config_differences_name_changed_keys_except_those_that_may_differ():
-    from framework.results import config_differences
+    from framework.analysis import config_differences
     from tests.conftest import make_cfg
 
     saved = make_cfg("algo=decqn", "seed=1", "threads=1", "out_dir=/a")

@@ -10,7 +10,7 @@ import pytest
 import torch
 from torch import nn
 
-from framework.template import Agent
+from framework.agents.template import Agent
 from tests.conftest import make_cfg
 
 OBS, NEXT_OBS = 0.0, 1.0
@@ -101,7 +101,7 @@ def test_revalued_regulariser_formula_and_detached_weights():
     agent2, batch2 = agent_with_tables("algo=revalued", "revalued.beta=0.5", "critic.loss_mode=joint")
     agent2.extra_losses[0].beta = 0.5
     table = agent2.critic.tables[agent2.critic.keys.index(OBS)]
-    from framework.rules.base import UpdateContext
+    from framework.interfaces import UpdateContext
     q_taken = table[:, :, [0, 1], [2, 0]]  # [K, 1, N]
     ctx = UpdateContext(batch2, torch.zeros(1, 2), None, q_taken, torch.full((1, 2), y))
     (g,) = torch.autograd.grad(agent2.extra_losses[0](ctx), table)

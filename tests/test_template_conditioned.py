@@ -8,7 +8,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from framework.template import Agent
+from framework.agents.template import Agent
 from tests.conftest import make_cfg
 
 BIN_VALUES = np.tile(np.array([-1.0, 0.0, 1.0], np.float32), (2, 1))

@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from framework import api
-from framework.results import METRIC_COLUMNS, TIMING_COLUMNS, load_runs
+from framework.analysis import load_runs
+from framework.results import METRIC_COLUMNS, TIMING_COLUMNS
 from framework.train import Trainer
 from tests.conftest import make_cfg
 from tests.test_cli import ROOT, assert_one_line_error, run_cli

@@ -1,6 +1,6 @@
 """The straightforward implementation of the update, the benchmark's baseline.
 
-The same losses as `framework.template.Agent.update`, written the obvious way:
+The same losses as `framework.agents.template.Agent.update`, written the obvious way:
 - the critic is a Python list of `nn.Sequential` MLPs (`nn.Linear`, `nn.LayerNorm`, `nn.ReLU`):
   one per ensemble member for the `shared` backbone, one per (member, dimension) for
   `per_dimension`, and for `torso_heads` one torso per member plus, per (member, dimension),
@@ -127,7 +127,7 @@ class BaselineCritic(nn.Module):
 
 
 class BaselineAgent:
-    """The update of `framework.template.Agent`, written with loops and per-network modules."""
+    """The update of `framework.agents.template.Agent`, written with loops and per-network modules."""
 
     def __init__(self, cfg, agent):
         self.cfg, self.device = cfg, agent.device

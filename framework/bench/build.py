@@ -7,17 +7,17 @@ from types import SimpleNamespace
 import numpy as np
 import torch
 
+from framework import config
+from framework.bench.offline import config_overrides
 from framework.bench.settings import AlgoSpec, BenchSettings
+from framework.build import build_conditioning
+from framework.envs.structure import EnvStructure
+from framework.registry import AGENTS
 
 
 def compose_cfg(overrides):
     """The config `python -m framework <overrides>` would run."""
-    from hydra import compose, initialize_config_dir
-
-    from framework.cli import CONF_DIR
-
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose("config", overrides=list(overrides))
+    return config.compose(overrides)
 
 
 def row_overrides(settings: BenchSettings, spec: AlgoSpec, device: torch.device, fp32_eager: bool = False) -> list[str]:
@@ -30,17 +30,10 @@ def row_overrides(settings: BenchSettings, spec: AlgoSpec, device: torch.device,
         o += [f"critic.hidden={settings.hidden}", f"actor.hidden={settings.hidden}"]
     if settings.layers is not None:
         o += [f"critic.layers={settings.layers}", f"actor.layers={settings.layers}"]
-    from framework.bench.offline import config_overrides
-
     return o + config_overrides(spec.preset) + list(settings.overrides)
 
 
 def build_agent(cfg, obs_dim: int, n_dims: int, bins: int, device: torch.device, seed: int):
-    from framework.envs.structure import EnvStructure
-    from framework.registry import AGENTS
-    import framework.template  # noqa: F401  (registers the template agent)
-    from framework.train import build_conditioning
-
     if cfg.compile:
         # One process builds many agents; Dynamo caches compiled code per function (all critics
         # share Critic.forward) and falls back to eager past its recompile limit. A training run

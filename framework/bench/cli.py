@@ -6,14 +6,17 @@ import os
 import shlex
 import sys
 
-import framework.bench
 from framework import allocator
 from framework.bench.build import row_overrides
 from framework.bench.report import format_table, write_json
 from framework.bench.run import run_benchmark
 from framework.bench.settings import (DEFAULT_ALGOS, DEFAULT_SHAPES, QUICK_SHAPES, BenchSettings, parse_algo,
                                       parse_shape, quick_settings)
-from framework.config import compose, resolve_device, validate
+from framework.config import compose, validate
+from framework.hardware import resolve_device
+
+DESCRIPTION = ("Update-throughput benchmark: every configuration, side by side with a straightforward\n"
+               "implementation and the machine's peak matmul rate (framework/bench/README.md).")
 
 
 def _int_at_least(minimum: int):
@@ -47,7 +50,7 @@ class _Parser(argparse.ArgumentParser):
 
 def parse_args(argv=None) -> tuple[BenchSettings, str]:
     p = _Parser(prog="python -m framework.bench",
-                                description=framework.bench.__doc__.split("\n\n")[0],
+                                description=DESCRIPTION,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--algos", nargs="+", help=f"presets, optionally with a backbone or overrides in brackets "
                    f"(default: {' '.join(DEFAULT_ALGOS)})")

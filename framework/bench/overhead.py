@@ -12,6 +12,8 @@ import torch
 from framework.bench.build import compose_cfg, row_overrides
 from framework.bench.machine import torch_threads
 from framework.bench.settings import BenchSettings, parse_algo
+from framework.config import CONF_DIR
+from framework.train import Trainer
 
 
 class _CallTimer:
@@ -62,8 +64,6 @@ class _CallTimer:
 
 def loop_overhead(settings: BenchSettings, task: str, algo: str, device: torch.device) -> dict:
     """Where a real training run's wall time goes at one update per env step (see `framework.bench`'s docstring)."""
-    from framework.train import Trainer
-
     spec = parse_algo(algo)
     warmup_updates = 10
     warmup = max(settings.overhead_warmup, settings.batch + 8)  # the buffer must fill a batch (n-step lag)
@@ -102,6 +102,4 @@ def loop_overhead(settings: BenchSettings, task: str, algo: str, device: torch.d
 
 
 def overhead_tasks(shapes) -> list[str]:
-    from framework.cli import CONF_DIR
-
     return [name for name, _, _ in shapes if (CONF_DIR / "env" / f"{name}.yaml").exists()]

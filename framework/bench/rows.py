@@ -17,6 +17,7 @@ from framework.bench.offline import pair_spec as offline_pair
 from framework.bench.profiling import profile_cycle
 from framework.bench.settings import AlgoSpec, BenchSettings, is_variant, parse_algo
 from framework.bench.timing import Timed, paired_ratio
+from framework.config import validate
 
 WARMUP_UPDATES = 4  # untimed updates per implementation and row, besides the agreement check
 
@@ -29,8 +30,6 @@ def actor_cycle(agent) -> int:
 
 def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.device, peak: dict) -> dict:
     name, obs_dim, n_dims = shape
-    from framework.config import validate
-
     cfg = compose_cfg(row_overrides(settings, spec, device))
     validate(cfg)
     variant = is_variant(settings)

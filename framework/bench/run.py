@@ -17,7 +17,7 @@ from framework.bench.report import format_row_line
 from framework.bench.rows import bench_row
 from framework.bench.settings import BenchSettings, parse_algo, parse_shape
 from framework.bench.timing import peak_matmul_gflops
-from framework.config import resolve_device
+from framework.hardware import resolve_device
 
 SCHEMA = 1
 

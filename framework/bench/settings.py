@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from framework.config import group_options
+
 # The paper's Table 6 (state dim, action dim); the default four span it.
 PAPER_SHAPES = {"finger_spin": (9, 2), "fish_swim": (24, 5), "cheetah_run": (17, 6), "walker_walk": (24, 6),
                 "quadruped_walk": (78, 12), "humanoid_stand": (67, 21), "dog_trot": (223, 38)}
@@ -64,8 +66,6 @@ class AlgoSpec:
 
 def parse_algo(text: str) -> AlgoSpec:
     """`preset` or `preset[backbone]` or `preset[key=value,...]` (a bare word is a backbone)."""
-    from framework.cli import group_options
-
     text = text.strip()
     preset, _, rest = text.partition("[")
     presets = group_options("algo")

@@ -6,14 +6,14 @@ from __future__ import annotations
 
 import sys
 
+from framework.datasets import store
+from framework.datasets.make import make, parse_args
 from framework.errors import ConfigError
 
 USAGE = __doc__.split("\n\n")[0]
 
 
 def list_command(argv: list[str]) -> None:
-    from framework.datasets import store
-
     path = None
     for arg in argv:
         key, _, value = arg.partition("=")
@@ -40,8 +40,6 @@ def main(argv: list[str] | None = None) -> int:
         if argv[0] == "list":
             list_command(argv[1:])
         else:
-            from framework.datasets.make import make, parse_args
-
             make(*parse_args(argv[1:]))
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)

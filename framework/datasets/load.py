@@ -46,20 +46,14 @@ def check_env_config(name: str, made_on: dict, env_cfg) -> None:
                               f"env.{key}={env_cfg[key]}; pass env.{key}={recorded[key]}")
 
 
-def env_overrides(name: str, data_path: str | None = None) -> list[str]:
-    """The env a run on dataset `name` takes when the command line names none: the task a dataset made
-    here was collected on (`env=<task>` where framework/conf/env has it), with its recorded env keys.
-    [] for a dataset from elsewhere, or one not found (the dataset source says why, later)."""
-    from framework.config import group_options
-
+def recorded_env(name: str, data_path: str | None = None) -> dict | None:
+    """What a dataset made here records of the env it was collected on ({"env": task, "env_config":
+    {...}}); None for a dataset from elsewhere, or one not found (the dataset source says why, later)."""
     try:
         made_on = read_metadata(resolve(name, data_root(data_path))).get("framework", {})
     except ConfigError:
-        return []
-    if made_on.get("env") not in group_options("env"):
-        return []
-    recorded = made_on.get("env_config") or {}
-    return [f"env={made_on['env']}", *(f"env.{k}={v}" for k, v in sorted(recorded.items()) if k in ("bins", "action_repeat"))]
+        return None
+    return made_on if made_on.get("env") is not None else None
 
 
 def load(name: str, env, data_path: str | None = None, env_cfg=None) -> Dataset:

@@ -28,10 +28,14 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
+from framework import runner
+from framework.build import build_agent
 from framework.datasets import store
 from framework.datasets.naming import LEVELS, dataset_id, env_name
 from framework.datasets.references import PUBLISHED
+from framework.envs import make_env
 from framework.errors import ConfigError
+from framework.results import atomic_write, atomic_write_text
 
 MAKE_LEVELS = LEVELS
 DEFAULT_TRANSITIONS = {"random-medium-expert": 200_000}  # Beeson's erratum; 1M for the others
@@ -122,8 +126,6 @@ class Snapshotter:
         self.index: list[dict] = json.loads(index_file.read_text()) if index_file.is_file() else []
 
     def __call__(self, event) -> None:
-        from framework.results import atomic_write, atomic_write_text
-
         self.dir.mkdir(parents=True, exist_ok=True)
         agent = event.agent
         nets = {"critic": agent.critic.state_dict()}
@@ -136,45 +138,27 @@ class Snapshotter:
         atomic_write_text(self.dir / "index.json", json.dumps(self.index, indent=1))
 
 
-BEHAVIOUR_MAY_DIFFER = ("total_steps", "progress", "threads", "device", "out_dir", "resume", "overwrite")
-
-
 def behaviour_config(s: dict, overrides: list[str]):
-    from framework import api
-
-    return api.compose(["algo=decqn", f"env={s['env']}", f"seed={s['seed']}", f"total_steps={s['behaviour_steps']}",
-                        "progress=false", *([f"threads={s['threads']}"] if s["threads"] else []), *overrides])
+    return runner.compose(["algo=decqn", f"env={s['env']}", f"seed={s['seed']}",
+                           f"total_steps={s['behaviour_steps']}", "progress=false",
+                           *([f"threads={s['threads']}"] if s["threads"] else []), *overrides])
 
 
 def ensure_behaviour(s: dict, overrides: list[str], run_dir: Path) -> None:
     """The default behaviour run at `run_dir`: kept when it has finished, resumed from its checkpoint
-    when it has not (a killed `make`), started when there is none. A run there made with other keys
-    (beyond the budget and machine keys) is refused rather than silently used."""
-    from framework import api
-
+    when it has not (a killed `make`), started when there is none (framework.api.ensure_run). A run
+    there made with other keys (beyond the budget and machine keys) is refused rather than silently used."""
     cfg = behaviour_config(s, overrides)
-    saved_file, metrics, checkpoint = (run_dir / n for n in ("config.yaml", "metrics.csv", "checkpoint.pt"))
-    if saved_file.is_file() and checkpoint.is_file():
-        for key, (saved, wanted) in api.config_differences(OmegaConf.load(saved_file), cfg,
-                                                           BEHAVIOUR_MAY_DIFFER).items():
-            raise ConfigError(f"make: the behaviour run {run_dir} was made with {key}={saved!r}, this make "
-                              f"asks for {wanted!r}; pass behaviour={run_dir} to use it, or move it away")
-        done = 0
-        if metrics.is_file() and metrics.stat().st_size:
-            import pandas as pd
-
-            done = int(pd.read_csv(metrics)["step"].max())
-        if done >= s["behaviour_steps"] and (run_dir / SNAPSHOTS / "index.json").is_file():
-            print(f"make: reusing the behaviour run {run_dir}", file=sys.stderr)
-            return
-        print(f"make: resuming the behaviour run {run_dir} at step {done} of {s['behaviour_steps']}", file=sys.stderr)
-        api.resume(run_dir, overrides=[f"total_steps={s['behaviour_steps']}"], callbacks=[Snapshotter(run_dir)])
-        return
-    if run_dir.exists():  # killed before its first checkpoint: nothing to resume
-        cfg.overwrite = True
-    print(f"make: training the DecQN_N behaviour agent into {run_dir} ({s['behaviour_steps']} env steps)",
-          file=sys.stderr)
-    api.run(cfg, out_dir=run_dir, callbacks=[Snapshotter(run_dir)])
+    hint = f"pass behaviour={run_dir} to use it, or move it away"
+    try:
+        state = runner.run_state(run_dir, cfg, hint)
+    except ConfigError as e:
+        raise ConfigError(f"make: the behaviour run {e}") from None
+    print({"finished": f"make: reusing the behaviour run {run_dir}",
+           "unfinished": f"make: resuming the behaviour run {run_dir} ({s['behaviour_steps']} env steps)",
+           "missing": f"make: training the DecQN_N behaviour agent into {run_dir} ({s['behaviour_steps']} env steps)"
+           }[state], file=sys.stderr)
+    runner.ensure_run(run_dir, cfg, callbacks=[Snapshotter(run_dir)], hint=hint)
 
 
 def behaviour_snapshots(run_dir: Path, s: dict) -> tuple[object, list[dict]]:
@@ -199,8 +183,6 @@ def choose_policies(index: list[dict]) -> dict[str, dict]:
 
 
 def restore_policy(cfg, run_dir: Path, snapshot: dict, env):
-    from framework.train import build_agent
-
     agent = build_agent(cfg, env, torch.device("cpu"))
     nets = torch.load(run_dir / SNAPSHOTS / snapshot["file"], map_location="cpu", weights_only=True)
     agent.critic.load_state_dict(nets["critic"])
@@ -242,16 +224,13 @@ def play(env, act, transitions: int | None, episodes: int | None, seed_base: int
 
 
 def make(s: dict, behaviour_overrides: list[str]) -> Path:
-    from framework import api
-    from framework.envs import make_env
-
     root = store.data_root(s["data_path"])
     name = dataset_id(s["env"], s["level"], s["version"])
     if s["threads"]:  # collection too: one action at a time, where extra threads only wait on each other
         torch.set_num_threads(s["threads"])
     if (root / name).exists() and not s["overwrite"]:
         raise ConfigError(f"make: dataset {name} already exists in {root}; pass overwrite=true to replace it")
-    env_cfg = api.compose(["algo=decqn", f"env={s['env']}", *behaviour_overrides]).env
+    env_cfg = runner.compose(["algo=decqn", f"env={s['env']}", *behaviour_overrides]).env
     parts = level_parts(s["level"], s["transitions"], s["proportions"])
     rng = np.random.default_rng(np.random.SeedSequence([s["seed"], 7]))
     env = make_env(env_cfg, 0)

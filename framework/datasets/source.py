@@ -19,7 +19,6 @@ from framework.errors import ConfigError
 
 
 class DatasetSource:
-    counts = "gradient steps"
     updates_per_step = 1.0
     episodes = 0  # no env episodes offline
 

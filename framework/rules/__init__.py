@@ -1,2 +1,2 @@
-"""Actor-update rules, loss terms and the actor-only agent; importing this package registers them all."""
-from framework.rules import actor_only, bc, cql, greedy, gumbel, imitation, iql, revalued  # noqa: F401  (registration)
+"""Actor-update rules (registry ACTOR_RULES, key `actor.rule`); importing this package registers them all."""
+from framework.rules import greedy, gumbel, imitation, iql  # noqa: F401  (registration)

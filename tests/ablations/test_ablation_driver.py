@@ -9,7 +9,7 @@ from ablations import driver, run_study, study_dir
 from ablations._framework import RunOutcome
 from ablations.spec import build
 from framework.errors import ConfigError
-from framework.results import load_runs
+from framework.analysis import load_runs
 
 
 class HandMade:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from framework.continuous.sac import SACAgent, log1m_tanh_sq, squashed_gaussian_log_prob
+from framework.agents.sac import SACAgent, log1m_tanh_sq, squashed_gaussian_log_prob
 from tests.conftest import make_cfg
 
 

@@ -6,7 +6,7 @@ import pytest
 import torch
 from torch import nn
 
-from framework.continuous.td3 import TD3Agent
+from framework.agents.td3 import TD3Agent
 from tests.conftest import make_cfg
 
 

@@ -94,5 +94,5 @@ def test_the_default_behaviour_run_is_resumed_when_unfinished_and_refused_when_m
     mtime = (run_dir / "metrics.csv").stat().st_mtime_ns
     ensure_behaviour(s, TINY, run_dir)  # finished: reused as it is
     assert (run_dir / "metrics.csv").stat().st_mtime_ns == mtime
-    with pytest.raises(ConfigError, match="was made with critic.hidden=16, this make asks for 32"):
+    with pytest.raises(ConfigError, match="was made with critic.hidden=16, this job asks for 32"):
         ensure_behaviour(s, [*TINY, "critic.hidden=32"], run_dir)

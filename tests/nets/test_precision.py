@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import torch
 
-from framework.template import Agent
+from framework.agents.template import Agent
 from tests.conftest import make_cfg
 
 OBS_DIM, N, BINS, B = 6, 3, 3, 32

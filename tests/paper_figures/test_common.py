@@ -41,7 +41,7 @@ def test_a_run_killed_before_its_first_checkpoint_is_started_again(tmp_path):
 
 def test_a_run_made_with_another_config_is_refused(tmp_path):
     common.ensure_runs([tiny_job(tmp_path, "a", "algo=decqn", "total_steps=125")])
-    with pytest.raises(common.FigureError, match="critic.hidden=32.*asks for 64"):
+    with pytest.raises(ConfigError, match="critic.hidden=32.*asks for 64"):
         common.ensure_runs([tiny_job(tmp_path, "a", "algo=decqn", "critic.hidden=64")])
 
 

@@ -5,7 +5,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from framework.template import Agent
+from framework.agents.template import Agent
 from tests.conftest import make_cfg
 
 BIN_VALUES = np.tile(np.array([-1.0, 0.0, 1.0], np.float32), (2, 1))

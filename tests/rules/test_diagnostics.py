@@ -7,8 +7,9 @@ import pytest
 import torch
 
 from framework.envs import make_env
-from framework.template import actor_diagnostics
-from framework.train import build_agent, evaluate, greedy_policy
+from framework.agents.template import actor_diagnostics
+from framework.build import build_agent
+from framework.train import evaluate, greedy_policy
 from tests.conftest import make_cfg
 from tests.rules.test_actor_rules import agent_for, pin_actor
 

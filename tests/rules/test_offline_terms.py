@@ -10,11 +10,12 @@ import pytest
 import torch
 from torch import nn
 
-from framework.rules.actor_only import ActorOnlyAgent
-from framework.rules.bc import bc_weight, cross_entropy_to_actions
-from framework.rules.cql import cql_penalty
-from framework.rules.iql import expectile_loss, extract_actions
-from framework.template import Agent
+from framework.agents.actor_only import ActorOnlyAgent
+from framework.losses.bc import bc_weight, cross_entropy_to_actions
+from framework.losses.cql import cql_penalty
+from framework.losses.iql import expectile_loss
+from framework.rules.iql import extract_actions
+from framework.agents.template import Agent
 from tests.conftest import make_cfg
 
 BIN_VALUES = np.tile(np.array([-1.0, 0.0, 1.0], np.float32), (2, 1))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 
 from framework.registry import EXTRA_LOSSES
-from framework.rules.base import UpdateContext
+from framework.interfaces import UpdateContext
 
 
 def cql_penalty(q: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

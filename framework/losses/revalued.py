@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 
 from framework.registry import EXTRA_LOSSES
-from framework.rules.base import UpdateContext
+from framework.interfaces import UpdateContext
 
 
 @EXTRA_LOSSES.register("revalued")

@@ -3,7 +3,7 @@
 Shapes: K ensemble members, B batch, N action dimensions, `bins` choices per dimension.
 The pieces come from the config: the conditioning mask M (strategy), the actor-update rule,
 the loss mode over dimensions and the extra loss terms (each adds to the critic or the actor loss;
-framework/rules/base.py). The same update learns online and offline: offline, the batch's actions
+framework/interfaces.py). The same update learns online and offline: offline, the batch's actions
 are the dataset's.
 """
 from __future__ import annotations
@@ -16,40 +16,17 @@ import torch
 import torch.nn.functional as F
 from torch.profiler import record_function
 
-from framework import rules  # noqa: F401  (registers rules and losses)
+import framework.losses  # noqa: F401  (registers the loss terms)
+import framework.rules  # noqa: F401  (registers the actor-update rules)
 from framework.actor import FactorisedActor, with_epsilon_noise
+from framework.agents.diagnostics import scalar_diagnostics
 from framework.critic import Critic
+from framework.interfaces import UpdateContext
 from framework.nets import adam, autocast, compile_modules
 from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
-from framework.rules.base import UpdateContext
 from framework.rules.greedy import critic_greedy
 
 LOSS_MODES = ("joint", "per_dimension")
-
-
-class NonFiniteLoss(RuntimeError):
-    """A non-finite or exploding loss: the update that produced it has already moved the weights."""
-
-
-# A critic or actor loss above this in magnitude is judged exploding, like a non-finite one. The losses
-# are Huber TD errors and cross-entropies: 1e10 needs returns of 1e10, far beyond any task here
-# (humanoid's best returns are ~1e3, their Q values at most ~1e5), while a diverging run passes it
-# on its way to inf within a few updates.
-EXPLODING_LOSS = 1e10
-
-
-def scalar_diagnostics(values: dict[str, torch.Tensor], updates: int) -> dict[str, float]:
-    """Tensors -> floats in one device sync; a non-finite or exploding (|loss| > EXPLODING_LOSS)
-    critic or actor loss raises NonFiniteLoss."""
-    out = dict(zip(values, torch.stack([v.detach().float() for v in values.values()]).tolist()))
-    for key in ("critic_loss", "actor_loss"):
-        value = out.get(key, 0.0)
-        if not np.isfinite(value):
-            raise NonFiniteLoss(f"non-finite {key} at update {updates}: {out}")
-        if abs(value) > EXPLODING_LOSS:
-            raise NonFiniteLoss(f"exploding {key} {value:.3g} at update {updates} (judged exploding above "
-                                f"{EXPLODING_LOSS:.0e}): {out}")
-    return out
 
 
 def actor_diagnostics(logits: torch.Tensor, steered_bins: torch.Tensor | None) -> dict[str, torch.Tensor]:

@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 from framework.actor import mlp
-from framework.continuous.common import ContinuousAgent
+from framework.agents.continuous import ContinuousAgent
 from framework.nets import adam
 from framework.registry import AGENTS
 

@@ -10,9 +10,10 @@ import numpy as np
 import torch
 
 from framework.actor import FactorisedActor, with_epsilon_noise
+from framework.agents.diagnostics import scalar_diagnostics
+from framework.interfaces import UpdateContext
 from framework.nets import adam, autocast
 from framework.registry import AGENTS, EXTRA_LOSSES
-from framework.rules.base import UpdateContext
 
 
 @AGENTS.register("actor_only")
@@ -40,8 +41,6 @@ class ActorOnlyAgent:
         return with_epsilon_noise(self.actor.sample(obs_t)[0].cpu().numpy(), epsilon, rng, self.bins)
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        from framework.template import scalar_diagnostics
-
         b = {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
         action_values = self.bin_values.gather(1, b["action"].T).T
         with autocast(self.device, self.cfg.precision):

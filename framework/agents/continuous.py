@@ -10,8 +10,8 @@ import copy
 import torch
 from torch import nn
 
+from framework.agents.diagnostics import scalar_diagnostics
 from framework.nets import EnsembleMLP, adam, frozen
-from framework.template import scalar_diagnostics
 
 
 class QEnsemble(nn.Module):

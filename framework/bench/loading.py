@@ -1,7 +1,7 @@
 """Loading a dataset from disk into training memory: seconds and peak RSS (a benchmark, not a test).
 
-    python -m framework.datasets.loading_bench                      # 1M dog-trot-shaped transitions
-    python -m framework.datasets.loading_bench transitions=100000 compare_add=true
+    python -m framework.bench.loading                      # 1M dog-trot-shaped transitions
+    python -m framework.bench.loading transitions=100000 compare_add=true
 
 Writes a synthetic dataset of `transitions` with dog-trot's shapes (223 state features, 38
 dimensions, 3 bins, 1000-step episodes ending in truncation) into `data_path` (default a folder
@@ -23,6 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from framework.datasets import store
+from framework.datasets.load import fill_replay, load
+from framework.replay import ReplayBuffer
+
 OBS_DIM, N_DIMS, EPISODE = 223, 38, 1000  # dog-trot
 DEFAULTS = {"transitions": 1_000_000, "data_path": str(Path(tempfile.gettempdir()) / "dac-loading-bench"),
             "compare_add": "false", "n_step": 3}
@@ -34,8 +38,6 @@ def dataset_name(transitions: int) -> str:
 
 def write_synthetic(root: Path, transitions: int) -> None:
     """Random states and 3-bin actions in 1000-step truncated episodes (content does not matter here)."""
-    from framework.datasets import store
-
     rng = np.random.default_rng(0)
     lengths = np.full(-(-transitions // EPISODE), EPISODE, np.int64)
     lengths[-1] = transitions - EPISODE * (len(lengths) - 1)
@@ -63,9 +65,6 @@ def rss_mib() -> float:
 
 def measure(root: str, transitions: int, n_step: int, fill: str) -> dict:
     """In this process: load + fill; -> seconds per phase and peak RSS."""
-    from framework.datasets.load import fill_replay, load
-    from framework.replay import ReplayBuffer
-
     start_rss = rss_mib()
     t0 = time.perf_counter()
     ds = load(dataset_name(transitions), Grid(), root)
@@ -112,7 +111,7 @@ def main(argv: list[str]) -> int:
     print(f"{'fill':<13} {'read s':>7} {'fill s':>7} {'total s':>8} {'sample ms':>9} {'peak RSS MiB':>12} "
           f"{'(start)':>8} {'replay MiB':>10}")
     for fill in fills:
-        code = (f"import json; from framework.datasets.loading_bench import measure; "
+        code = (f"import json; from framework.bench.loading import measure; "
                 f"print(json.dumps(measure({str(root)!r}, {transitions}, {int(settings['n_step'])}, {fill!r})))")
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
         r = json.loads(out.strip().splitlines()[-1])

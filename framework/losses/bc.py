@@ -11,9 +11,10 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
+from framework.datasets.naming import env_name, parse_dataset_id
 from framework.errors import ConfigError
 from framework.registry import EXTRA_LOSSES
-from framework.rules.base import UpdateContext
+from framework.interfaces import UpdateContext
 
 # The paper's Table 5: lambda per preset, with the (task, level) cells that differ from its default.
 TABLE5_LAMBDA = {
@@ -36,8 +37,6 @@ def bc_weight(cfg) -> float:
     """lambda: `bc.weight`, or Table 5's value for the preset, the env and the dataset's level."""
     if cfg.bc.weight is not None:
         return float(cfg.bc.weight)
-    from framework.datasets.naming import env_name, parse_dataset_id
-
     parsed = parse_dataset_id(cfg.dataset) if cfg.dataset else None
     return table5_lambda(cfg.algo, env_name(cfg.env), parsed[1] if parsed else None)
 

@@ -1,0 +1,119 @@
+"""The contracts between the learner loop and its pieces, as typing.Protocol classes.
+
+Each registry holds implementations of one of these (framework/registry.py); tests/test_interfaces.py
+checks every registered piece against its protocol. Shapes: K members, B batch, N action dimensions,
+`bins` choices per dimension.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal, Protocol, runtime_checkable
+
+import numpy as np
+import torch
+
+
+@dataclass
+class UpdateContext:
+    """What a loss term sees of one update (the template builds one per update)."""
+    batch: dict[str, torch.Tensor]  # obs, action (the batch's, i.e. the dataset's offline), reward, discount, next_obs
+    action_values: torch.Tensor     # [B, N] the continuous values of batch["action"] (the critics' context)
+    q: torch.Tensor | None          # [K, B, N, bins] Q_i(s, a_{C_i}) of every member, with grad; None without a critic
+    q_taken: torch.Tensor | None    # [K, B, N] q at the batch's bins
+    per_dimension_targets: torch.Tensor | None  # [B, N] y_i (the joint target broadcast in joint mode)
+    logits: torch.Tensor | None = None  # [B, N, bins] the actor's logits at obs, with grad: set at the actor update
+
+    @property
+    def obs(self) -> torch.Tensor:
+        return self.batch["obs"]
+
+    @property
+    def action(self) -> torch.Tensor:
+        return self.batch["action"]
+
+
+@runtime_checkable
+class Agent(Protocol):
+    """What the loop and the sources use of an agent (registry AGENTS, root key `agent`).
+
+    `action_space` ("discrete" or "continuous") is the action space it acts in; `offline = True`
+    marks an agent that learns from a fixed dataset only."""
+    action_space: str
+    updates: int  # gradient updates so far
+
+    def act(self, obs: np.ndarray, epsilon: float = 0.0, rng: np.random.Generator | None = None,
+            evaluate: bool = False) -> np.ndarray: ...
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]: ...  # scalar diagnostics
+
+    def state_dict(self) -> dict: ...
+
+    def load_state_dict(self, state: dict) -> None: ...
+
+
+@runtime_checkable
+class ActorRule(Protocol):
+    """How the template's actor learns and how next actions are picked for targets (registry
+    ACTOR_RULES, key `actor.rule`); built as `rule_class(cfg, agent)`. `has_actor` says whether
+    the agent builds a factorised actor for it."""
+    has_actor: bool
+
+    def greedy_actions(self, obs: torch.Tensor) -> torch.Tensor: ...     # [B, obs] -> [B, N] bins
+
+    def behaviour_actions(self, obs: torch.Tensor) -> torch.Tensor: ...  # what exploration adds noise to
+
+    def next_values(self, next_obs: torch.Tensor) -> torch.Tensor: ...   # [B, N] what y_i bootstraps from
+
+    def next_action_values(self, next_obs: torch.Tensor) -> torch.Tensor | None: ...  # a' as values [B, N]
+
+    def actor_loss(self, obs: torch.Tensor, logits: torch.Tensor | None = None) -> torch.Tensor: ...
+
+
+@runtime_checkable
+class LossTerm(Protocol):
+    """An extra loss term (registry EXTRA_LOSSES, listed in `extra_losses`); built as
+    `term_class(cfg, agent)`, called once per update as `term(ctx) -> scalar`.
+
+    `adds_to` "critic": summed into the critic loss, formed with the critic update; "actor": summed
+    into the actor loss at each actor update. Its diagnostic is `<name>_loss`. A term that learns a
+    network of its own (IQL's V(s)) exposes it as `module`: stepped with the side the term adds to
+    and saved in the agent's checkpoint. `offline = True`: it needs a dataset (`dataset=`)."""
+    name: str
+    adds_to: Literal["critic", "actor"]
+
+    def __call__(self, ctx: UpdateContext) -> torch.Tensor: ...
+
+
+@runtime_checkable
+class Source(Protocol):
+    """Where the loop's batches come from (framework/sources.py: online; framework/datasets: a dataset).
+
+    A step is what `total_steps`, `eval_every`, `log_every` and `checkpoint_every` count: one env
+    step online, one gradient step offline."""
+    updates_per_step: float  # gradient updates per step on average
+    episodes: int            # env episodes finished (0 offline)
+
+    def advance(self, step: int) -> bool: ...  # take one step; True where a checkpoint now resumes exactly
+
+    def can_update(self, step: int) -> bool: ...  # whether updates may run after this step
+
+    def sample(self, batch_size: int) -> dict[str, torch.Tensor]: ...  # obs, action, reward, discount, next_obs
+
+    def log_row(self, step: int) -> dict: ...  # extra train.jsonl columns
+
+    def eval_obs(self, obs: np.ndarray) -> np.ndarray: ...  # an evaluation observation as the agent learnt them
+
+    def eval_columns(self, returns: np.ndarray) -> dict: ...  # extra metrics.csv columns of an evaluation
+
+    def state_dict(self) -> dict: ...
+
+    def load_state_dict(self, state: dict) -> None: ...
+
+
+@runtime_checkable
+class Strategy(Protocol):
+    """A conditioning-set strategy (registry STRATEGIES, group `strategy`): `(cfg, n_dims, structure)`
+    -> a boolean mask M [N, N] (row i is C_i; M[i, i] only where i conditions on itself), or a
+    builder `(obs_dim=...) -> nn.Module` of a learned context module that carries its `mask`."""
+
+    def __call__(self, cfg: Any, n_dims: int, structure: Any) -> Any: ...

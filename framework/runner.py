@@ -1,0 +1,139 @@
+"""Composing, running and resuming runs: the functions framework.api exports (see its docstring)."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+
+from framework import build as _build
+from framework import config as _config
+from framework.analysis import config_differences
+from framework.envs import env_label
+from framework.errors import ConfigError
+from framework.results import RESUME_OVERRIDABLE, RUNTIME_KEYS
+from framework.train import Callback, Trainer
+
+
+@dataclass
+class RunResult:
+    run_dir: Path
+    metrics: list[dict]  # the rows of metrics.csv
+    stopped: bool        # a callback ended the run before total_steps
+
+
+def compose(overrides: Sequence[str] = ()) -> DictConfig:
+    """The config `python -m framework <overrides>` would run, checked: keys, values, env, strategy fit."""
+    cfg = _config.compose(overrides)
+    _config.validate(cfg)
+    _build.check_buildable(cfg)
+    return cfg
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    obs_dim: int
+    n_dims: int                     # N, the action dimensions
+    actuator_names: tuple[str, ...]
+
+
+def env_spec(cfg: DictConfig) -> EnvSpec:
+    """The shape of the env `cfg` names (e.g. to clip a study's k to N-1), from the env `compose` built."""
+    env = _build.built_env(cfg)
+    return EnvSpec(env.obs_dim, env.n_dims, tuple(env.structure.actuator_names))
+
+
+def compose_all(jobs: Iterable[Sequence[str]]) -> list[DictConfig]:
+    """`compose` for every job (a list of overrides each), all checked before the caller runs any."""
+    return [compose(job) for job in jobs]
+
+
+def default_run_dir(cfg: DictConfig) -> Path:
+    """runs/<date>_<time>_<algo>_<env>_s<seed>, as the command line names a run's directory."""
+    return Path("runs") / f"{time.strftime('%Y-%m-%d_%H-%M-%S')}_{cfg.algo}_{env_label(cfg.env)}_s{cfg.seed}"
+
+
+def run(cfg: DictConfig, out_dir: str | Path | None = None, callbacks: Iterable[Callback] = ()) -> RunResult:
+    """Train `cfg` into `out_dir` (else cfg.out_dir, else a new directory under runs/).
+
+    A directory that holds an earlier run's results is refused unless cfg.overwrite is true."""
+    _config.validate(cfg)
+    target = out_dir or cfg.get("out_dir") or default_run_dir(cfg)
+    trainer = Trainer(cfg, target, callbacks)
+    metrics = trainer.train()
+    return RunResult(trainer.run.path, metrics, trainer.stopped)
+
+
+def resume_config(run_dir: str | Path, overrides: Sequence[str] = ()) -> DictConfig:
+    """The saved config of `run_dir` with `overrides` applied; only RESUME_OVERRIDABLE keys may
+    change (any key may be given its saved value)."""
+    run_dir = Path(run_dir)
+    for name in ("config.yaml", "checkpoint.pt"):
+        if not (run_dir / name).is_file():
+            raise ConfigError(f"resume: {run_dir} has no {name}; pass a run directory")
+    path = run_dir / "config.yaml"
+    try:
+        saved = OmegaConf.load(path)
+    except Exception as e:  # noqa: BLE001  (any unreadable file is the same user error)
+        raise ConfigError(f"resume: cannot read {path}: {type(e).__name__}") from None
+    if not isinstance(saved, DictConfig):
+        raise ConfigError(f"resume: {path} is not a run config")
+    if not all(key in saved for key in ("algo", "agent", "env", "strategy")):
+        raise ConfigError(f"resume: {path} is not a run config (it has no algo, agent, env or strategy)")
+    _config.with_added_defaults(saved)  # keys added to the framework since the run take their defaults
+    saved_keys = set(_config.leaf_keys(saved))
+    for o in _config.parse_overrides(overrides):
+        key, value = o.key_or_group, o.value()
+        if key == "resume" or key.startswith("hydra"):
+            continue
+        if key in RESUME_OVERRIDABLE:
+            OmegaConf.update(saved, key, value)
+        elif key not in saved_keys or OmegaConf.select(saved, key) != value:
+            raise ConfigError(f"resume: only {', '.join(RESUME_OVERRIDABLE)} can be changed when resuming, "
+                              f"got '{key}'")
+    _config.validate(saved)
+    return saved
+
+
+def resume(run_dir: str | Path, overrides: Sequence[str] = (), callbacks: Iterable[Callback] = ()) -> RunResult:
+    """Continue `run_dir` from its checkpoint (e.g. overrides=["total_steps=2000000"] extends it)."""
+    cfg = resume_config(run_dir, overrides)
+    trainer = Trainer(cfg, run_dir, callbacks)
+    metrics = trainer.train(resume=True)
+    return RunResult(trainer.run.path, metrics, trainer.stopped)
+
+
+def run_state(run_dir: str | Path, cfg: DictConfig, hint: str = "move it away") -> str:
+    """"missing", "finished" or "unfinished" (resumable from its checkpoint) for the run `cfg` asks for
+    in `run_dir`. A directory made with another config (beyond RUNTIME_KEYS; keys only one side has,
+    added to the framework since, are not compared) is a ConfigError that ends with `hint`: reusing
+    it would mix two experiments."""
+    run_dir = Path(run_dir)
+    config, metrics, checkpoint = (run_dir / n for n in ("config.yaml", "metrics.csv", "checkpoint.pt"))
+    if not config.is_file() or not checkpoint.is_file():
+        return "missing"
+    for key, (saved, wanted) in config_differences(OmegaConf.load(config), cfg, RUNTIME_KEYS).items():
+        raise ConfigError(f"{run_dir} was made with {key}={saved!r}, this job asks for {wanted!r}; {hint}")
+    if not metrics.is_file() or not metrics.stat().st_size:
+        return "unfinished"
+    steps = pd.read_csv(metrics)["step"]
+    return "finished" if len(steps) and steps.iloc[-1] >= cfg.total_steps else "unfinished"
+
+
+def ensure_run(run_dir: str | Path, cfg: DictConfig, callbacks: Iterable[Callback] = (),
+               hint: str = "move it away") -> str:
+    """Skip a finished run, resume an unfinished one, start a missing one; returns which it found
+    (`run_state`). Results without a checkpoint are a run killed before its first one: nothing to
+    resume, so they are replaced (a directory a live run holds is still refused)."""
+    state = run_state(run_dir, cfg, hint)
+    if state == "unfinished":
+        resume(run_dir, overrides=[f"total_steps={cfg.total_steps}"], callbacks=callbacks)
+    elif state == "missing":
+        if Path(run_dir).exists():
+            cfg = cfg.copy()
+            cfg.overwrite = True
+        run(cfg, out_dir=run_dir, callbacks=callbacks)
+    return state
