@@ -13,35 +13,40 @@ from typing import Sequence
 
 from hydra import compose as hydra_compose
 from hydra import initialize_config_dir
+from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
 
-import framework.agents  # noqa: F401  (registers the agents, rules and loss terms the checks consult)
-import strategies  # noqa: F401  (registers the strategies)
+# Importing the pieces registers them and declares their keys, for the checks and the `pieces` config.
+import framework.agents  # noqa: F401  (the agents, their rules, loss terms and critic backbones)
+import framework.datasets.source  # noqa: F401  (the dataset source)
+import strategies  # noqa: F401  (the strategies)
+from framework import keys
 from framework.agents import needed_action_space
-from framework.agents.template import LOSS_MODES
-from framework.critic import BACKBONES
 from framework.datasets.load import recorded_env
 from framework.envs import ACTION_SPACES
 from framework.errors import ConfigError
 from framework.hardware import resolve_device
 from framework.nets import PRECISIONS
 from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES, STRATEGIES
-from framework.rules.actor_rule import ACTOR_CHOICES, BEHAVIOURS, OWN_NEXT_VALUES
-from framework.rules.gumbel import OWN_OUTPUTS, Q_SCALES
 
-POSITIVE_INTS = ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_step", "replay_capacity",
-                 "checkpoint_every", "log_every", "critic.ensemble", "critic.hidden", "critic.layers",
-                 "actor.hidden", "actor.layers", "actor_freq")
-NON_NEGATIVE_INTS = ("warmup_steps", "seed", "k", "actor.best_response_rounds")
 OFFLINE_PRESETS = "bc, dac_ac_bc, dac_ddpg_bc, decqn_cql, decqn_iql"
-BOOLEANS = ("compile", "overwrite", "progress", "show_mask", "actor.gumbel_hard")
 
 CONF_DIR = Path(__file__).parent / "conf"
 GROUPS = ("algo", "env", "strategy")
 _HYDRA_LOCK = threading.Lock()  # Hydra's compose API keeps global state
+
+
+def store_piece_keys() -> None:
+    """The pieces' own keys (framework/keys.py) as the config `pieces` that conf/config.yaml's defaults
+    list names: stored on import, for Hydra's command line, and again before each compose, so a piece
+    declared since (a researcher's own module) is composed too."""
+    ConfigStore.instance().store(name="pieces", node=keys.declared_defaults())
+
+
+store_piece_keys()
 
 
 def group_options(group: str) -> list[str]:
@@ -61,10 +66,11 @@ def leaf_keys(cfg) -> list[str]:
     return walk(OmegaConf.to_container(cfg, resolve=False), "")
 
 
-def unknown_key_error(key: str, known: list[str]) -> ConfigError:
+def unknown_key_error(key: str, known: list[str], otherwise: str = "see framework/conf/config.yaml") -> ConfigError:
+    """The one error of every command for a key it does not read: the closest known key, else `otherwise`."""
     close = difflib.get_close_matches(key, known, n=1)
-    hint = f"; did you mean '{close[0]}'?" if close else "; see framework/conf/config.yaml"
-    return ConfigError(f"unknown key '{key}'{hint}")
+    hint = f"did you mean '{close[0]}'?" if close else otherwise
+    return ConfigError(f"unknown key '{key}'; {hint}")
 
 
 def parse_overrides(overrides: Sequence[str]) -> list:
@@ -99,6 +105,7 @@ def _hydra_on_our_configs():
     """Hydra's compose API on framework/conf, also from inside a running Hydra app (whose global
     state is put back afterwards)."""
     with _HYDRA_LOCK:
+        store_piece_keys()
         outer = GlobalHydra.instance().hydra if GlobalHydra.instance().is_initialized() else None
         GlobalHydra.instance().clear()
         try:
@@ -184,22 +191,27 @@ def get(cfg: DictConfig, key: str):
     return node
 
 
-def _is_int(value) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _check_range(cfg, key: str, low: float, high: float, low_open: bool = True) -> None:
-    value = get(cfg, key)
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and value <= high and (
-        value > low if low_open else value >= low)
-    if not ok:
-        bracket = "(" if low_open else "["
-        raise ConfigError(f"{key} must be a number in {bracket}{low}, {high}], got {value!r}")
+# The core keys, those of the loop, the replay and the networks every agent builds, and their checks;
+# each piece's own keys are declared beside it (framework/keys.py) and checked by keys.check_declared.
+CORE_KEYS = {
+    **{k: keys.positive_int for k in ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_step",
+                                      "replay_capacity", "checkpoint_every", "log_every", "critic.ensemble",
+                                      "critic.hidden", "critic.layers", "actor.hidden", "actor.layers", "actor_freq")},
+    **{k: keys.non_negative_int for k in ("warmup_steps", "seed", "k")},
+    "gamma": keys.number_in(0.0, 1.0), "critic.tau": keys.number_in(0.0, 1.0),
+    "critic.lr": keys.number_in(0.0, keys.INF), "actor.lr": keys.number_in(0.0, keys.INF),
+    "updates_per_step": keys.number_in(0.0, keys.INF),
+    "explore.epsilon_start": keys.number_in(0.0, 1.0, low_open=False),
+    "explore.epsilon_min": keys.number_in(0.0, 1.0, low_open=False),
+    "explore.epsilon_decay": keys.number_in(0.0, 1.0),
+    **{k: keys.boolean for k in ("compile", "overwrite", "progress", "show_mask", "critic.layer_norm")},
+    "critic.grad_clip": keys.optional(keys.number_in(0.0, keys.INF)),
+}
 
 
 def _check_action_space(cfg: DictConfig) -> None:
     """The agent kind (`agent`) acts in the declared `action_space`; a continuous agent takes no
-    discrete-only piece (strategy, actor.rule, extra_losses) and valid td3/sac keys."""
+    discrete-only piece (strategy, actor.rule, extra_losses)."""
     if cfg.action_space not in ACTION_SPACES:
         raise ConfigError(f"action_space must be one of {', '.join(ACTION_SPACES)}, got '{cfg.action_space}'")
     needed = needed_action_space(AGENTS.get(cfg.agent))
@@ -219,22 +231,11 @@ def _check_action_space(cfg: DictConfig) -> None:
     if len(cfg.extra_losses):
         raise ConfigError(f"extra_losses={list(cfg.extra_losses)} are discrete-critic terms; "
                           f"{which} takes extra_losses=[]")
-    if cfg.agent == "td3":
-        for key in ("td3.explore_noise", "td3.policy_noise", "td3.noise_clip"):
-            _check_range(cfg, key, 0.0, float("inf"), low_open=False)
-    if cfg.agent == "sac":
-        _check_range(cfg, "sac.init_alpha", 0.0, float("inf"))
-        _check_range(cfg, "sac.alpha_lr", 0.0, float("inf"))
-        _check_range(cfg, "sac.log_std_min", -float("inf"), float("inf"))
-        _check_range(cfg, "sac.log_std_max", cfg.sac.log_std_min, float("inf"))
-        if cfg.sac.target_entropy is not None:
-            _check_range(cfg, "sac.target_entropy", -float("inf"), float("inf"))
 
 
 def _check_offline(cfg: DictConfig) -> None:
     """Offline pieces (a loss term or agent with `offline = True`) need `dataset=`, and `dataset=` needs
-    one; actor-side terms need an actor; the actor-only agent takes actor-side terms alone; the keys
-    of bc, cql and iql are in range."""
+    one; actor-side terms need an actor; the actor-only agent takes actor-side terms alone."""
     agent_class = AGENTS.get(cfg.agent)
     terms = [EXTRA_LOSSES.get(name) for name in cfg.extra_losses]
     offline = getattr(agent_class, "offline", False) or any(getattr(t, "offline", False) for t in terms)
@@ -266,69 +267,25 @@ def _check_offline(cfg: DictConfig) -> None:
     if cfg.actor.rule == "iql" and cfg.strategy.name != "empty":
         raise ConfigError(f"actor.rule=iql is DecQN-IQL's per-dimension extraction: strategy=empty, "
                           f"got strategy={cfg.strategy.name}")
-    if cfg.bc.weight is not None:
-        _check_range(cfg, "bc.weight", 0.0, float("inf"), low_open=False)
-    _check_range(cfg, "cql.alpha", 0.0, float("inf"), low_open=False)
-    _check_range(cfg, "iql.expectile", 0.0, 1.0)
-    _check_range(cfg, "iql.temperature", 0.0, float("inf"))
-    for key in ("iql.hidden", "iql.layers"):
-        if not _is_int(get(cfg, key)) or get(cfg, key) <= 0:
-            raise ConfigError(f"{key} must be a positive integer, got {get(cfg, key)!r}")
-    if not isinstance(cfg.offline.normalise_states, bool):
-        raise ConfigError(f"offline.normalise_states must be true or false, got {cfg.offline.normalise_states!r}")
 
 
 def validate(cfg: DictConfig) -> None:
-    """Value checks that Hydra's schema-free composition cannot make."""
-    for key in POSITIVE_INTS:
-        value = get(cfg, key)
-        if not _is_int(value) or value <= 0:
-            raise ConfigError(f"{key} must be a positive integer, got {value!r}")
-    for key in NON_NEGATIVE_INTS:
-        value = get(cfg, key)
-        if not _is_int(value) or value < 0:
-            raise ConfigError(f"{key} must be a non-negative integer, got {value!r}")
-    _check_range(cfg, "gamma", 0.0, 1.0)
-    _check_range(cfg, "critic.tau", 0.0, 1.0)
-    _check_range(cfg, "critic.lr", 0.0, float("inf"))
-    _check_range(cfg, "actor.lr", 0.0, float("inf"))
-    _check_range(cfg, "updates_per_step", 0.0, float("inf"))
-    _check_range(cfg, "explore.epsilon_start", 0.0, 1.0, low_open=False)
-    _check_range(cfg, "explore.epsilon_min", 0.0, 1.0, low_open=False)
-    _check_range(cfg, "explore.epsilon_decay", 0.0, 1.0)
-    if cfg.threads is not None and (not _is_int(cfg.threads) or cfg.threads <= 0):
+    """Value checks that Hydra's schema-free composition cannot make: each key's, then across pieces."""
+    for key_path, check in CORE_KEYS.items():
+        check(key_path, get(cfg, key_path))
+    keys.check_declared(cfg)
+    if cfg.threads is not None and (not isinstance(cfg.threads, int) or isinstance(cfg.threads, bool)
+                                    or cfg.threads <= 0):
         raise ConfigError(f"threads must be a positive integer or null, got {cfg.threads!r}")
     if cfg.precision not in PRECISIONS:
         raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {cfg.precision!r}")
-    for key in BOOLEANS:
-        if not isinstance(get(cfg, key), bool):
-            raise ConfigError(f"{key} must be true or false, got {get(cfg, key)!r}")
-    if cfg.critic.grad_clip is not None:
-        _check_range(cfg, "critic.grad_clip", 0.0, float("inf"))
     if cfg.batch_size > cfg.replay_capacity:
         raise ConfigError(f"batch_size ({cfg.batch_size}) must not exceed replay_capacity ({cfg.replay_capacity})")
-    if cfg.critic.loss_mode not in LOSS_MODES:
-        raise ConfigError(f"critic.loss_mode must be one of {', '.join(LOSS_MODES)}, got '{cfg.critic.loss_mode}'")
-    head_hidden = cfg.critic.head_hidden
-    if head_hidden != "auto" and (not _is_int(head_hidden) or head_hidden <= 0):
-        raise ConfigError(f"critic.head_hidden must be a positive integer or auto, got {head_hidden!r}")
-    if cfg.critic.backbone not in BACKBONES:  # else only the agent's build would say so, a sweep's job late
-        raise ConfigError(f"critic.backbone must be one of {', '.join(BACKBONES)}, got {cfg.critic.backbone!r}")
-    _check_range(cfg, "actor.imitation_tau", 0.0, float("inf"), low_open=False)  # 0: hard labels
-    _check_range(cfg, "actor.gumbel_temperature", 0.0, float("inf"))
-    _check_range(cfg, "actor.behaviour_temperature", 0.0, float("inf"))
-    _check_range(cfg, "revalued.beta", 0.0, float("inf"), low_open=False)
     if (not OmegaConf.is_interpolation(cfg, "out_dir") and cfg.out_dir is not None  # Hydra's own dir is fine
             and (not isinstance(cfg.out_dir, str) or not cfg.out_dir)):
         raise ConfigError(f"out_dir must be a directory path or null, got {cfg.out_dir!r}")
     STRATEGIES.get(cfg.strategy.name)
     ACTOR_RULES.get(cfg.actor.rule)
-    for key, allowed in (("actor.behaviour", BEHAVIOURS), ("actor.next_actions", ACTOR_CHOICES),
-                         ("actor.label_others", ACTOR_CHOICES),
-                         ("actor.own_next_value", OWN_NEXT_VALUES), ("actor.gumbel_own_output", OWN_OUTPUTS),
-                         ("actor.gumbel_q_scale", Q_SCALES)):
-        if get(cfg, key) not in allowed:
-            raise ConfigError(f"{key} must be one of {', '.join(allowed)}, got {get(cfg, key)!r}")
     for name in cfg.extra_losses:
         EXTRA_LOSSES.get(name)
     _check_offline(cfg)

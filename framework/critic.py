@@ -22,13 +22,32 @@ Backbones, all batched (no loop over members or dimensions):
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 from torch import nn
 
 from framework.errors import ConfigError
+from framework.keys import key, one_of, piece_keys, positive_int
 from framework.nets import EnsembleBlockHeads, EnsembleInputLinear, EnsembleLinear, EnsembleMLP
 
 BACKBONES = ("auto", "shared", "per_dimension", "torso_heads")
+
+
+def head_width(key_path: str, value) -> None:
+    if value != "auto":
+        try:
+            positive_int(key_path, value)
+        except ConfigError:
+            raise ConfigError(f"{key_path} must be a positive integer or auto, got {value!r}") from None
+
+
+@piece_keys("critic")
+@dataclass
+class BackboneKeys:
+    backbone: str = key("auto", one_of(*BACKBONES))  # auto | shared | per_dimension | torso_heads (above)
+    # torso_heads: units of each (member, dimension) head; auto = max(16, ceil(hidden / N))
+    head_hidden: int | str = key("auto", head_width)
 MIN_HEAD_HIDDEN = 16  # narrower heads learned finger-spin and cheetah-run worse (framework/bench/README.md)
 
 

@@ -55,7 +55,8 @@ class Agent(Protocol):
 class ActorRule(Protocol):
     """How the template's actor learns and how next actions are picked for targets (registry
     ACTOR_RULES, key `actor.rule`); built as `rule_class(cfg, agent)`. `has_actor` says whether
-    the agent builds a factorised actor for it."""
+    the agent builds a factorised actor for it; a rule with one also defines
+    `actor_loss(obs, logits) -> scalar`, the loss of each actor update."""
     has_actor: bool
 
     def greedy_actions(self, obs: torch.Tensor) -> torch.Tensor: ...     # [B, obs] -> [B, N] bins
@@ -65,8 +66,6 @@ class ActorRule(Protocol):
     def next_values(self, next_obs: torch.Tensor) -> torch.Tensor: ...   # [B, N] what y_i bootstraps from
 
     def next_action_values(self, next_obs: torch.Tensor) -> torch.Tensor | None: ...  # a' as values [B, N]
-
-    def actor_loss(self, obs: torch.Tensor, logits: torch.Tensor | None = None) -> torch.Tensor: ...
 
 
 @runtime_checkable

@@ -16,6 +16,8 @@ applications"): maximum-entropy actor-critic with a tanh-squashed Gaussian polic
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import math
 
 import numpy as np
@@ -25,6 +27,7 @@ from torch import nn
 
 from framework.actor import mlp
 from framework.agents.continuous import ContinuousAgent
+from framework.keys import INF, key, number_in, optional, piece_keys
 from framework.nets import adam
 from framework.registry import AGENTS
 
@@ -42,6 +45,21 @@ def squashed_gaussian_log_prob(u: torch.Tensor, mean: torch.Tensor, log_std: tor
     z = (u - mean) * torch.exp(-log_std)
     log_normal = -0.5 * z.pow(2) - log_std - LOG_SQRT_2PI
     return (log_normal - log1m_tanh_sq(u)).sum(-1)
+
+
+@piece_keys("sac")
+@dataclass
+class SACKeys:
+    init_alpha: float = key(1.0, number_in(0.0, INF))      # initial entropy temperature
+    alpha_lr: float = key(3.0e-4, number_in(0.0, INF))     # Adam learning rate of log alpha
+    target_entropy: float | None = key(None, optional(number_in(-INF, INF)))  # null: -|A|
+    # the actor's log-std is squashed smoothly into [log_std_min, log_std_max]
+    log_std_min: float = key(-5.0, number_in(-INF, INF))
+    log_std_max: float = key(2.0, number_in(-INF, INF))
+
+    @staticmethod
+    def check_together(node) -> None:
+        number_in(node.log_std_min, INF)("sac.log_std_max", node.log_std_max)
 
 
 class SquashedGaussianActor(nn.Module):

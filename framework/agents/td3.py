@@ -12,6 +12,8 @@
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import copy
 
 import numpy as np
@@ -20,8 +22,17 @@ from torch import nn
 
 from framework.actor import mlp
 from framework.agents.continuous import ContinuousAgent
+from framework.keys import INF, key, number_in, piece_keys
 from framework.nets import adam
 from framework.registry import AGENTS
+
+
+@piece_keys("td3")
+@dataclass
+class TD3Keys:
+    explore_noise: float = key(0.1, number_in(0.0, INF, low_open=False))  # std of the Gaussian exploration noise
+    policy_noise: float = key(0.2, number_in(0.0, INF, low_open=False))   # target smoothing: std of the noise on mu'(s')
+    noise_clip: float = key(0.5, number_in(0.0, INF, low_open=False))     # ... clipped to [-noise_clip, noise_clip]
 
 
 class DeterministicActor(nn.Module):

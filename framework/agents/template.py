@@ -9,7 +9,7 @@ are the dataset's.
 from __future__ import annotations
 
 import copy
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -22,11 +22,18 @@ from framework.actor import FactorisedActor, with_epsilon_noise
 from framework.agents.diagnostics import scalar_diagnostics
 from framework.critic import Critic
 from framework.interfaces import UpdateContext
+from framework.keys import key, one_of, piece_keys
 from framework.nets import adam, autocast, compile_modules
 from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
 from framework.rules.greedy import critic_greedy
 
 LOSS_MODES = ("joint", "per_dimension")
+
+
+@piece_keys("critic")
+@dataclass
+class LossModeKeys:
+    loss_mode: str = key("joint", one_of(*LOSS_MODES))  # joint: Huber on mean_i TD (DecQN) | per_dimension (Algorithm 1)
 
 
 def actor_diagnostics(logits: torch.Tensor, steered_bins: torch.Tensor | None) -> dict[str, torch.Tensor]:

@@ -10,12 +10,24 @@ states and the evaluation's observations are normalised by the dataset's mean an
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 
 from framework.datasets.load import fill_replay, load
 from framework.datasets.references import normalised_score
 from framework.errors import ConfigError
+from framework.keys import boolean, key, optional, piece_keys, text
+
+
+@piece_keys("offline")
+@dataclass
+class OfflineKeys:
+    # where dataset ids live; null: $MINARI_DATASETS_PATH, else Minari's ~/.minari/datasets
+    data_path: str | None = key(None, optional(text))
+    # Beeson: states (dataset and evaluation) normalised by the dataset's mean and std + 1e-3
+    normalise_states: bool = key(True, boolean)
 
 
 class DatasetSource:

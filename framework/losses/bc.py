@@ -8,13 +8,24 @@ the paper's Table 5 for the preset, task and level (the level read from the data
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 import torch.nn.functional as F
 
 from framework.datasets.naming import env_name, parse_dataset_id
 from framework.errors import ConfigError
-from framework.registry import EXTRA_LOSSES
 from framework.interfaces import UpdateContext
+from framework.keys import INF, key, number_in, optional, piece_keys
+from framework.registry import EXTRA_LOSSES
+
+@piece_keys("bc")
+@dataclass
+class BCKeys:
+    # lambda of lambda * CE(pi(.|s), a_D); null: the paper's Table 5 for dac_ac_bc / dac_ddpg_bc by task
+    # and dataset level (0.5 / 0.07 where it lists none)
+    weight: float | None = key(None, optional(number_in(0.0, INF, low_open=False)))
+
 
 # The paper's Table 5: lambda per preset, with the (task, level) cells that differ from its default.
 TABLE5_LAMBDA = {

@@ -7,10 +7,13 @@ the utilities of bins the dataset never took at s relative to the one it did.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 
-from framework.registry import EXTRA_LOSSES
 from framework.interfaces import UpdateContext
+from framework.keys import INF, key, number_in, piece_keys
+from framework.registry import EXTRA_LOSSES
 
 
 def cql_penalty(q: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -18,6 +21,12 @@ def cql_penalty(q: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     q_mean = q.mean(0)  # [B, N, bins]
     taken = q_mean.gather(-1, action.unsqueeze(-1)).squeeze(-1)
     return (torch.logsumexp(q_mean, -1) - taken).mean()
+
+
+@piece_keys("cql")
+@dataclass
+class CQLKeys:
+    alpha: float = key(0.25, number_in(0.0, INF, low_open=False))  # the penalty's weight (Beeson et al. 2024, DMC)
 
 
 @EXTRA_LOSSES.register("cql")

@@ -10,11 +10,22 @@ V is a plain MLP (iql.hidden x iql.layers, ReLU); it is stepped with the critic 
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 from torch import nn
 
 from framework.interfaces import UpdateContext
+from framework.keys import key, number_in, piece_keys, positive_int
 from framework.registry import EXTRA_LOSSES
+
+
+@piece_keys("iql")
+@dataclass
+class ExpectileValueKeys:
+    expectile: float = key(0.5, number_in(0.0, 1.0))  # tau of V(s)'s expectile loss (Beeson et al. 2024, DMC)
+    hidden: int = key(512, positive_int)               # V(s): `layers` ReLU layers of `hidden` units (Beeson: 2x512)
+    layers: int = key(2, positive_int)
 
 
 def expectile_loss(error: torch.Tensor, tau: float) -> torch.Tensor:

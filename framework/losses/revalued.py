@@ -8,10 +8,19 @@ from drifting away from their targets while others are being corrected.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 
-from framework.registry import EXTRA_LOSSES
 from framework.interfaces import UpdateContext
+from framework.keys import INF, key, number_in, piece_keys
+from framework.registry import EXTRA_LOSSES
+
+
+@piece_keys("revalued")
+@dataclass
+class REValueDKeys:
+    beta: float = key(0.5, number_in(0.0, INF, low_open=False))  # the regulariser's weight (the paper's value is not public)
 
 
 @EXTRA_LOSSES.register("revalued")

@@ -12,14 +12,29 @@ untrained there), `picked` from Qbar_i(s_n, a'_{C_i})[a'_i] (MADDPG's Q'(s', mu'
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 
+from framework.keys import INF, key, number_in, one_of, piece_keys
 from framework.rules.base import Rule
 from framework.rules.greedy import critic_greedy
 
 ACTOR_CHOICES = ("sample", "greedy")
 BEHAVIOURS = ACTOR_CHOICES + ("critic",)
 OWN_NEXT_VALUES = ("max", "picked")
+
+
+@piece_keys("actor")
+@dataclass
+class ActorRuleKeys:
+    # the action explored around: a sample of the actor | its argmax (greedy) | the critic's greedy action
+    # (critic); epsilon-greedy noise on top
+    behaviour: str = key("sample", one_of(*BEHAVIOURS))
+    behaviour_temperature: float = key(1.0, number_in(0.0, INF))  # behaviour=sample: from softmax(logits / T)
+    next_actions: str = key("sample", one_of(*ACTOR_CHOICES))  # the others' next actions in the targets
+    # C_i holding i (full): bootstrap from max_b Qbar_i(s', a')[b] (Algorithm 1) | picked: Qbar_i(s', a')[a'_i]
+    own_next_value: str = key("max", one_of(*OWN_NEXT_VALUES))
 
 
 class ActorRule(Rule):

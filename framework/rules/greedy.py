@@ -10,10 +10,19 @@ input that names another bin.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 
+from framework.keys import key, non_negative_int, piece_keys
 from framework.registry import ACTOR_RULES
 from framework.rules.base import Rule
+
+
+@piece_keys("actor")
+@dataclass
+class GreedyKeys:
+    best_response_rounds: int = key(2, non_negative_int)  # passes to find the greedy joint action given C_i
 
 
 def best_responses(agent, critic, obs: torch.Tensor, rounds: int) -> torch.Tensor:

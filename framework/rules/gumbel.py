@@ -17,15 +17,30 @@ The critics' best response to the sample, argmax_b mean_k Q_{k,i}(s, v)[b], is l
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 import torch.nn.functional as F
 
+from framework.keys import INF, boolean, key, number_in, one_of, piece_keys
 from framework.nets import frozen
 from framework.registry import ACTOR_RULES
 from framework.rules.actor_rule import ActorRule
 
 OWN_OUTPUTS = ("all", "sampled")
 Q_SCALES = ("raw", "mean_abs")
+
+
+@piece_keys("actor")
+@dataclass
+class GumbelKeys:
+    gumbel_temperature: float = key(1.0, number_in(0.0, INF))  # not given by the paper; MADDPG's code uses 1
+    gumbel_hard: bool = key(False, boolean)  # one-hot sample forward, soft gradient; false: soft (MADDPG's code)
+    # C_i holding i (full): the loss reads all of Q_i's outputs weighted by the sample | sampled: only the
+    # output at the sampled bin, the one trained for that input
+    gumbel_own_output: str = key("all", one_of(*OWN_OUTPUTS))
+    # the critics' term as it is | mean_abs: over its detached batch mean |value| (TD3+BC's normalisation)
+    gumbel_q_scale: str = key("raw", one_of(*Q_SCALES))
 
 
 @ACTOR_RULES.register("gumbel")

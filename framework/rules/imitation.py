@@ -12,12 +12,22 @@ The labels' bins (the argmax of soft labels) are left in `steered_bins` for the 
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 import torch.nn.functional as F
 
+from framework.keys import INF, key, number_in, one_of, piece_keys
 from framework.registry import ACTOR_RULES
-from framework.rules.actor_rule import ActorRule
+from framework.rules.actor_rule import ACTOR_CHOICES, ActorRule
 from framework.rules.greedy import utilities_given
+
+
+@piece_keys("actor")
+@dataclass
+class ImitationKeys:
+    imitation_tau: float = key(0.0, number_in(0.0, INF, low_open=False))  # 0: hard argmax labels; > 0: softmax(Q / tau)
+    label_others: str = key("sample", one_of(*ACTOR_CHOICES))  # the others' actions the labels best-respond to
 
 
 @ACTOR_RULES.register("imitation")

@@ -7,13 +7,22 @@ with Ubar the online critics' mean and pi_BC the factorised actor trained by the
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 import torch.nn.functional as F
 
 from framework.errors import ConfigError
+from framework.keys import INF, key, number_in, piece_keys
 from framework.losses.iql import ExpectileValue
 from framework.registry import ACTOR_RULES
 from framework.rules.actor_rule import ActorRule
+
+
+@piece_keys("iql")
+@dataclass
+class IQLExtractionKeys:
+    temperature: float = key(1.0, number_in(0.0, INF))  # lambda in argmax_b [U_i(s, b) / lambda + log pi_BC,i(b|s)]
 
 
 def extract_actions(q_mean: torch.Tensor, logits: torch.Tensor, temperature: float) -> torch.Tensor:
