@@ -34,6 +34,7 @@ import yaml
 
 from ablations import _framework
 from ablations.storage import check_url
+from framework import api
 from framework.api import ConfigError
 
 STUDY_DIR = Path(__file__).parent / "conf" / "study"
@@ -118,22 +119,18 @@ class Study:
         return values
 
 
-def _parse_value(text: str):
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError:
-        return text
+def _value(key: str, text: str):
+    """A command-line value, by the framework's one rule for every command (framework.api.parse_value)."""
+    return api.parse_value(key, text)
 
 
 def _positive_int(key: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-        raise ConfigError(f"{key} must be a positive integer, got {value!r}")
+    api.keys.positive_int(key, value)
     return value
 
 
 def _choice(key: str, value, allowed) -> str:
-    if value not in allowed:
-        raise ConfigError(f"{key} must be one of {', '.join(allowed)}, got {value!r}")
+    api.keys.one_of(*allowed)(key, value)
     return value
 
 
@@ -228,7 +225,8 @@ def build(args: list[str], check: bool = True) -> Study:
     for arg in framework:
         key, value = arg.split("=", 1)
         if key in space_keys:
-            space_given[key] = [_parse_value(v) for v in value.split(",")]
+            values = _value(key, value)
+            space_given[key] = values if isinstance(values, list) else [values]
         elif key == "seed":
             raise ConfigError("seed is set by the study (seeds 0..seeds-1); use seeds=<how many>")
         elif key == "env":
@@ -242,12 +240,11 @@ def build(args: list[str], check: bool = True) -> Study:
     scale = _choice("scale", study_args.get("scale", "paper"), list(scales))
     at_scale = scales[scale] or {}
     env = env or at_scale.get("env") or data.get("env") or "finger_spin"
-    seeds = _positive_int("seeds", _parse_value(study_args.get("seeds", str(at_scale.get("seeds", data.get("seeds", 3))))))
-    workers = _positive_int("workers", _parse_value(study_args.get("workers", "1")))
-    heartbeat = _positive_int("heartbeat", _parse_value(study_args.get("heartbeat", "30")))
-    retry_failed = _parse_value(study_args.get("retry_failed", "false"))
-    if not isinstance(retry_failed, bool):
-        raise ConfigError(f"retry_failed must be true or false, got {study_args['retry_failed']!r}")
+    seeds = _positive_int("seeds", _value("seeds", study_args.get("seeds", str(at_scale.get("seeds", data.get("seeds", 3))))))
+    workers = _positive_int("workers", _value("workers", study_args.get("workers", "1")))
+    heartbeat = _positive_int("heartbeat", _value("heartbeat", study_args.get("heartbeat", "30")))
+    retry_failed = _value("retry_failed", study_args.get("retry_failed", "false"))
+    api.keys.boolean("retry_failed", retry_failed)
     check_url(study_args.get("storage") or None)
     sampler = _choice("sampler", data.get("sampler", "grid"), SAMPLERS)
     objective = _choice("objective", data.get("objective", "final"), OBJECTIVES)
@@ -255,7 +252,7 @@ def build(args: list[str], check: bool = True) -> Study:
     pruner = _choice("pruner", str(data.get("pruner", "none")), PRUNERS)
     trials = None
     if sampler == "tpe":
-        trials = _positive_int("trials", _parse_value(study_args.get("trials", str(at_scale.get("trials", data.get("trials", 32))))))
+        trials = _positive_int("trials", _value("trials", study_args.get("trials", str(at_scale.get("trials", data.get("trials", 32))))))
     elif "trials" in study_args:
         raise ConfigError(f"trials applies to sampler=tpe studies; study {study} is a grid: it runs every point once")
 

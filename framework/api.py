@@ -15,7 +15,9 @@ directory, the agent) and stops the run by returning True: Optuna's `trial.repor
 main thread. A non-finite loss or an interruption raises `Stop` (its `code` is the exit status
 the command line uses). Result files are written with `atomic_write` / `atomic_write_text`.
 """
+from framework import keys
 from framework.analysis import config_differences, load_runs
+from framework.arguments import parse_value
 from framework.config import CONF_DIR
 from framework.datasets.make import make as make_dataset
 from framework.datasets.make import parse_args as parse_make_args
@@ -37,6 +39,6 @@ __all__ = [
     # offline datasets
     "make_dataset", "parse_make_args", "list_datasets", "data_root", "resolve", "read", "read_metadata",
     "dataset_id", "parse_dataset_id", "PUBLISHED", "normalised_score",
-    # errors
-    "ConfigError",
+    # the command lines' one grammar and checks, and errors
+    "parse_value", "keys", "ConfigError",
 ]

@@ -23,13 +23,17 @@ from pathlib import Path
 
 import numpy as np
 
+from framework import arguments, keys
 from framework.datasets import store
+from framework.errors import ConfigError
 from framework.datasets.load import fill_replay, load
 from framework.replay import ReplayBuffer
 
 OBS_DIM, N_DIMS, EPISODE = 223, 38, 1000  # dog-trot
 DEFAULTS = {"transitions": 1_000_000, "data_path": str(Path(tempfile.gettempdir()) / "dac-loading-bench"),
-            "compare_add": "false", "n_step": 3}
+            "compare_add": False, "n_step": 3}
+KEYS = {"transitions": keys.positive_int, "data_path": keys.text, "compare_add": keys.boolean,
+        "n_step": keys.positive_int}
 
 
 def dataset_name(transitions: int) -> str:
@@ -91,21 +95,19 @@ def measure(root: str, transitions: int, n_step: int, fill: str) -> dict:
 
 
 def main(argv: list[str]) -> int:
-    settings = dict(DEFAULTS)
-    for arg in argv:
-        key, _, value = arg.partition("=")
-        if key not in DEFAULTS or not value:
-            print(f"error: unknown argument '{arg}'; keys: {', '.join(DEFAULTS)}", file=sys.stderr)
-            return 2
-        settings[key] = value
-    transitions, root = int(settings["transitions"]), Path(settings["data_path"])
+    try:
+        settings = {**DEFAULTS, **arguments.parse(argv, KEYS)[0]}
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    transitions, root = settings["transitions"], Path(settings["data_path"])
     if not (root / dataset_name(transitions)).exists():
         print(f"writing {transitions} dog-trot-shaped transitions to {root} ...", file=sys.stderr)
         t = time.perf_counter()
         write_synthetic(root, transitions)
         print(f"  written in {time.perf_counter() - t:.1f} s", file=sys.stderr)
     size = sum(f.stat().st_size for f in (root / dataset_name(transitions) / "data").iterdir()) / 2**20
-    fills = ["add_episodes"] + (["add"] if settings["compare_add"].lower() == "true" else [])
+    fills = ["add_episodes"] + (["add"] if settings["compare_add"] else [])
     print(f"dataset: {transitions} transitions, {OBS_DIM} state features, {N_DIMS} dims, {size:.0f} MiB on disk; "
           f"n_step {settings['n_step']}")
     print(f"{'fill':<13} {'read s':>7} {'fill s':>7} {'total s':>8} {'sample ms':>9} {'peak RSS MiB':>12} "

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import sys
 
+from framework import arguments, keys
 from framework.datasets import store
 from framework.datasets.make import make, parse_args
 from framework.errors import ConfigError
@@ -14,13 +15,11 @@ USAGE = __doc__.split("\n\n")[0]
 
 
 def list_command(argv: list[str]) -> None:
-    path = None
-    for arg in argv:
-        key, _, value = arg.partition("=")
-        if key != "data_path" or not value:
-            raise ConfigError(f"list: unknown argument '{arg}'; allowed: data_path=<dir>")
-        path = value
-    root = store.data_root(path)
+    try:
+        given, _ = arguments.parse(argv, {"data_path": keys.text})
+    except ConfigError as e:
+        raise ConfigError(f"list: {e}") from None
+    root = store.data_root(given.get("data_path"))
     rows = store.list_datasets(root)
     print(f"datasets in {root}: {len(rows)}")
     if rows:

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from framework import runner
+from framework import arguments, keys, runner
 from framework.build import build_agent
 from framework.datasets import store
 from framework.datasets.naming import LEVELS, dataset_id, env_name
@@ -45,59 +45,40 @@ DEFAULTS = {"env": None, "level": None, "transitions": None, "seed": 0, "noise":
 SNAPSHOTS = "snapshots"
 
 
-def parse_args(argv: list[str]) -> tuple[dict, list[str]]:
-    """key=value arguments -> (make's settings, overrides for the behaviour run: `behaviour.<key>=...`)."""
-    settings, behaviour_overrides = dict(DEFAULTS), []
-    for arg in argv:
-        key, sep, value = arg.partition("=")
-        if not sep:
-            raise ConfigError(f"make: expected key=value, got '{arg}'; keys: {', '.join(DEFAULTS)}, behaviour.<key>")
-        if key.startswith("behaviour."):
-            behaviour_overrides.append(f"{key.removeprefix('behaviour.')}={value}")
-        elif key in DEFAULTS:
-            settings[key] = value
-        else:
-            raise ConfigError(f"make: unknown key '{key}'; keys: {', '.join(DEFAULTS)}, behaviour.<key>")
-    return check(settings), behaviour_overrides
-
-
-def _positive_int(settings: dict, key: str, minimum: int = 1) -> int:
+def check_proportions(key: str, value) -> None:
     try:
-        value = int(settings[key])
-    except (TypeError, ValueError):
-        value = None
-    if value is None or value < minimum:
-        raise ConfigError(f"make: {key} must be an integer >= {minimum}, got {settings[key]!r}")
-    return value
-
-
-def check(s: dict) -> dict:
-    if s["env"] is None:
-        raise ConfigError("make: env=<task> is required, e.g. env=cheetah_run")
-    if s["level"] not in MAKE_LEVELS:
-        raise ConfigError(f"make: level must be one of {', '.join(MAKE_LEVELS)}, got {s['level']!r}")
-    s["transitions"] = s["transitions"] or DEFAULT_TRANSITIONS.get(s["level"], 1_000_000)
-    for key, minimum in (("transitions", 1), ("behaviour_steps", 1), ("ref_episodes", 10), ("seed", 0),
-                         ("version", 0)):
-        s[key] = _positive_int(s, key, minimum)
-    try:
-        s["noise"] = float(s["noise"])
-        assert 0.0 <= s["noise"] <= 1.0
-    except (ValueError, AssertionError):
-        raise ConfigError(f"make: noise must be a number in [0, 1], got {s['noise']!r}") from None
-    try:
-        parts = [float(eval_fraction(p)) for p in str(s["proportions"]).split(",")]
+        parts = [eval_fraction(str(p)) for p in (value if isinstance(value, list) else str(value).split(","))]
         assert len(parts) == 3 and all(p >= 0 for p in parts) and sum(parts) > 0
     except (ValueError, AssertionError, ZeroDivisionError):
-        raise ConfigError(f"make: proportions must be three non-negative numbers random,medium,expert "
-                          f"(e.g. 0.2,0.4,0.4), got {s['proportions']!r}") from None
+        raise ConfigError(f"{key} must be three non-negative numbers random,medium,expert "
+                          f"(e.g. 0.2,0.4,0.4), got {value!r}") from None
+
+
+MAKE_KEYS = {"env": keys.text, "level": keys.one_of(*MAKE_LEVELS), "transitions": keys.optional(keys.int_at_least(1)),
+             "seed": keys.int_at_least(0), "noise": keys.number_in(0.0, 1.0, low_open=False),
+             "proportions": check_proportions, "behaviour": keys.optional(keys.text),
+             "behaviour_steps": keys.int_at_least(1), "ref_episodes": keys.int_at_least(10),
+             "data_path": keys.optional(keys.text), "overwrite": keys.boolean, "version": keys.int_at_least(0),
+             "threads": keys.optional(keys.positive_int), "allow_weak_expert": keys.boolean}
+
+
+def parse_args(argv: list[str]) -> tuple[dict, list[str]]:
+    """key=value arguments -> (make's settings, overrides for the behaviour run: `behaviour.<key>=...`)."""
+    try:
+        given, forwarded = arguments.parse(argv, MAKE_KEYS, forward=lambda key: key.startswith("behaviour."),
+                                           otherwise=f"keys: {', '.join(DEFAULTS)}, behaviour.<key>")
+    except ConfigError as e:
+        raise ConfigError(f"make: {e}") from None
+    s = {**DEFAULTS, **given}
+    if s["env"] is None:
+        raise ConfigError("make: env=<task> is required, e.g. env=cheetah_run")
+    if s["level"] is None:
+        raise ConfigError(f"make: level must be one of {', '.join(MAKE_LEVELS)}, got None")
+    s["transitions"] = s["transitions"] or DEFAULT_TRANSITIONS.get(s["level"], 1_000_000)
+    parts = [eval_fraction(str(p)) for p in (s["proportions"] if isinstance(s["proportions"], list)
+                                             else s["proportions"].split(","))]
     s["proportions"] = [p / sum(parts) for p in parts]
-    for key in ("overwrite", "allow_weak_expert"):
-        if str(s[key]).lower() not in ("true", "false"):
-            raise ConfigError(f"make: {key} must be true or false, got {s[key]!r}")
-        s[key] = str(s[key]).lower() == "true"
-    s["threads"] = None if s["threads"] in (None, "null") else _positive_int(s, "threads")
-    return s
+    return s, [arg.removeprefix("behaviour.") for arg in forwarded]
 
 
 def eval_fraction(text: str) -> float:

@@ -7,7 +7,7 @@ from omegaconf import OmegaConf
 from framework.datasets.__main__ import main
 from framework.datasets.make import behaviour_snapshots, choose_policies, level_parts, parse_args
 from framework.errors import ConfigError
-from tests.conftest import make_cfg
+from tests.helpers import make_cfg
 
 
 def test_level_parts_split_the_transitions():
@@ -36,12 +36,12 @@ def test_defaults_and_behaviour_overrides():
     (["make", "env=cheetah_run", "level=medium", "transitions=0"], "transitions must be an integer >= 1"),
     (["make", "env=cheetah_run", "level=medium", "transitions=-5"], "transitions must be an integer >= 1"),
     (["make", "env=cheetah_run", "level=medium", "ref_episodes=3"], "ref_episodes must be an integer >= 10"),
-    (["make", "env=cheetah_run", "level=medium", "noise=2"], "noise must be a number in \\[0, 1\\]"),
+    (["make", "env=cheetah_run", "level=medium", "noise=2"], "noise must be a number in \\[0.0, 1.0\\]"),
     (["make", "env=cheetah_run", "level=random-medium-expert", "proportions=1,2"], "proportions must be three"),
     (["make", "level=medium"], "env=<task> is required"),
     (["make", "env=cheetah_run", "level=medium", "colour=red"], "unknown key 'colour'"),
     (["make", "env=cheetah_run", "level=medium", "overwrite=maybe"], "overwrite must be true or false"),
-    (["list", "where=here"], "list: unknown argument"),
+    (["list", "where=here"], "list: unknown key 'where'; keys: data_path"),
     (["show"], "usage"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, message, capsys):
