@@ -10,9 +10,9 @@ import pytest
 from framework import api
 from framework.errors import ConfigError
 from framework.results import TIMING_COLUMNS, RunDir
-from tests.conftest import make_cfg
-from tests.test_cli import ROOT
-from tests.test_train import TINY
+from tests.helpers import make_cfg
+from tests.helpers import ROOT
+from tests.helpers import TINY_RUN as TINY
 
 TINY_RUN = [*TINY, "algo=decqn", "total_steps=500"]  # 125-step episodes, evaluated at each episode end
 
@@ -73,6 +73,7 @@ def test_callbacks_see_every_evaluation_and_can_stop_the_run(tmp_path, reference
     pd.testing.assert_frame_equal(learning_columns(result.run_dir), expected)
 
 
+@pytest.mark.slow
 def test_runs_repeat_in_one_process_and_off_the_main_thread(tmp_path, reference):
     api.run(api.compose(TINY_RUN), out_dir=tmp_path / "again")
     failures = []
@@ -119,6 +120,7 @@ def test_a_live_run_holds_its_directory(tmp_path):
         held.release()
 
 
+@pytest.mark.slow
 def test_a_killed_holder_leaves_no_stale_lock_and_stale_temporaries_are_removed(tmp_path):
     run_dir = tmp_path / "killed"
     code = (f"from framework.results import RunDir; import time; RunDir({str(run_dir)!r}).claim(); "

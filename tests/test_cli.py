@@ -7,15 +7,7 @@ import pytest
 
 from framework.cli import check_command_line
 from framework.errors import ConfigError
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def run_cli(*args, cwd=None, timeout=300):
-    env = {**os.environ, "PYTHONPATH": ROOT}
-    return subprocess.run([sys.executable, "-m", "framework", *args], capture_output=True, text=True,
-                          cwd=cwd or ROOT, env=env, timeout=timeout)
-
+from tests.helpers import ROOT, assert_one_line_error, run_cli
 
 @pytest.mark.parametrize("args, key", [
     (["algo=nope"], "algo"),
@@ -64,15 +56,7 @@ def test_unknown_group_option_lists_allowed():
         check_command_line(["algo=dqn"])
 
 
-def assert_one_line_error(result, *fragments):
-    assert result.returncode == 2, result.stderr
-    assert "Traceback" not in result.stderr
-    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
-    assert len(errors) == 1, result.stderr
-    for fragment in fragments:
-        assert fragment in errors[0]
-
-
+@pytest.mark.slow
 def test_process_level_errors(tmp_path):
     # Checked by the command line itself, before Hydra starts.
     assert_one_line_error(run_cli("env.bins=1", f"hydra.run.dir={tmp_path}/a"), "env.bins")
@@ -93,6 +77,7 @@ TINY_CLI = ["env=cartpole_swingup", "env.action_repeat=8", "critic.ensemble=2", 
             "threads=1", "algo=decqn"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, fragments", [
     (["out_dir=/proc/foo"], ("out_dir: cannot write to /proc/foo",)),
     (["hydra.run.dir=/proc/foo"], ("hydra.run.dir: cannot write to /proc/foo",)),
@@ -104,6 +89,7 @@ def test_an_unwritable_or_shared_directory_is_refused_before_hydra_writes_anythi
     assert list(tmp_path.iterdir()) == []  # no runs/ or multirun/ folder left behind
 
 
+@pytest.mark.slow
 def test_a_directory_with_results_is_refused_before_hydra_writes_into_it(tmp_path):
     finished = tmp_path / "finished"
     finished.mkdir()
@@ -114,12 +100,14 @@ def test_a_directory_with_results_is_refused_before_hydra_writes_into_it(tmp_pat
     assert sorted(p.name for p in finished.iterdir()) == ["metrics.csv"]  # no .hydra/ over the old run's
 
 
+@pytest.mark.slow
 def test_every_job_of_a_sweep_is_checked_before_the_first_runs(tmp_path):
     result = run_cli(*TINY_CLI, "total_steps=125", f"hydra.sweep.dir={tmp_path}/sweep", "-m", "env.bins=3,1")
     assert_one_line_error(result, "env.bins must be an integer >= 2, got 1")
     assert not (tmp_path / "sweep").exists()  # job 0 never started
 
 
+@pytest.mark.slow
 def test_show_mask_prints_each_conditioning_set_and_trains_nothing(tmp_path):
     result = run_cli("strategy=knn", "k=1", "env=cheetah_run", "show_mask=true", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
@@ -131,6 +119,7 @@ def test_show_mask_prints_each_conditioning_set_and_trains_nothing(tmp_path):
     assert not list(tmp_path.rglob("metrics.csv"))
 
 
+@pytest.mark.slow
 def test_a_second_run_or_a_resume_of_a_live_run_is_refused_with_the_holders_pid(tmp_path):
     import signal
     import time
@@ -167,6 +156,7 @@ runpy.run_module("framework", run_name="__main__")
 """
 
 
+@pytest.mark.slow
 def test_a_full_disk_during_a_checkpoint_ends_in_one_line_and_keeps_the_previous_checkpoint(tmp_path):
     import torch
 

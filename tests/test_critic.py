@@ -8,7 +8,7 @@ from framework.critic import Critic, head_width
 from framework.envs import make_env
 from framework.nets import EnsembleInputLinear, EnsembleLayerNorm, EnsembleLinear
 from framework.build import build_conditioning
-from tests.conftest import make_cfg
+from tests.helpers import make_cfg
 
 OBS_DIM, B, BINS, K = 5, 8, 3, 2
 

@@ -60,7 +60,7 @@ def test_a_failed_write_keeps_the_old_file_and_raises_one_line(tmp_path):
 
 def test_config_differences_name_changed_keys_except_those_that_may_differ():
     from framework.analysis import config_differences
-    from tests.conftest import make_cfg
+    from tests.helpers import make_cfg
 
     saved = make_cfg("algo=decqn", "seed=1", "threads=1", "out_dir=/a")
     wanted = make_cfg("algo=decqn", "seed=2", "threads=2", "out_dir=/b")

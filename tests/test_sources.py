@@ -3,8 +3,8 @@ import numpy as np
 
 from framework.envs import make_env
 from framework.sources import TRAIN_EPISODES, OnlineSource, episode_seed, epsilon_at
-from tests.conftest import make_cfg
-from tests.test_train import TINY
+from tests.helpers import make_cfg
+from tests.helpers import TINY_RUN as TINY
 
 
 class ZeroAgent:

@@ -13,13 +13,10 @@ from framework import api
 from framework.analysis import load_runs
 from framework.results import METRIC_COLUMNS, TIMING_COLUMNS
 from framework.train import Trainer
-from tests.conftest import make_cfg
-from tests.test_cli import ROOT, assert_one_line_error, run_cli
+from tests.helpers import ROOT, assert_one_line_error, make_cfg, run_cli
+from tests.helpers import TINY_RUN as TINY
 
 # cartpole with action_repeat 8: 125-step episodes, so checkpoints (taken at episode ends) come often.
-TINY = ["env=cartpole_swingup", "env.action_repeat=8", "critic.ensemble=2", "critic.hidden=32", "batch_size=32",
-        "warmup_steps=100", "eval_every=125", "eval_episodes=1", "checkpoint_every=125", "log_every=50",
-        "progress=false", "seed=7", "threads=1"]
 
 
 def learning_columns(run_dir):
@@ -59,6 +56,7 @@ def test_resume_from_episode_boundary_equals_uninterrupted_run(tmp_path, full_ru
     pd.testing.assert_frame_equal(learning_columns(part), learning_columns(full_run))
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_from_its_checkpoint(tmp_path):
     killed = tmp_path / "killed"
     args = [*TINY, "total_steps=500", "updates_per_step=2", f"hydra.run.dir={killed}"]
@@ -78,6 +76,7 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path):
     pd.testing.assert_frame_equal(learning_columns(killed), learning_columns(twin))
 
 
+@pytest.mark.slow
 def test_ctrl_c_ends_cleanly_with_a_checkpoint(tmp_path):
     run_dir = tmp_path / "interrupted"
     args = [*TINY, "total_steps=100000", f"hydra.run.dir={run_dir}"]
@@ -96,6 +95,7 @@ def test_ctrl_c_ends_cleanly_with_a_checkpoint(tmp_path):
     assert pd.read_csv(run_dir / "metrics.csv")["step"].iloc[-1] == 300
 
 
+@pytest.mark.slow
 def test_bad_checkpoints_and_resume_overrides(tmp_path, full_run):
     import shutil
 
@@ -111,6 +111,7 @@ def test_bad_checkpoints_and_resume_overrides(tmp_path, full_run):
     assert_one_line_error(run_cli(f"resume={bad}"), "resume", "config")
 
 
+@pytest.mark.slow
 def test_multirun_sweep_as_typed_gives_one_dir_per_run(tmp_path):
     unseeded = [a for a in TINY if not a.startswith("seed=")]
     result = run_cli(*unseeded, "algo=decqn", "total_steps=125", f"hydra.sweep.dir={tmp_path}", "-m", "seed=0,1")
@@ -206,6 +207,7 @@ def test_exploded_weights_are_never_checkpointed(tmp_path):
     assert not (tmp_path / "checkpoint.pt").exists()
 
 
+@pytest.mark.slow
 def test_a_checkpoint_of_another_algorithm_says_what_was_expected_and_found(tmp_path, full_run):
     import shutil
 

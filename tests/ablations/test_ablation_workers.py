@@ -1,6 +1,7 @@
 """Workers as separate processes on one storage (a journal file, and a real PostgreSQL server): a
 tiny grid completes every point exactly once, also when one worker is SIGKILLed mid-trial (its
 trial goes stale, is failed and retried once); `workers=2` on the smoke context_size study."""
+import pytest
 import itertools
 import uuid
 
@@ -67,12 +68,14 @@ def test_journal_two_workers_one_killed_mid_trial(tmp_path):
                              "journal_kill")
 
 
+@pytest.mark.slow
 def test_postgresql_two_workers_one_killed_mid_trial(tmp_path, postgres_url):
     name = f"pg_kill_{uuid.uuid4().hex[:8]}"
     url = "postgresql+psycopg://" + postgres_url.split("://", 1)[1]
     _kill_one_of_two_workers(tmp_path, [f"storage={postgres_url}"], lambda: optuna.storages.RDBStorage(url), name)
 
 
+@pytest.mark.slow
 def test_smoke_context_size_with_two_workers_has_one_row_per_point_and_seed(tmp_path):
     result = cli("study=context_size", "scale=smoke", "workers=2", "seeds=2", "strategy=knn", "k=2,30", "heartbeat=2",
                  f"out_dir={tmp_path / 'study'}", *TINY_CHEETAH)

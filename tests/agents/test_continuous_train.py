@@ -10,8 +10,8 @@ from framework.cli import check_command_line
 from framework.errors import ConfigError
 from framework.results import METRIC_COLUMNS, TIMING_COLUMNS
 from framework.train import Trainer
-from tests.conftest import make_cfg
-from tests.test_cli import assert_one_line_error, run_cli
+from tests.helpers import make_cfg
+from tests.helpers import assert_one_line_error, run_cli
 
 # cartpole with action_repeat 8: 125-step episodes, so checkpoints (taken at episode ends) come often.
 TINY = ["env=cartpole_swingup", "env.action_repeat=8", "critic.hidden=32", "actor.hidden=32", "batch_size=32",
@@ -91,6 +91,7 @@ def test_presets():
     assert (decqn.agent, decqn.action_space) == ("template", "discrete")
 
 
+@pytest.mark.slow
 def test_command_line_mismatch_stops_before_work(tmp_path):
     result = run_cli("algo=td3", "actor.rule=imitation", f"hydra.run.dir={tmp_path}/r")
     assert_one_line_error(result, "actor.rule", "td3")

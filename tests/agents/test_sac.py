@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from framework.agents.sac import SACAgent, log1m_tanh_sq, squashed_gaussian_log_prob
-from tests.conftest import make_cfg
+from tests.helpers import make_cfg
 
 
 def tiny_sac(obs_dim=1, n_dims=2, *overrides):

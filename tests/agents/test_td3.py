@@ -7,7 +7,7 @@ import torch
 from torch import nn
 
 from framework.agents.td3 import TD3Agent
-from tests.conftest import make_cfg
+from tests.helpers import make_cfg
 
 
 def tiny_td3(obs_dim=1, n_dims=2, *overrides):

@@ -11,7 +11,7 @@ import torch
 from torch import nn
 
 from framework.agents.template import Agent
-from tests.conftest import make_cfg
+from tests.helpers import make_cfg
 
 OBS, NEXT_OBS = 0.0, 1.0
 ONLINE = {OBS: [[[0, 0, 1.0], [3.0, 0, 0]], [[0, 0, 0.5], [0.0, 0, 0]]]}

@@ -9,7 +9,7 @@ import torch
 from torch import nn
 
 from framework.agents.template import Agent
-from tests.conftest import make_cfg
+from tests.helpers import make_cfg
 
 BIN_VALUES = np.tile(np.array([-1.0, 0.0, 1.0], np.float32), (2, 1))
 OTHERS = ~torch.eye(2, dtype=torch.bool)

@@ -9,12 +9,9 @@ from framework.bench import (BaselineAgent, BaselineMismatch, BenchSettings, bui
                              loop_overhead, make_batches, parse_algo, quick_settings, row_overrides, run_benchmark,
                              format_table, update_flop, write_json)
 from framework.bench.timing import Timed
+from tests.helpers import B, CPU, K, N, OBS
+from tests.helpers import TINY_BENCH as TINY
 
-CPU = torch.device("cpu")
-OBS, N, K, B, HIDDEN = 5, 2, 2, 16, 4
-TINY = dict(shapes=[f"tiny={OBS}x{N}"], ensemble=K, batch=B, hidden=HIDDEN, layers=1, threads=1,
-            allocator="default", gemm_n=64, repeats=2, min_time=0.0, verbose=False,
-            overrides=["critic.head_hidden=3"])
 
 
 def tiny_agent(algo: str):
@@ -227,6 +224,7 @@ def test_profile_phases_are_per_update_and_other_is_the_rest():
     assert 10 <= phases["targets"] < 15 and 20 <= phases["critic_step"] < 25 and 4.5 <= phases["other"] < 15
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, message", [
     (["--shapes", "X=0x0"], "bad shape 'X=0x0'"),
     (["--shapes", "tiny=5y2"], "bad shape 'tiny=5y2'"),
@@ -242,7 +240,7 @@ def test_bad_bench_options_stop_with_one_line_before_timing(args, message, tmp_p
     import subprocess
     import sys
 
-    from tests.test_cli import ROOT
+    from tests.helpers import ROOT
 
     out = tmp_path / "bench.json"
     result = subprocess.run([sys.executable, "-m", "framework.bench", *args, "--out", str(out)], cwd=ROOT,

@@ -7,7 +7,7 @@ from omegaconf import OmegaConf
 
 from framework.bench import learning
 from framework.results import METRIC_COLUMNS, write_metrics
-from tests.conftest import make_cfg
+from tests.helpers import make_cfg
 
 
 def fake_run(path, algo, seed, returns, critic_greedy=None, train_rows=(), **keys):

@@ -4,7 +4,8 @@ from omegaconf import OmegaConf
 
 from framework.bench import compose_cfg, format_table, parse_algo, quick_settings, row_overrides, run_benchmark
 from framework.bench.offline import NETWORK_KEYS, pair_spec
-from tests.test_bench import CPU, TINY
+from tests.helpers import CPU
+from tests.helpers import TINY_BENCH as TINY
 
 OWN_NETWORKS = {**TINY, "hidden": None, "layers": None}  # the presets' own sizes (decqn_cql: 2x512, no LN)
 

@@ -39,10 +39,11 @@ def test_offline_run_resumes_to_the_same_metrics(root, tmp_path, algo):
     assert (learning_columns(tmp_path / "whole")["episodes"] == 0).all()  # no env episodes offline
 
 
+@pytest.mark.slow
 def test_without_env_keys_a_run_takes_the_env_the_dataset_was_made_on(root, tmp_path):
     from omegaconf import OmegaConf
 
-    from tests.test_cli import run_cli
+    from tests.helpers import run_cli
 
     keys = [k for k in OFFLINE if not k.startswith("env")] + [f"offline.data_path={root}", "algo=bc"]
     cfg = api.compose(keys)

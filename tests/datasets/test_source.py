@@ -5,8 +5,8 @@ import pytest
 from framework.datasets import store
 from framework.datasets.source import DatasetSource
 from framework.errors import ConfigError
-from tests.conftest import make_cfg
-from tests.datasets.test_store import ENV_KEYS, collect
+from tests.helpers import make_cfg
+from tests.helpers import ENV_KEYS, collect
 
 
 @pytest.fixture

@@ -10,42 +10,7 @@ from framework.datasets.load import fill_replay, load
 from framework.datasets.references import PUBLISHED, normalised_score
 from framework.envs import make_env
 from framework.errors import ConfigError
-from framework.replay import ReplayBuffer
-from tests.conftest import make_cfg
-
-ENV_KEYS = ["env=cartpole_swingup", "env.action_repeat=8"]  # 5-d obs, 1 dim; 125-step episodes
-
-
-def collect(env, episodes, rng, cut_last=0):
-    """Random play as the online loop stores it -> (per-episode obs, Episodes with bin values, online buffer)."""
-    online = ReplayBuffer(10_000, env.obs_dim, env.n_dims, 3, 0.9)
-    episode_obs, parts = [], {k: [] for k in ("action", "reward", "terminated", "truncated")}
-    lengths = []
-    for e in range(episodes):
-        obs, _ = env.reset(seed=e)
-        seq, done, n = [obs], False, 0
-        while not done:
-            action = env.random_action(rng)
-            next_obs, reward, terminated, truncated, _ = env.step(action)
-            online.add(obs, action, reward, next_obs, terminated, truncated)
-            parts["action"].append(env.bin_values[np.arange(env.n_dims), action])
-            parts["reward"].append(reward)
-            parts["terminated"].append(terminated)
-            parts["truncated"].append(truncated)
-            seq.append(next_obs)
-            obs, n = next_obs, n + 1
-            done = terminated or truncated or (e == episodes - 1 and cut_last and n == cut_last)
-        online.flush()
-        episode_obs.append(np.array(seq, np.float32))
-        lengths.append(n)
-    arrays = {k: np.array(v) for k, v in parts.items()}
-    episodes_ = store.Episodes(obs=np.concatenate([o[:-1] for o in episode_obs]),
-                               next_obs=np.concatenate([o[1:] for o in episode_obs]),
-                               action=arrays["action"].astype(np.float32), reward=arrays["reward"].astype(np.float64),
-                               terminated=arrays["terminated"], truncated=arrays["truncated"],
-                               lengths=np.array(lengths, np.int64))
-    return episode_obs, episodes_, online
-
+from tests.helpers import ENV_KEYS, collect, make_cfg
 
 @pytest.fixture(scope="module")
 def env():

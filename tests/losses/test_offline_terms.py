@@ -16,7 +16,7 @@ from framework.losses.cql import cql_penalty
 from framework.losses.iql import expectile_loss
 from framework.rules.iql import extract_actions
 from framework.agents.template import Agent
-from tests.conftest import make_cfg
+from tests.helpers import make_cfg
 
 BIN_VALUES = np.tile(np.array([-1.0, 0.0, 1.0], np.float32), (2, 1))
 A_D = torch.tensor([[2, 1]])

@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from framework.agents.template import Agent
-from tests.conftest import make_cfg
+from tests.helpers import make_cfg
 
 OBS_DIM, N, BINS, B = 6, 3, 3, 32
 SMALL = ("critic.ensemble=2", "critic.hidden=64", "actor.hidden=32", "critic.layers=2", "actor.layers=2",

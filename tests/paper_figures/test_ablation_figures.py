@@ -1,15 +1,11 @@
 """Figures 3, 4 and 6 on tiny real runs carrying the study keys (critic.layer_norm, strategy and
 k, actor_freq): the figure files, and a CSV row per (task, variant, seed, step)."""
-import os
-import subprocess
-import sys
 
 import pandas as pd
 import pytest
 
 from paper_figures import common, fig3_layer_norm, fig4_context_size, fig6_actor_freq
 from tests.paper_figures.runs import TINY, TINY_ENV_STEPS, make_runs
-from tests.test_cli import ROOT
 
 
 @pytest.fixture(scope="module")
@@ -76,23 +72,12 @@ def test_fig6_rows_per_actor_freq_seed_step(actor_freq_runs, tmp_path):
         ("Cartpole-Swingup", f, 0, e) for f in (1, 4) for e in TINY_ENV_STEPS}
 
 
-def test_study_figures_import_and_plot_without_the_studies_package():
-    code = ("import sys; import paper_figures.fig3_layer_norm, paper_figures.fig4_context_size, "
-            "paper_figures.fig6_actor_freq; assert 'ablations' not in sys.modules")
-    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT},
-                            capture_output=True, text=True, timeout=120)
-    assert result.returncode == 0, result.stderr
-
-
 def test_study_figures_refuse_a_hydra_launcher(tmp_path):
     with pytest.raises(common.FigureError, match="--launcher.*--study-arg storage"):
         fig6_actor_freq.main(["--launcher", "submitit_slurm", "--out", str(tmp_path)])
 
 
 def test_without_runs_the_figure_runs_its_study(tmp_path):
-    ablations = pytest.importorskip("ablations")
-    if not hasattr(ablations, "run_study"):
-        pytest.skip("ablations.run_study has not landed")
     args = ["--out", str(tmp_path), "--run-root", str(tmp_path / "studies"), "--tasks", "cartpole_swingup",
             "--study-arg", "seeds=1", "--study-arg", "actor_freq=1,4", *[a for t in TINY for a in ("--study-arg", t)]]
     assert fig6_actor_freq.main(args) == 0

@@ -6,7 +6,7 @@ import pytest
 from framework.errors import ConfigError
 from paper_figures import common
 from tests.paper_figures.runs import tiny_job
-from tests.test_cli import ROOT, assert_one_line_error
+from tests.helpers import ROOT, assert_one_line_error
 
 
 def steps(run_dir):

@@ -6,45 +6,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from framework.agents.template import Agent
-from tests.conftest import make_cfg
-
-BIN_VALUES = np.tile(np.array([-1.0, 0.0, 1.0], np.float32), (2, 1))
-
-
-class TwoDimCritic(nn.Module):
-    """Q_0 depends on a_1's value, Q_1 on a_0's (the `others` structure), two members:
-    member k: Q_0 = table0[k][a_1 > 0], Q_1 = table1[k] * a_0 + offset1[k]."""
-
-    def __init__(self):
-        super().__init__()
-        # If a_1 = +1: member 0 -> [0, 4, 5], member 1 -> [0, 6, -3]: mean [0, 5, 1], label 1 (member 0 alone: 2).
-        self.table0 = nn.Parameter(torch.tensor([[[9.0, 0, 0], [0, 4, 5]], [[9.0, 0, 0], [0, 6, -3]]]))
-        self.table1 = nn.Parameter(torch.tensor([[-3.0, 0, 1], [-1.0, 0, 1]]))
-        self.ensemble, self.needs_actions = 2, True
-        self.register_buffer("mask", ~torch.eye(2, dtype=torch.bool))
-
-    def forward(self, obs, action_values):
-        up = (action_values[:, 1] > 0).long()  # [B]
-        q0 = self.table0[:, up]  # [K, B, bins]
-        q1 = self.table1[:, None] * action_values[None, :, 0:1]  # [K, B, bins]
-        return torch.stack([q0, q1], dim=2)
-
-
-def agent_for(*overrides):
-    cfg = make_cfg("algo=dac_ac", "critic.ensemble=2", "critic.hidden=8", "actor.hidden=8", *overrides)
-    agent = Agent(cfg, obs_dim=1, bin_values=BIN_VALUES, conditioning=~torch.eye(2, dtype=torch.bool),
-                  device=torch.device("cpu"))
-    agent.critic = TwoDimCritic()
-    return agent
-
-
-def pin_actor(agent, bins):
-    """Make the actor choose `bins` (one per dimension) with probability ~1."""
-    last = agent.actor.net[-1]
-    with torch.no_grad():
-        last.weight.zero_()
-        last.bias.copy_(torch.full((2, 3), -50.0).scatter(1, torch.tensor(bins)[:, None], 50.0).flatten())
-
+from tests.helpers import BIN_VALUES, agent_for, make_cfg, pin_actor
 
 def test_imitation_labels_are_per_dimension_argmax_of_ensemble_mean_given_sampled_others():
     agent = agent_for()

@@ -10,8 +10,8 @@ from framework.envs import make_env
 from framework.agents.template import actor_diagnostics
 from framework.build import build_agent
 from framework.train import evaluate, greedy_policy
-from tests.conftest import make_cfg
-from tests.rules.test_actor_rules import agent_for, pin_actor
+from tests.helpers import make_cfg
+from tests.helpers import agent_for, pin_actor
 
 
 def test_entropy_and_agreement_on_a_hand_made_case():

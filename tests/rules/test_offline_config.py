@@ -3,7 +3,7 @@ import pytest
 
 from framework.config import validate
 from framework.errors import ConfigError
-from tests.conftest import make_cfg
+from tests.helpers import make_cfg
 
 
 @pytest.mark.parametrize("algo", ["bc", "dac_ac_bc", "dac_ddpg_bc", "decqn_cql", "decqn_iql"])
