@@ -24,17 +24,18 @@ from pathlib import Path
 from typing import Callable
 
 import optuna
+import pandas as pd
 from omegaconf import OmegaConf
 from optuna.trial import TrialState
 
 from ablations import _framework, plots, report
 from ablations.spec import Study, point_name
 from ablations.storage import Heartbeat, open_storage
+from framework import api
 from framework.api import ConfigError
 
 # runner(overrides, run_dir, on_eval) -> RunOutcome; tests pass a hand-made one
 Runner = Callable[[list[str], Path, _framework.OnEval], _framework.RunOutcome]
-IDENTITY_FREE = ("out_dir", "threads", "progress", "device", "overwrite")  # may differ between equal runs
 
 
 class Interrupted(Exception):
@@ -54,10 +55,6 @@ def auc(steps: list[float], returns: list[float]) -> float:
     return area / (steps[-1] - steps[0])
 
 
-def _comparable(config: dict) -> dict:
-    return {k: v for k, v in config.items() if k not in IDENTITY_FREE}
-
-
 def framework_runner(overrides: list[str], run_dir: Path, on_eval: _framework.OnEval) -> _framework.RunOutcome:
     """Run one seed with the framework. A run directory left by an earlier try of this point (a
     killed worker) is reused when it holds this config's finished run, else replaced (overwrite)."""
@@ -65,13 +62,9 @@ def framework_runner(overrides: list[str], run_dir: Path, on_eval: _framework.On
     if run_dir.exists():
         finished = None
         if (run_dir / "config.yaml").is_file() and (run_dir / "metrics.csv").is_file():
-            import pandas as pd
-
-            saved = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
-            cfg.out_dir = str(run_dir)
             rows = pd.read_csv(run_dir / "metrics.csv").to_dict("records")
-            if _comparable(saved) == _comparable(OmegaConf.to_container(cfg, resolve=True)) and rows and \
-                    rows[-1]["step"] == cfg.total_steps:
+            same = not api.config_differences(OmegaConf.load(run_dir / "config.yaml"), cfg, api.RUNTIME_KEYS)
+            if same and rows and rows[-1]["step"] == cfg.total_steps:
                 finished = rows
         if finished is not None:
             for row in finished:

@@ -21,8 +21,9 @@ import pandas as pd
 
 from framework import api
 
-# Keys that differ between identical runs or only name where a run lives.
-IGNORED = {"seed", "run", "out_dir", "resume", "progress", "threads", "device", "overwrite"}
+# Keys that differ between identical runs or only name where a run lives, and the seed (a row's runs
+# are its seeds); total_steps stays a column: runs of another budget are another row.
+IGNORED = {*api.RUNTIME_KEYS, "seed", "run"} - {"total_steps"}
 
 
 def run_scores(frame: pd.DataFrame, last: int) -> pd.DataFrame:
