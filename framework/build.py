@@ -13,15 +13,19 @@ import framework.agents  # noqa: F401  (registers the agent kinds)
 import strategies  # noqa: F401  (registers the strategies)
 from framework.datasets.source import DatasetSource
 from framework.envs import env_label, make_env
+from framework.errors import ConfigError
+from framework.interfaces import AdaptiveConditioning
 from framework.registry import AGENTS, STRATEGIES
+from framework.results import RunDir, read_jsonl
 from framework.sources import OnlineSource
 from strategies.show import format_mask
 
 
 def build_conditioning(cfg, env):
-    """The strategy's boolean mask [N, N], or its learned context module built for this env."""
+    """The strategy's boolean mask [N, N], its adaptive conditioning, or its learned context module
+    built for this env."""
     built = STRATEGIES.get(cfg.strategy.name)(cfg, env.n_dims, env.structure)
-    return built if isinstance(built, torch.Tensor) else built(obs_dim=env.obs_dim)
+    return built if isinstance(built, (torch.Tensor, AdaptiveConditioning)) else built(obs_dim=env.obs_dim)
 
 
 def build_agent(cfg, env, device: torch.device):
@@ -44,10 +48,34 @@ def describe_conditioning(cfg) -> str:
     """The text `show_mask=true` prints: each dimension's C_i on this env."""
     env = make_env(cfg.env, 0)
     built = build_conditioning(cfg, env)
-    learned = not isinstance(built, torch.Tensor)
-    mask = built.mask if learned else built
-    note = " (learned: attention weights over these)" if learned else ""
+    mask = built if isinstance(built, torch.Tensor) else built.mask
+    note = ""
+    if isinstance(built, AdaptiveConditioning):
+        note = (f" (adaptive: the sets training starts from; the k most influential are kept at step "
+                f"{built.select_at}; resume=<run dir> show_mask=true prints a run's final sets)")
+    elif not isinstance(built, torch.Tensor):
+        note = " (learned: attention weights over these)"
     header = f"strategy={cfg.strategy.name} k={cfg.k} on {env_label(cfg.env)}: C_i per row, N={env.n_dims}{note}"
+    return header + "\n" + format_mask(mask, env.structure.actuator_names)
+
+
+def describe_run_conditioning(run_dir) -> str:
+    """The text `resume=<run dir> show_mask=true` prints: the sets the run's critics ended with (an
+    adaptive strategy's last selection in conditioning.jsonl, else the strategy's fixed sets)."""
+    run = RunDir(run_dir)
+    if not run.config.is_file():
+        raise ConfigError(f"resume: {run.path} has no config.yaml; pass a run directory")
+    cfg = OmegaConf.load(run.config)
+    selections = read_jsonl(run.conditioning_log)
+    if not selections:
+        return describe_conditioning(cfg)
+    env = make_env(cfg.env, 0)
+    last = selections[-1]
+    mask = torch.zeros(env.n_dims, env.n_dims, dtype=torch.bool)
+    for i, chosen in enumerate(last["sets"]):
+        mask[i, chosen] = True
+    header = (f"{run.path}: strategy={cfg.strategy.name} ({last['measure']}) k={last['k']} on {env_label(cfg.env)}: "
+              f"C_i per row as selected at step {last['step']} ({len(selections)} selection(s)), N={env.n_dims}")
     return header + "\n" + format_mask(mask, env.structure.actuator_names)
 
 

@@ -117,6 +117,33 @@ class Critic(nn.Module):
     def needs_actions(self) -> bool:
         return bool(self.mask.any())
 
+    def set_mask(self, mask: torch.Tensor) -> None:
+        """Revise the conditioning sets in place (an adaptive strategy's selection): the mask buffer and
+        the first layer's weight mask, which are the only places a fixed context reads it."""
+        if self.context is not None or self.backbone == "shared":
+            raise ValueError(f"a {self.backbone} critic with a {'learned' if self.context is not None else 'shared'} "
+                             "context cannot change its conditioning sets")
+        mask = mask.to(self.mask.device, torch.bool)
+        self.mask.copy_(mask)
+        if self.backbone == "per_dimension":  # member k*N + i reads [s, a_{C_i}]
+            first = self.net.net[0]
+            first.shared_mask[:, first.shared_features - self.n_dims:, 0] = mask.repeat(self.ensemble, 1)
+        else:  # head i's columns read a_{C_i}
+            self.head_context.shared_mask.copy_(mask.T.repeat_interleave(self.head_hidden, dim=1).expand_as(
+                self.head_context.shared_mask))
+
+    def action_weight_norms(self) -> torch.Tensor:
+        """[N_i, N_j]: the norm of the first-layer weights through which a_j reaches dimension i's critic
+        (over hidden units; mean over members), whether or not the mask lets a_j in now."""
+        if self.context is not None or self.backbone == "shared":
+            raise ValueError(f"a {self.backbone} critic has no per-dimension weights reading each a_j")
+        if self.backbone == "per_dimension":  # [K*N_i, obs + N_j, hidden]: the rows reading the actions
+            weight = self.net.net[0].shared_weight[:, -self.n_dims:]
+            return weight.norm(dim=-1).view(self.ensemble, self.n_dims, self.n_dims).mean(0)
+        weight = self.head_context.shared_weight  # [K, N_j, N_i * head_hidden]
+        norms = weight.view(self.ensemble, self.n_dims, self.n_dims, self.head_hidden).norm(dim=-1)  # [K, N_j, N_i]
+        return norms.mean(0).T
+
     def forward(self, obs: torch.Tensor, action_values: torch.Tensor | None = None) -> torch.Tensor:
         """obs [B, obs_dim], action_values [B, N] (None when no C_i is used) -> Q [K, B, N, bins]."""
         K, N, B = self.ensemble, self.n_dims, obs.shape[0]

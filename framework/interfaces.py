@@ -112,7 +112,28 @@ class Source(Protocol):
 @runtime_checkable
 class Strategy(Protocol):
     """A conditioning-set strategy (registry STRATEGIES, group `strategy`): `(cfg, n_dims, structure)`
-    -> a boolean mask M [N, N] (row i is C_i; M[i, i] only where i conditions on itself), or a
-    builder `(obs_dim=...) -> nn.Module` of a learned context module that carries its `mask`."""
+    -> a boolean mask M [N, N] (row i is C_i; M[i, i] only where i conditions on itself), a builder
+    `(obs_dim=...) -> nn.Module` of a learned context module that carries its `mask`, or an
+    AdaptiveConditioning."""
 
     def __call__(self, cfg: Any, n_dims: int, structure: Any) -> Any: ...
+
+
+@runtime_checkable
+class AdaptiveConditioning(Protocol):
+    """A strategy's mask that the learner loop lets it revise during training (strategies/adaptive.py).
+
+    After the updates of each step the loop asks `due(step)`; where due, it samples a replay batch
+    and the agent calls `select(agent, batch, step)`, which may read the agent's critic and actor and
+    sets `mask` (bool [N, N], never with a different backbone: the agent installs it in both
+    critics). The record it returns (step, influence, sets) goes to the run's conditioning.jsonl.
+    Its state (the mask, the selection history) is part of the agent's checkpoint."""
+    mask: torch.Tensor
+
+    def due(self, step: int) -> bool: ...
+
+    def select(self, agent: Any, batch: dict[str, torch.Tensor], step: int) -> dict: ...
+
+    def state_dict(self) -> dict: ...
+
+    def load_state_dict(self, state: dict) -> None: ...

@@ -3,6 +3,7 @@
     config.yaml    the resolved config
     metrics.csv    one row per evaluation, columns METRIC_COLUMNS
     train.jsonl    periodic training diagnostics, one JSON object per line
+    conditioning.jsonl  an adaptive strategy's selections (step, influence matrix, the chosen C_i)
     checkpoint.pt  everything needed to resume
     curve.png      the learning curve so far
     tb/            TensorBoard events
@@ -44,6 +45,7 @@ class RunDir:
         self.config = self.path / "config.yaml"
         self.metrics = self.path / "metrics.csv"
         self.train_log = self.path / "train.jsonl"
+        self.conditioning_log = self.path / "conditioning.jsonl"  # an adaptive strategy's selections
         self.checkpoint = self.path / "checkpoint.pt"
         self.curve = self.path / "curve.png"
         self.tensorboard = self.path / "tb"
@@ -52,7 +54,7 @@ class RunDir:
 
     @property
     def files(self) -> tuple[Path, ...]:
-        return self.config, self.metrics, self.train_log, self.checkpoint, self.curve
+        return self.config, self.metrics, self.train_log, self.conditioning_log, self.checkpoint, self.curve
 
     def has_results(self) -> bool:
         return any(p.exists() for p in (self.metrics, self.train_log, self.checkpoint))

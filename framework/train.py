@@ -145,6 +145,7 @@ class Trainer:
         self.eval_env = make_env(cfg.env, episode_seed(cfg.seed, EVAL_EPISODES, 0), cfg.action_space)
         self.agent = build_agent(cfg, self.env, self.device)
         self.source = build_source(cfg, self.env, self.agent)
+        self.adaptive = getattr(self.agent, "conditioning", None)  # an adaptive strategy's, else None
         self.state = LoopState()
         self.stopped = False  # a callback ended the run
         self._started = False  # a second train() call continues in memory (e.g. after raising total_steps)
@@ -253,6 +254,9 @@ class Trainer:
             # Drop anything written after the checkpoint, so the resumed run appends to the same history.
             write_metrics(self.run.metrics, self.state.metrics)
             write_jsonl(self.run.train_log, [r for r in read_jsonl(self.run.train_log) if r["step"] <= step])
+            if self.run.conditioning_log.exists():
+                write_jsonl(self.run.conditioning_log, [r for r in read_jsonl(self.run.conditioning_log)
+                                                        if r["step"] <= step])
             return
         if self.run.has_results():
             if not self.cfg.overwrite:
@@ -291,6 +295,11 @@ class Trainer:
                     s.log_window.add(diagnostics)
                     window["updates"] += 1
                 window["update_s"] += time.perf_counter() - t0
+
+            # Adaptive C_i: at the strategy's steps its selection revises the critics' conditioning sets.
+            if self.adaptive is not None and self.adaptive.due(s.step):
+                append_jsonl(self.run.conditioning_log, self.agent.revise_conditioning(
+                    source.sample(cfg.batch_size), s.step))
 
             s.wall_s = wall_before + time.perf_counter() - wall_start
             if s.step % cfg.log_every == 0:

@@ -1,9 +1,17 @@
-"""Conditioning-set strategies: each module registers one builder of the mask M[N, N] (row i = C_i).
+"""Conditioning-set strategies: each module registers one builder of the conditioning (row i = C_i).
 
-A builder is `(cfg, n_dims, structure) -> torch.BoolTensor [N, N]`; M[i, i] is true only where
-the strategy includes i itself. Importing this package registers every strategy. The k-sized
-ones (knn, kinematic, random) read the root key `k` (|C_i| excluding i) through
-`strategies._neighbours.nearest_mask`; `strategies.show.format_mask` renders a mask as text.
+A builder is `(cfg, n_dims, structure) -> ...` (framework.interfaces.Strategy): a bool mask M[N, N]
+(M[i, i] true only where the strategy includes i itself), an adaptive conditioning revised during
+training (adaptive), or a learned context module (attention). Importing this package registers every
+strategy: each public module here is imported, so a new strategy is its module and its YAML in
+framework/conf/strategy/. The k-sized ones (knn, kinematic, random) read the root key `k` (|C_i|
+excluding i) through `strategies._neighbours.nearest_mask`; `strategies.show.format_mask` renders a
+mask as text.
 """
+import importlib
+import pkgutil
+
 # random_subset registers "random" (a module named random would shadow the standard library one).
-from strategies import attention, empty, full, kinematic, knn, others, random_subset  # noqa: F401
+for _module in pkgutil.iter_modules(__path__):
+    if not _module.name.startswith("_"):
+        importlib.import_module(f"{__name__}.{_module.name}")

@@ -21,7 +21,7 @@ import framework.rules  # noqa: F401  (registers the actor-update rules)
 from framework.actor import FactorisedActor, with_epsilon_noise
 from framework.agents.diagnostics import scalar_diagnostics
 from framework.critic import Critic
-from framework.interfaces import UpdateContext
+from framework.interfaces import AdaptiveConditioning, UpdateContext
 from framework.keys import key, one_of, piece_keys
 from framework.nets import adam, autocast, compile_modules
 from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
@@ -50,11 +50,15 @@ class Agent:
     action_space = "discrete"
 
     def __init__(self, cfg, obs_dim: int, bin_values: np.ndarray, conditioning, device: torch.device):
-        """`conditioning`: the strategy's boolean mask [N, N] or learned context module."""
+        """`conditioning`: the strategy's boolean mask [N, N], learned context module, or adaptive
+        conditioning (its mask revised during training: `revise_conditioning`)."""
         self.cfg, self.device, self.obs_dim = cfg, device, obs_dim
         self.n_dims, self.bins = bin_values.shape
         self.bin_values = torch.tensor(np.asarray(bin_values), dtype=torch.float32, device=device)  # [N, bins]
         c = cfg.critic
+        self.conditioning = conditioning if isinstance(conditioning, AdaptiveConditioning) else None
+        if self.conditioning is not None:
+            conditioning = self.conditioning.mask
         self.critic = Critic(obs_dim, self.n_dims, self.bins, conditioning, ensemble=c.ensemble, hidden=c.hidden,
                              layers=c.layers, layer_norm=c.layer_norm, backbone=c.backbone,
                              head_hidden=c.head_hidden).to(device)
@@ -179,6 +183,15 @@ class Agent:
             values |= {"actor_loss": actor_loss, **diagnostics}
         return scalar_diagnostics(values, self.updates)
 
+    # -- adaptive conditioning sets ----------------------------------------------------------------
+    def revise_conditioning(self, batch: dict[str, torch.Tensor], step: int) -> dict:
+        """The adaptive strategy's selection at `step` on a replay batch; both critics then read its new
+        sets. Returns the selection's record (the influence matrix and the sets) for the run's log."""
+        record = self.conditioning.select(self, batch, step)
+        for critic in (self.critic, self.critic_target):
+            critic.set_mask(self.conditioning.mask)
+        return record
+
     # -- checkpointing ---------------------------------------------------------------------------
     def state_dict(self) -> dict:
         state = {"critic": self.critic.state_dict(), "critic_target": self.critic_target.state_dict(),
@@ -187,6 +200,8 @@ class Agent:
             state |= {"actor": self.actor.state_dict(), "actor_opt": self.actor_opt.state_dict()}
         if self.term_modules:
             state["terms"] = {name: m.state_dict() for name, m in self.term_modules.items()}
+        if self.conditioning is not None:  # the masks themselves are the critics' buffers
+            state["conditioning"] = self.conditioning.state_dict()
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -199,3 +214,5 @@ class Agent:
             self.actor_opt.load_state_dict(state["actor_opt"])
         for name, module in self.term_modules.items():
             module.load_state_dict(state["terms"][name])
+        if self.conditioning is not None:
+            self.conditioning.load_state_dict(state["conditioning"])

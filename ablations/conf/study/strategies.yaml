@@ -1,11 +1,11 @@
 # Every registered conditioning strategy head to head in DAC-AC, the k-sized ones at one k
 # (k=4 of humanoid's N-1=20 other dimensions; tests check this list against framework/conf/strategy).
-description: DAC-AC with every registered strategy (empty, others, full, knn, kinematic, random, attention) at k=4
+description: DAC-AC with every registered strategy (empty, others, full, knn, kinematic, random, attention, adaptive by both measures) at k=4
 env: humanoid_stand
 base: [algo=dac_ac, k=4]
 sampler: grid
 space:
-  strategy: [empty, others, full, knn, kinematic, random, attention]
+  strategy: [empty, others, full, knn, kinematic, random, attention, adaptive, adaptive_weights]
 seeds: 3
 objective: final
 scales:

@@ -1,0 +1,153 @@
+"""strategy=adaptive: influence measured by hand, the selection, revised masks, checkpoints and resume."""
+import json
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from framework import api
+from framework.critic import Critic
+from framework.errors import ConfigError
+from framework.train import Trainer
+from strategies.adaptive import AdaptiveConditioning, sensitivity
+from tests.helpers import make_cfg
+
+BIN_VALUES = torch.tensor([[-1.0, 0.0, 1.0]] * 3)  # N=3 dimensions, 3 bins
+OTHERS = ~torch.eye(3, dtype=torch.bool)
+
+
+class LinearCritic(nn.Module):
+    """Q_i(s, a)[b] = (b + 1) * sum_j W[i, j] a_j: a_j moves Q_i's output b by (b + 1) W[i, j] per unit."""
+
+    def __init__(self, weight):
+        super().__init__()
+        self.weight, self.ensemble = torch.tensor(weight), 1
+
+    def forward(self, obs, action_values):
+        per_dim = action_values @ self.weight.T  # [B, N_i]
+        return (per_dim.unsqueeze(-1) * torch.tensor([1.0, 2.0, 3.0])).unsqueeze(0)  # [1, B, N, bins]
+
+
+def test_sensitivity_is_the_largest_change_of_any_output_as_a_j_alone_varies():
+    weight = [[0.0, 2.0, -0.5], [1.0, 0.0, 0.0], [0.25, 3.0, 0.0]]
+    obs, base = torch.zeros(4, 1), torch.tensor([[0, 1, 2]] * 4)
+    influence = sensitivity(LinearCritic(weight), BIN_VALUES, obs, base)
+    # a_j spans [-1, 1]: Q_i's output b moves by 2 * (b + 1) * |W[i, j]|, largest at b = 2 (factor 3)
+    assert torch.allclose(influence, 6.0 * torch.tensor(weight).abs())
+
+
+def test_selection_keeps_the_k_most_influential_candidates_ties_by_index_distance():
+    conditioning = AdaptiveConditioning(OTHERS.clone(), k=1, measure="sensitivity", select_at=5, reselect_every=None)
+    agent = type("A", (), {"critic": FakeCritic(), "actor": None, "device": torch.device("cpu"),
+                           "bin_values": BIN_VALUES})()
+    FakeCritic.influence = torch.tensor([[9.0, 1.0, 1.0], [2.0, 9.0, 3.0], [5.0, 5.0, 9.0]])
+    record = conditioning.select(agent, {"obs": torch.zeros(2, 1), "action": torch.zeros(2, 3, dtype=torch.long)}, 5)
+    # row 0: 1 and 2 tie, 1 is nearer by index; row 1: 2; row 2: 0 and 1 tie, 1 is nearer; never i itself
+    assert record["sets"] == [[1], [2], [1]] and record["step"] == 5
+    assert conditioning.mask.tolist() == [[False, True, False], [False, False, True], [False, True, False]]
+    assert agent.critic.masks_seen[0].equal(OTHERS)  # measured over the start sets
+    assert conditioning.due(5) and not conditioning.due(6) and not conditioning.due(10)
+
+
+class FakeCritic:
+    """Returns FakeCritic.influence from any measure, and records the masks it is given."""
+    influence = None
+
+    def __init__(self):
+        self.mask, self.masks_seen = OTHERS.clone(), []
+
+    def set_mask(self, mask):
+        self.masks_seen.append(mask.clone())
+        self.mask = mask
+
+    def __call__(self, obs, action_values):  # sensitivity's forward: Q_i = influence[i] . a, so spreads follow it
+        return LinearCritic((FakeCritic.influence / 6.0).tolist())(obs, action_values)
+
+
+@pytest.mark.parametrize("backbone", ["per_dimension", "torso_heads"])
+def test_a_revised_mask_computes_what_a_critic_built_with_it_computes(backbone):
+    narrow = torch.tensor([[False, True, False], [True, False, False], [False, True, False]])
+    torch.manual_seed(0)
+    built = Critic(4, 3, 3, narrow, ensemble=2, hidden=8, layers=2, layer_norm=True, backbone=backbone)
+    torch.manual_seed(0)
+    revised = Critic(4, 3, 3, OTHERS, ensemble=2, hidden=8, layers=2, layer_norm=True, backbone=backbone)
+    revised.set_mask(narrow)
+    obs, actions = torch.randn(5, 4), torch.randn(5, 3)
+    assert torch.equal(revised(obs, actions), built(obs, actions))
+    assert revised.state_dict().keys() == built.state_dict().keys()  # checkpoints hold the same tensors
+
+
+@pytest.mark.parametrize("backbone", ["per_dimension", "torso_heads"])
+def test_weight_norms_read_each_a_j_into_each_critic(backbone):
+    critic = Critic(4, 3, 3, OTHERS, ensemble=2, hidden=8, layers=2, layer_norm=False, backbone=backbone)
+    with torch.no_grad():
+        if backbone == "per_dimension":  # member k*N + i, rows obs_dim + j
+            weight = critic.net.net[0].shared_weight
+            weight.zero_()
+            weight[1 * 3 + 2, 4 + 0, 0] = 3.0  # member 1, dimension i=2 reads a_0 with norm 3 (member 0: 0)
+        else:  # [K, N_j, N_i * head_hidden]
+            weight = critic.head_context.shared_weight
+            weight.zero_()
+            weight[1, 0, 2 * critic.head_hidden] = 3.0
+    norms = critic.action_weight_norms()
+    expected = torch.zeros(3, 3)
+    expected[2, 0] = 1.5  # the mean over the two members
+    assert torch.allclose(norms, expected)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["k=0"], "k=0 leaves nothing to select"),
+    (["strategy.select_at=-5"], "strategy.select_at must be a step in [1, total_steps=500] or null, got -5"),
+    (["strategy.select_at=600"], "strategy.select_at must be a step in [1, total_steps=500]"),
+    (["strategy.select_at=50"], "comes before warmup_steps=100 ends"),
+    (["strategy.measure=gradients"], "strategy.measure must be one of sensitivity, weights, got 'gradients'"),
+    (["strategy.reselect_every=0"], "strategy.reselect_every must be a positive number of steps or null, got 0"),
+    (["strategy.start=knn"], "strategy.start must be one of others, full"),
+    (["critic.backbone=shared"], "critic.backbone=shared cannot read a changed mask"),
+])
+def test_bad_adaptive_keys_are_refused_in_one_line(overrides, message):
+    with pytest.raises(ConfigError) as info:
+        api.compose(["algo=dac_ac", "env=cheetah_run", "strategy=adaptive", "k=2", "total_steps=500",
+                     "warmup_steps=100", *overrides])
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+RUN = ["algo=dac_ac", "env=cheetah_run", "env.action_repeat=8", "strategy=adaptive", "k=2",
+       "critic.backbone=torso_heads", "critic.ensemble=2", "critic.hidden=16", "actor.hidden=16", "batch_size=16",
+       "warmup_steps=100", "eval_every=125", "eval_episodes=1", "checkpoint_every=125", "log_every=50",
+       "strategy.select_at=200", "strategy.reselect_every=200", "progress=false", "threads=1", "seed=1"]
+
+
+def train(run_dir, *overrides, resume=False):
+    if resume:
+        return api.resume(run_dir, list(overrides))
+    return api.run(make_cfg(*RUN, *overrides), out_dir=run_dir)
+
+
+@pytest.mark.parametrize("measure", ["adaptive", "adaptive_weights"])
+def test_a_resumed_adaptive_run_continues_with_its_sets_and_reproduces_the_uninterrupted_run(tmp_path, measure):
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    full = train(whole, "total_steps=500", f"strategy={measure}").metrics
+    train(part, "total_steps=250", f"strategy={measure}")  # selects at 200; its checkpoint at 250 (an episode end)
+    resumed = train(part, "total_steps=500", resume=True).metrics  # selects again at 400
+    keep = [k for k in full[0] if k not in ("updates_per_s", "env_steps_per_s", "wall_s")]
+
+    def learning(rows):  # nan (no actor loss yet, no normalised score online) compares equal to itself here
+        return [[None if isinstance(r[k], float) and np.isnan(r[k]) else r[k] for k in keep] for r in rows]
+    assert learning(resumed) == learning(full)
+    selections = [json.loads(line) for line in (whole / "conditioning.jsonl").read_text().splitlines()]
+    assert [s["step"] for s in selections] == [200, 400]
+    assert (part / "conditioning.jsonl").read_text() == (whole / "conditioning.jsonl").read_text()
+    assert all(len(row) == 2 for s in selections for row in s["sets"])
+    assert np.asarray(selections[0]["influence"]).shape == (6, 6)
+
+
+def test_the_checkpoint_holds_the_selected_sets(tmp_path):
+    result = train(tmp_path / "run", "total_steps=250")
+    trainer = Trainer(api.resume_config(result.run_dir), result.run_dir)
+    trainer.load_checkpoint()
+    selected = trainer.agent.conditioning.mask
+    assert selected.sum(1).tolist() == [2] * 6 and not selected.equal(~torch.eye(6, dtype=torch.bool))
+    assert trainer.agent.critic.mask.equal(selected) and trainer.agent.critic_target.mask.equal(selected)
+    assert len(trainer.agent.conditioning.history) == 1
