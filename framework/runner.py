@@ -38,12 +38,17 @@ class EnvSpec:
     obs_dim: int
     n_dims: int                     # N, the action dimensions
     actuator_names: tuple[str, ...]
+    tree_distances: tuple[tuple[int, ...], ...] | None  # [N, N] edges between the bodies two actuators drive; None without a kinematic tree
 
 
 def env_spec(cfg: DictConfig) -> EnvSpec:
     """The shape of the env `cfg` names (e.g. to clip a study's k to N-1), from the env `compose` built."""
     env = _build.built_env(cfg)
-    return EnvSpec(env.obs_dim, env.n_dims, tuple(env.structure.actuator_names))
+    structure = env.structure
+    distances = None
+    if structure is not None and structure.has_tree and structure.actuator_bodies is not None:
+        distances = tuple(tuple(int(d) for d in row) for row in structure.actuator_tree_distances())
+    return EnvSpec(env.obs_dim, env.n_dims, tuple(structure.actuator_names), distances)
 
 
 def compose_all(jobs: Iterable[Sequence[str]]) -> list[DictConfig]:
