@@ -1,5 +1,5 @@
 """Matmul FLOP per update, counted from the layer shapes (the counting rule in
-`framework.bench`'s docstring)."""
+framework/bench/README.md)."""
 from __future__ import annotations
 
 from torch import nn
@@ -42,7 +42,7 @@ def passes_given_actions(agent) -> int:
 
 
 def update_flop(agent, batch: int) -> dict:
-    """Matmul FLOP of one update, averaged over an actor cycle (the rule in `framework.bench`'s docstring)."""
+    """Matmul FLOP of one update, averaged over an actor cycle (the rule in framework/bench/README.md)."""
     cfg = agent.cfg
     if getattr(agent, "critic", None) is None:  # BC: the actor's forward and backward passes only
         A = forward_flop(agent.actor, batch)

@@ -1,5 +1,5 @@
 """Memory: the bytes of the persistent tensors and the growth over a stretch of work (the method
-is in `framework.bench`'s docstring)."""
+is in framework/bench/README.md)."""
 from __future__ import annotations
 
 import gc
@@ -41,7 +41,7 @@ def _maxrss() -> int:
 
 
 class MemoryProbe:
-    """Memory growth over a stretch of work (the method is in `framework.bench`'s docstring)."""
+    """Memory growth over a stretch of work (the method is in framework/bench/README.md)."""
 
     def __init__(self, device: torch.device):
         self.device = device

@@ -63,7 +63,7 @@ class _CallTimer:
 
 
 def loop_overhead(settings: BenchSettings, task: str, algo: str, device: torch.device) -> dict:
-    """Where a real training run's wall time goes at one update per env step (see `framework.bench`'s docstring)."""
+    """Where a real training run's wall time goes at one update per env step (see framework/bench/README.md)."""
     spec = parse_algo(algo)
     warmup_updates = 10
     warmup = max(settings.overhead_warmup, settings.batch + 8)  # the buffer must fill a batch (n-step lag)
