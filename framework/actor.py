@@ -35,8 +35,9 @@ class FactorisedActor(nn.Module):
         """a ~ pi(.|s), independently per dimension: [B, N] bin indices.
 
         By the inverse CDF, one uniform per dimension against the cumulative unnormalised
-        probabilities: 4-6x faster than torch.multinomial over B*N rows of `bins` choices, and
-        this runs in every DAC-AC / DAC-DDPG update (the others' next actions, the labels)."""
+        probabilities: cheaper than torch.multinomial over B*N rows of `bins` choices
+        (framework/bench/README.md#choices-made-from-a-measurement), and this runs in every
+        DAC-AC / DAC-DDPG update (the others' next actions, the labels)."""
         return self.sample_from_logits(self(obs))
 
     def sample_from_logits(self, logits: torch.Tensor) -> torch.Tensor:

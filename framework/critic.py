@@ -16,8 +16,8 @@ Backbones, all batched (no loop over members or dimensions):
   `head_width`); head i adds the part from its context c_i (a masked matmul), then ReLU -> bins
   outputs (LayerNorm, where on, is in the torso's hidden layers). The heads together are one
   more hidden layer, N*head_hidden wide, block-structured so that head i sees only c_i
-  (`EnsembleBlockHeads`): exact for any context, at 1.0-1.7x the matmul work of `shared`
-  (cheetah to dog, `auto` width).
+  (`EnsembleBlockHeads`): exact for any context, at about `shared`'s matmul work for small N and
+  more for large N (per task: framework/bench/README.md#flop-shares-what-each-critic-costs-in-matmul-work).
 `auto` picks `shared` where it is exact and `per_dimension` otherwise.
 """
 from __future__ import annotations
@@ -48,13 +48,15 @@ class BackboneKeys:
     backbone: str = key("auto", one_of(*BACKBONES))  # auto | shared | per_dimension | torso_heads (above)
     # torso_heads: units of each (member, dimension) head; auto = max(16, ceil(hidden / N))
     head_hidden: int | str = key("auto", head_width)
-MIN_HEAD_HIDDEN = 16  # narrower heads learned finger-spin and cheetah-run worse (framework/bench/README.md)
+# auto's floor, chosen from learning runs: paper_figures/RESULTS.md#which-head-width-for-torso_heads
+MIN_HEAD_HIDDEN = 16
 
 
 def head_width(head_hidden: int | str, hidden: int, n_dims: int) -> int:
     """torso_heads' units per head. `auto`: the heads together at least as wide as the hidden layer
-    they replace (16 units each, 96 in all at N=6, held DAC-AC back at 200k steps), and at least
-    MIN_HEAD_HIDDEN each, so that large N (dog: 38 x 16) keeps its cost."""
+    they replace, so that a small N does not squeeze every Q_i through a few units, and at least
+    MIN_HEAD_HIDDEN each, so that large N (dog: 38 x 16) keeps its cost (the runs behind it:
+    paper_figures/RESULTS.md#which-head-width-for-torso_heads)."""
     if head_hidden == "auto":
         return max(MIN_HEAD_HIDDEN, -(-hidden // n_dims))
     return int(head_hidden)

@@ -30,8 +30,8 @@ def loss_drift(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.dev
     """fp32 eager vs this run's precision/compile variant: same weights, batches and random draws.
     Every update gets a fresh batch, as from replay: on a few repeated batches the critic loss
     collapses towards zero (memorised), and the relative difference of that residual grows
-    without saying anything about the arithmetic (per_dimension, 200 updates: quadruped 0.90% on
-    4 repeated batches against 0.06% on fresh ones, dog 1.28% against 0.03%)."""
+    without saying anything about the arithmetic (the per-dimension rows of
+    framework/bench/README.md#update-throughput-and-the-speed-up-over-a-straightforward-update)."""
     name, obs_dim, n_dims = shape
     logs = []
     for fp32_eager in (True, False):

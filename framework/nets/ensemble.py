@@ -168,8 +168,9 @@ class EnsembleBlockHeads(nn.Module):
     The heads' linear layers run as one block-diagonal matmul per member: `heads` times the
     FLOPs of one small matmul per head, but one well-shaped GEMM instead of members*heads tiny
     ones, and no transposes. (No LayerNorm here: a per-head one over `width` units, or one over
-    the state part of all heads' units, measured 1.5-2.5x slower critic passes under compile=true
-    on CPU at N=38, for a layer whose inputs come from LayerNorm-ed torso features anyway.)
+    the state part of all heads' units, made the compiled critic's passes far slower on CPU
+    (framework/bench/README.md#where-the-time-goes), for a layer whose inputs come from
+    LayerNorm-ed torso features anyway.)
     """
 
     def __init__(self, members: int, heads: int, width: int, out_features: int):

@@ -4,10 +4,10 @@
     L_actor = mean_i CE(pi_i(.|s), label_i)
 `actor.label_others`: the others' actions sampled from the actor (`sample`, default: best responses
 to teammates as random as the actor) or its argmax (`greedy`: best responses to the joint action the
-agent is evaluated with; measured in framework/bench/README.md). With `actor.imitation_tau > 0` the
-labels are soft: softmax(Qbar_i / tau). Where C_i holds i (`full`), Qbar_i(s, a)[b] is trained only for
-a_i = b, so dimension i's label scores bin b with a_i set to b (framework/rules/greedy.py; N x bins
-critic passes, paid only by such strategies).
+agent is evaluated with; why `sample` is the default: paper_figures/RESULTS.md). With
+`actor.imitation_tau > 0` the labels are soft: softmax(Qbar_i / tau). Where C_i holds i (`full`),
+Qbar_i(s, a)[b] is trained only for a_i = b, so dimension i's label scores bin b with a_i set to b
+(framework/rules/greedy.py; N x bins critic passes, paid only by such strategies).
 The labels' bins (the argmax of soft labels) are left in `steered_bins` for the agreement diagnostic.
 """
 from __future__ import annotations
