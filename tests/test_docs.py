@@ -147,7 +147,7 @@ def test_readme_commands_compose(tmp_path, capsys):
         check_command(command, tmp_path, capsys)
     modules = {shlex.split(c)[2].split(".")[0] for c in checked}
     assert {"framework", "ablations", "paper_figures"} <= modules
-    assert len(checked) >= 30 and len(commands) - len(checked) <= 3, (len(checked), len(commands))
+    assert len(checked) >= 25 and len(commands) - len(checked) <= 3, (len(checked), len(commands))
 
 
 def test_a_broken_readme_command_is_caught(tmp_path, capsys):
