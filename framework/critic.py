@@ -34,7 +34,7 @@ from framework.nets import EnsembleBlockHeads, EnsembleInputLinear, EnsembleLine
 BACKBONES = ("auto", "shared", "per_dimension", "torso_heads")
 
 
-def head_width(key_path: str, value) -> None:
+def check_head_hidden(key_path: str, value) -> None:
     if value != "auto":
         try:
             positive_int(key_path, value)
@@ -47,7 +47,9 @@ def head_width(key_path: str, value) -> None:
 class BackboneKeys:
     backbone: str = key("auto", one_of(*BACKBONES))  # auto | shared | per_dimension | torso_heads (above)
     # torso_heads: units of each (member, dimension) head; auto = max(16, ceil(hidden / N))
-    head_hidden: int | str = key("auto", head_width)
+    head_hidden: int | str = key("auto", check_head_hidden)
+
+
 # auto's floor, chosen from learning runs: paper_figures/RESULTS.md#which-head-width-for-torso_heads
 MIN_HEAD_HIDDEN = 16
 
