@@ -50,7 +50,7 @@ def _curves(study_dir: Path, frame, x: str, hue: str | None, column: str, label:
     if not runs:
         return
     data = pd.concat(runs, ignore_index=True)
-    data[x] = data[x].astype(str)
+    data[x] = data[x].map(lambda v: f"no {x}" if v != v else str(v))  # NaN: a grid point without the key
     levels = list(dict.fromkeys(data[x]))  # one colour per x value in every panel
     palette = dict(zip(levels, sns.color_palette(n_colors=len(levels))))
     panels = list(dict.fromkeys(data[hue])) if hue else [None]
@@ -85,9 +85,14 @@ def draw(study_dir: Path, study: optuna.Study | None = None) -> list[Path]:
     plot_x = done[x] if numeric else done[x].astype(str)
     sns.lineplot(x=plot_x, y=done["final_return"], hue=done[hue].astype(str) if hue else None, errorbar="sd",
                  marker="o", err_style="bars", ax=ax)
+    # Points of a grid without the x key (the adaptive study's `others`): one dashed line each.
+    for value, part in done[done[x].isna()].groupby(done[hue].astype(str) if hue else [""] * len(done)):
+        ax.axhline(part["final_return"].mean(), color="grey", linestyle="--", label=f"{value} (no {x})")
     ax.set(xlabel=x, ylabel="final evaluation return", title=f"{meta['study']} on {meta['env']} ({meta['scale']})")
     if numeric:
-        ax.set_xticks(sorted(order))
+        ax.set_xticks(sorted(v for v in order if v == v))  # NaN is not a tick
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
     _save(fig, study_dir / "final.png")
     written.append(study_dir / "final.png")
     _curves(study_dir, done, x, hue, "eval_return_mean", "evaluation return", study_dir / "curves.png", False)

@@ -5,7 +5,7 @@ the wide set adaptive selects from, as a dashed line); middle: the influence of 
 i's critic that the selection measured (the first selection's matrix, mean over the runs of one
 measure); right: the kinematic-tree distance between the actuators' bodies. A panel title gives
 how many members of the adaptive sets are among the k kinematically nearest dimensions (ties at
-the k-th distance included), per k, for each measure.
+the k-th distance included), per k, for each measure, beside what uniformly drawn sets would score.
 
     python -m paper_figures.adaptive_sets                  # smoke: the adaptive study on cheetah-run
     python -m paper_figures.adaptive_sets --scale paper    # cheetah-run and quadruped-walk, 3 seeds
@@ -63,6 +63,16 @@ def kinematic_overlap(sets: list[list[int]], distances: np.ndarray, k: int) -> f
         hits += sum(distances[i, j] <= kth for j in chosen)
         total += len(chosen)
     return hits / total if total else float("nan")
+
+
+def chance_overlap(distances: np.ndarray, k: int) -> float:
+    """kinematic_overlap's expectation for C_i drawn uniformly: per i, the share of the others within
+    the k-th smallest distance."""
+    shares = []
+    for i in range(len(distances)):
+        others = np.delete(distances[i], i)
+        shares.append(np.mean(others <= np.sort(others)[min(k, len(others)) - 1]))
+    return float(np.mean(shares))
 
 
 def selections(runs: pd.DataFrame, distances: np.ndarray | None) -> tuple[pd.DataFrame, dict]:
@@ -125,8 +135,15 @@ def main(argv=None) -> int:
         task_runs = task_runs.merge(overlap, on="run", how="left")
         draw_task(axes[row], task_runs, spec, influence, task_label)
         by_k = task_runs.dropna(subset=["overlap"]).groupby(["strategy", "k"])["overlap"].mean()
-        axes[row][0].set_title(f"{task_label}; in the tree's k nearest: " + ", ".join(
-            f"{s.split('(')[1].rstrip(')')} k={k} {v:.0%}" for (s, k), v in by_k.items()), fontsize=7)
+        chance = {int(k): chance_overlap(distances, int(k)) for k in task_runs["k"].unique() if k > 0} \
+            if distances is not None else {}
+        lines = [f"{strategy}: " + ", ".join(f"k={k} {v:.0%} ({chance.get(int(k), np.nan):.0%})"
+                                            for (s, k), v in by_k.items() if s == strategy)
+                 for strategy in dict.fromkeys(s for s, _ in by_k.index)]
+        axes[row][0].set_title(task_label + "\nadaptive sets in the tree's k nearest (uniform sets):\n" + "\n".join(lines),
+                               fontsize=8)
+        task_runs = task_runs.assign(chance_overlap=task_runs["k"].map(
+            lambda k: chance.get(int(k), np.nan)).where(task_runs["overlap"].notna()))
         tables.append(task_runs.drop(columns=["run"]))
     fig.tight_layout()
     table = pd.concat(tables).sort_values(["task", "strategy", "k", "seed"]).reset_index(drop=True)

@@ -19,6 +19,12 @@ def test_overlap_counts_members_among_the_k_nearest_in_the_tree():
     assert adaptive_sets.kinematic_overlap([[1, 3], [0, 2], [0, 1], [1, 2]], CHAIN, k=2) == pytest.approx(6 / 8)
 
 
+
+def test_chance_overlap_is_the_share_of_others_within_the_kth_distance():
+    # k=1: dimension 0 has one of three within distance 1, dimension 1 two of three (0 and 2 tie)
+    assert adaptive_sets.chance_overlap(CHAIN, k=1) == pytest.approx((1 / 3 + 2 / 3 + 2 / 3 + 1 / 3) / 4)
+
+
 TINY = ["algo=dac_ac", "env=cheetah_run", "env.action_repeat=8", "critic.backbone=torso_heads", "critic.ensemble=2",
         "critic.hidden=16", "actor.hidden=16", "batch_size=16", "total_steps=250", "warmup_steps=100",
         "eval_every=125", "eval_episodes=1", "progress=false", "threads=1"]
