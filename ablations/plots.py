@@ -86,7 +86,9 @@ def draw(study_dir: Path, study: optuna.Study | None = None) -> list[Path]:
     sns.lineplot(x=plot_x, y=done["final_return"], hue=done[hue].astype(str) if hue else None, errorbar="sd",
                  marker="o", err_style="bars", ax=ax)
     # Points of a grid without the x key (the adaptive study's `others`): one dashed line each.
-    for value, part in done[done[x].isna()].groupby(done[hue].astype(str) if hue else [""] * len(done)):
+    no_x = done[done[x].isna()]
+    for value in dict.fromkeys(no_x[hue].astype(str) if hue else ["all"] * len(no_x)):
+        part = no_x[no_x[hue].astype(str) == value] if hue else no_x
         ax.axhline(part["final_return"].mean(), color="grey", linestyle="--", label=f"{value} (no {x})")
     ax.set(xlabel=x, ylabel="final evaluation return", title=f"{meta['study']} on {meta['env']} ({meta['scale']})")
     if numeric:
