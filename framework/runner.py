@@ -38,7 +38,8 @@ class EnvSpec:
     obs_dim: int
     n_dims: int                     # N, the action dimensions
     actuator_names: tuple[str, ...]
-    tree_distances: tuple[tuple[int, ...], ...] | None  # [N, N] edges between the bodies two actuators drive; None without a kinematic tree
+    # [N, N] the kinematic-tree edges between the bodies two actuators drive; None without a tree
+    tree_distances: tuple[tuple[int, ...], ...] | None
 
 
 def env_spec(cfg: DictConfig) -> EnvSpec:
