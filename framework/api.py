@@ -31,7 +31,7 @@ __all__ = ["compose", "compose_all", "env_spec", "EnvSpec", "config_differences"
            "Callback", "Stop", "ConfigError", "RESUME_OVERRIDABLE"]
 
 # Keys that do not change a run's arithmetic, or extend it: the only ones a resume may change.
-RESUME_OVERRIDABLE = ("total_steps", "progress", "device", "threads")
+RESUME_OVERRIDABLE = ("total_steps", "progress", "device", "threads", "precision_force")
 
 
 @dataclass

@@ -16,7 +16,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from framework.errors import ConfigError
-from framework.nets import PRECISIONS
+from framework.nets import check_precision
 
 POSITIVE_INTS = ("total_steps", "eval_every", "eval_episodes", "batch_size", "n_step", "replay_capacity",
                  "checkpoint_every", "log_every", "critic.ensemble", "critic.hidden", "critic.layers",
@@ -214,7 +214,7 @@ def _check_action_space(cfg: DictConfig) -> None:
         raise ConfigError(f"action_space={cfg.action_space} does not fit {which}, which acts in action_space={needed}")
     if needed != "continuous":
         return
-    if cfg.precision != "fp32" or cfg.compile:
+    if cfg.precision == "bf16" or cfg.compile:  # precision=auto means fp32 for them
         raise ConfigError(f"precision={cfg.precision} compile={str(cfg.compile).lower()}: {which} runs fp32 "
                           "eager; precision=bf16 and compile=true apply to the template presets")
     if cfg.strategy.name != "empty":
@@ -312,8 +312,7 @@ def validate(cfg: DictConfig) -> None:
     _check_range(cfg, "explore.epsilon_decay", 0.0, 1.0)
     if cfg.threads is not None and (not _is_int(cfg.threads) or cfg.threads <= 0):
         raise ConfigError(f"threads must be a positive integer or null, got {cfg.threads!r}")
-    if cfg.precision not in PRECISIONS:
-        raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {cfg.precision!r}")
+    check_precision(cfg, resolve_device(cfg.device))  # bf16 only where native, unless precision_force
     for key in BOOLEANS:
         if not isinstance(get(cfg, key), bool):
             raise ConfigError(f"{key} must be true or false, got {get(cfg, key)!r}")

@@ -5,6 +5,8 @@
     train.jsonl    periodic training diagnostics, one JSON object per line
     checkpoint.pt  everything needed to resume
     curve.png      the learning curve so far
+    machine.json   the machine of each start of the run (fresh, then each resume): its hardware
+                   report (framework.hardware), torch, threads, the precision used, the start step
     tb/            TensorBoard events
     .lock          held (flock) by the live run that owns the directory
 Every file is replaced atomically (written beside, then renamed), so a killed run never
@@ -43,13 +45,14 @@ class RunDir:
         self.train_log = self.path / "train.jsonl"
         self.checkpoint = self.path / "checkpoint.pt"
         self.curve = self.path / "curve.png"
+        self.machine = self.path / "machine.json"
         self.tensorboard = self.path / "tb"
         self.lock = self.path / ".lock"
         self._lock_fd: int | None = None
 
     @property
     def files(self) -> tuple[Path, ...]:
-        return self.config, self.metrics, self.train_log, self.checkpoint, self.curve
+        return self.config, self.metrics, self.train_log, self.checkpoint, self.curve, self.machine
 
     def has_results(self) -> bool:
         return any(p.exists() for p in (self.metrics, self.train_log, self.checkpoint))
@@ -105,6 +108,17 @@ class RunDir:
         if self._lock_fd is not None:
             os.close(self._lock_fd)  # closing the descriptor releases the flock
             self._lock_fd = None
+
+    def record_machine(self, entry: dict, fresh: bool) -> None:
+        """machine.json: a fresh run starts its list of starts with `entry`; a resume appends it (the
+        run may continue on another machine), keeping the earlier entries if the file reads back."""
+        starts = []
+        if not fresh:
+            try:
+                starts = json.loads(self.machine.read_text())["starts"]
+            except (OSError, ValueError, KeyError, TypeError):
+                starts = []  # a run from before machine.json, or a damaged file: its history starts here
+        atomic_write_text(self.machine, json.dumps({"starts": [*starts, entry]}, indent=1) + "\n")
 
     def clear(self) -> None:
         """Remove an earlier run's files (overwrite=true)."""

@@ -34,6 +34,8 @@ import strategies  # noqa: F401  (registers the strategies)
 from framework.config import resolve_device
 from framework.envs import env_label, make_env
 from framework.errors import ConfigError
+from framework.hardware import describe, machine_report
+from framework.nets.precision import run_precision
 from framework.registry import AGENTS, STRATEGIES
 from framework.results import (RunDir, append_jsonl, atomic_write, atomic_write_text, plot_curve, read_jsonl,
                                write_jsonl, write_metrics)
@@ -145,7 +147,7 @@ def greedy_policy(agent) -> Callable[[np.ndarray], np.ndarray]:
 EXPLODED_WEIGHT = 1e6
 # Keys a resume may change without changing what the checkpoint holds (framework.api.RESUME_OVERRIDABLE
 # and where the run lives).
-_RUNTIME_KEYS = ("total_steps", "progress", "device", "threads", "out_dir", "resume", "overwrite")
+_RUNTIME_KEYS = ("total_steps", "progress", "device", "threads", "precision_force", "out_dir", "resume", "overwrite")
 
 
 def exploded_weights(agent) -> str | None:
@@ -274,6 +276,13 @@ class Trainer:
             if not self._started:
                 self._start(resume)
                 self._started = True
+                # The machine of this start (a resume may run elsewhere) and the precision it uses.
+                machine = {"step": self.state.step, "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                           "precision": run_precision(self.cfg, self.device), "precision_config": self.cfg.precision,
+                           **machine_report(self.device)}
+                self.run.record_machine(machine, fresh=not resume)
+                print(f"machine: {describe(machine)}; precision={self.cfg.precision}: {machine['precision']}",
+                      file=sys.stderr)
             from torch.utils.tensorboard import SummaryWriter
 
             s = self.state

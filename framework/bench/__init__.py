@@ -26,8 +26,15 @@ What a row measures
   the allocator costs.
 - GFLOP/update: matmul work counted from the layer shapes (below), nothing else (LayerNorm,
   ReLU, copies, Adam are not counted). GFLOP/s = GFLOP/update x updates/s, and its fraction of
-  the peak matmul rate measured in the same run: the best of several `--gemm-n` square GEMMs
-  (fp32, and bf16 too when `--dtype bf16`; a bf16 row's fraction is of the bf16 peak).
+  the peak matmul rate measured in the same run: the best of several square GEMMs (fp32, and
+  bf16 too when `--dtype bf16`; a bf16 row's fraction is of the bf16 peak). Their size starts at
+  256 and doubles up to `--gemm-n` while the next size is expected to take under 2 seconds, so a
+  dtype the device runs slowly (bf16 on a CPU without native bf16) is measured smaller, in
+  seconds; the size each ran at is recorded.
+- the bound: before anything is timed, the row's first update (after compilation with
+  `--compile`) runs under `--max-update-s` (default 60 s; on the main thread it is stopped once
+  past the bound). A row over it is reported as "too slow" with the time its update took (or ran
+  before it was stopped) and skipped; such a row does not make the exit status 1.
 - peak MiB: the bytes of every persistent tensor (critic, target critic and actor parameters and
   buffers, gradients, Adam moments), plus the memory growth during one actor cycle run after
   the timed repeats (activations, temporaries, what the allocator keeps). That growth comes from
@@ -98,11 +105,13 @@ rest: the loop's own bookkeeping and logging. The target is update + env >= 85% 
 
 bench.json
 ----------
-{"schema": 1, "created", "command", "machine": {device, device_name, cpu_name, torch, threads, cpu_count, platform},
+{"schema": 1, "created", "command",
+ "machine": {device, device_name, cpu_model, cpu_vendor, cpu_count, isa, torch, threads, platform, bf16_native,
+             bf16_why, capability (CUDA)} (framework.hardware.machine_report),
  "settings": {...the options...}, "allocator": {"mode", "tuned", "settings", "thp"},
- "peak": {"gemm_n", "fp32_gflops", "bf16_gflops"},
+ "peak": {"gemm_n" (the largest size), "fp32_n", "fp32_gflops", "bf16_n", "bf16_gflops"},
  "rows": [{"algo", "preset", "backbone", "overrides", "shape", "obs_dim", "n_dims", "bins", "ensemble",
-           "batch", "hidden", "layers", "dtype", "compile", "compile_s", "status",
+           "batch", "hidden", "layers", "dtype", "compile", "compile_s", "first_update_s", "status",
            "updates_per_s": {"median", "min", "max", "repeats", "updates_per_repeat", "page_faults_per_update"},
            "s_per_10k_updates", "gflop_per_update", "flop_breakdown": {part: GFLOP}, "flop_uncounted": [...],
            "gflops", "peak_fraction", "peak_fraction_fp32",
@@ -120,6 +129,7 @@ bench.json
                "inside_frac", "run_s"} | {"task", "algo", "status", "run_s"}],
  "total_s"}
 A row that failed has only {"algo", "preset", "shape", "obs_dim", "n_dims", "status": "error: ...", "row_s"};
+a row over --max-update-s has its description, "first_update_s" and "status": "too slow: ...", no timings;
 "status" is "ok" or says what went wrong ("baseline mismatch: ..." keeps the batched numbers).
 """
 from framework.bench.baseline import BaselineAgent, BaselineMismatch, check_agreement

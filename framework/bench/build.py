@@ -26,6 +26,8 @@ def row_overrides(settings: BenchSettings, spec: AlgoSpec, device: torch.device,
          f"device={device.type}", f"seed={settings.seed}"]
     if not fp32_eager:
         o += [f"precision={settings.dtype}", f"compile={str(settings.compile).lower()}"]
+        if settings.dtype == "bf16":  # the bench measures bf16 where asked, native or not (its header says which)
+            o.append("precision_force=true")
     if settings.hidden is not None:
         o += [f"critic.hidden={settings.hidden}", f"actor.hidden={settings.hidden}"]
     if settings.layers is not None:

@@ -10,6 +10,7 @@ import framework.bench
 from framework import allocator
 from framework.bench.build import row_overrides
 from framework.bench.report import format_table, write_json
+from framework.bench.rows import TOO_SLOW
 from framework.bench.run import run_benchmark
 from framework.bench.settings import (DEFAULT_ALGOS, DEFAULT_SHAPES, QUICK_SHAPES, BenchSettings, parse_algo,
                                       parse_shape, quick_settings)
@@ -36,6 +37,16 @@ def _non_negative_float(text: str) -> float:
 
 
 _non_negative_float.__name__ = "number >= 0"
+
+
+def _positive_float(text: str) -> float:
+    value = float(text)
+    if not value > 0:  # also refuses nan
+        raise ValueError(text)
+    return value
+
+
+_positive_float.__name__ = "number > 0"
 POSITIVE, NON_NEGATIVE = _int_at_least(1), _int_at_least(0)
 
 
@@ -78,7 +89,11 @@ def parse_args(argv=None) -> tuple[BenchSettings, str]:
     p.add_argument("--overhead-algos", nargs="+", help="configs for the overhead runs (default decqn)")
     p.add_argument("--overhead-steps", type=POSITIVE, help="measured env steps per overhead run (default 300)")
     p.add_argument("--overhead-warmup", type=NON_NEGATIVE, help="random steps before them (default 300, at least the batch)")
-    p.add_argument("--gemm-n", type=POSITIVE, help="size of the peak-rate GEMM (default 2048; --quick 1024)")
+    p.add_argument("--gemm-n", type=POSITIVE, help="largest size of the peak-rate GEMM (default 2048; --quick 1024); "
+                   "a dtype that runs slowly is measured at a smaller size, in seconds")
+    p.add_argument("--max-update-s", type=_positive_float, metavar="SECONDS",
+                   help="a row whose first update (after compilation) takes longer is reported too slow, with "
+                        "the time it took, and skipped (default 60)")
     p.add_argument("--drift-updates", type=NON_NEGATIVE, help="with bf16/compile: compare losses to fp32 over N updates")
     p.add_argument("--profile", action=argparse.BooleanOptionalAction,
                    help="profile four actor cycles per row (each phase of the update, time per op category, top ops)")
@@ -117,5 +132,7 @@ def main(argv=None) -> int:
     print(format_table(doc))
     write_json(doc, out)
     print(f"wrote {out}")
-    failed = [r for r in doc["rows"] if r["status"] != "ok"] + [o for o in doc["overhead"] if "status" in o]
+    # A row skipped as too slow is a measurement (its first update's time), not a failure.
+    failed = ([r for r in doc["rows"] if r["status"] != "ok" and not r["status"].startswith(TOO_SLOW)]
+              + [o for o in doc["overhead"] if "status" in o])
     return 1 if failed else 0

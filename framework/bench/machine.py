@@ -1,29 +1,18 @@
-"""The machine the benchmark runs on: what it is, and torch's thread count while it runs."""
+"""The machine the benchmark runs on (framework.hardware's report), and torch's thread count while it runs."""
 from __future__ import annotations
 
 import contextlib
-import os
-import platform
 
 import torch
 
+from framework.hardware import machine_report
+
 
 def machine_info(device: torch.device) -> dict:
-    name = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    name = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    info = {"device": device.type, "cpu_name": name, "threads": torch.get_num_threads(),
-            "cpu_count": os.cpu_count(), "torch": torch.__version__, "platform": platform.platform()}
-    if device.type == "cuda":
-        info["device_name"] = torch.cuda.get_device_name(device)
-    else:
-        info["device_name"] = f"{name} ({torch.get_num_threads()} threads)"
+    """The hardware report; a CPU's device_name also says how many threads the rows ran on."""
+    info = machine_report(device)
+    if device.type == "cpu":
+        info["device_name"] = f"{info['cpu_model']} ({info['threads']} threads)"
     return info
 
 

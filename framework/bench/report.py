@@ -5,6 +5,8 @@ import json
 import os
 from pathlib import Path
 
+from framework.hardware import describe
+
 
 def format_row_line(row: dict) -> str:
     if "updates_per_s" not in row:
@@ -33,14 +35,19 @@ def _pair_cell(r: dict) -> str:
     return f"{r['pair']['time_ratio']:.2f}x" if r.get("pair") else "-"
 
 
+def format_peak(peak: dict) -> str:
+    """The peak GEMM rates, each with the size it ran at."""
+    return ", ".join(f"{d} {peak[f'{d}_gflops']:.1f} GFLOP/s ({peak[f'{d}_n']}^3)" for d in ("fp32", "bf16")
+                     if peak.get(f"{d}_gflops"))
+
+
 def format_table(doc: dict) -> str:
     m, p = doc["machine"], doc["peak"]
     w = max([22] + [len(str(r.get("algo", ""))) for r in doc["rows"] + doc.get("overhead", [])])
-    lines = [f"device: {m['device_name']}; torch {m['torch']}; allocator {doc['allocator']['mode']}"
-             f"{' + THP' if doc['allocator'].get('thp') else ''}; "
+    lines = [f"machine: {describe(m)}",
+             f"allocator {doc['allocator']['mode']}{' + THP' if doc['allocator'].get('thp') else ''}; "
              f"dtype {doc['settings']['dtype']}; compile {doc['settings']['compile']}",
-             f"peak matmul ({p['gemm_n']}^3 GEMM, best of {doc['settings']['gemm_repeats']}): fp32 "
-             f"{p['fp32_gflops']:.1f} GFLOP/s" + (f", bf16 {p['bf16_gflops']:.1f} GFLOP/s" if p["bf16_gflops"] else "")]
+             f"peak matmul (best of {doc['settings']['gemm_repeats']}): {format_peak(p)}"]
     variant = any(r.get("fp32") for r in doc["rows"])
     paired = doc["settings"].get("pair") or any(r.get("pair") for r in doc["rows"])  # offline rows pair themselves
     head = (f"{'shape':<15} {'algo':<{w}} {'upd/s (min-max)':>22} {'s/10k':>8} {'GFLOP/upd':>9} {'GFLOP/s':>8} "

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import gc
 import math
+import time
 
 import torch
 
@@ -16,15 +17,26 @@ from framework.bench.memory import MemoryProbe, memory_record, persistent_bytes
 from framework.bench.offline import pair_spec as offline_pair
 from framework.bench.profiling import profile_cycle
 from framework.bench.settings import AlgoSpec, BenchSettings, is_variant, parse_algo
-from framework.bench.timing import Timed, paired_ratio
+from framework.bench.timing import RowTooSlow, Timed, paired_ratio, time_limit
 
 WARMUP_UPDATES = 4  # untimed updates per implementation and row, besides the agreement check
+TOO_SLOW = "too slow"  # the status of a row skipped by --max-update-s starts so
 
 
 def actor_cycle(agent) -> int:
     """Updates per actor cycle: `actor_freq` with an actor (critic every update, actor on the
     last), else 1. A timed repeat is a whole number of them."""
     return int(agent.cfg.actor_freq) if agent.actor is not None else 1
+
+
+def first_update(timed: Timed, bound_s: float) -> tuple[float, bool]:
+    """Seconds of one update of `timed`, stopped once past `bound_s`; and whether it was stopped."""
+    t0 = time.perf_counter()
+    try:
+        with time_limit(bound_s):
+            return timed.run(1), False
+    except RowTooSlow:
+        return time.perf_counter() - t0, True
 
 
 def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.device, peak: dict) -> dict:
@@ -81,6 +93,13 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
     batched = Timed(agent.update, batches, device, cycle)
     if settings.compile:  # the first cycle compiles (forward and backward graphs, every module)
         row["compile_s"] = batched.run(cycle)
+    # One update under the bound before anything else is timed: a path tens of times slower than
+    # fp32 eager (bf16 on a CPU without native bf16) is reported and skipped, not waited for.
+    row["first_update_s"], stopped = first_update(batched, settings.max_update_s)
+    if stopped or row["first_update_s"] > settings.max_update_s:
+        took = f"was stopped after {row['first_update_s']:.1f} s" if stopped else f"took {row['first_update_s']:.1f} s"
+        row["status"] = f"{TOO_SLOW}: its first update {took} (--max-update-s {settings.max_update_s:g}); skipped"
+        return row
     # Untimed warm-up to the allocator's steady state (it takes a few updates for the heap to
     # stop growing), then one timed cycle sets each repeat's length; repeats alternate.
     fp32 = Timed(fp32_agent.update, batches, device, cycle) if variant else None

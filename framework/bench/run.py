@@ -13,11 +13,12 @@ import torch
 from framework import allocator
 from framework.bench.machine import machine_info, torch_threads
 from framework.bench.overhead import loop_overhead, overhead_tasks
-from framework.bench.report import format_row_line
+from framework.bench.report import format_peak, format_row_line
 from framework.bench.rows import bench_row
 from framework.bench.settings import BenchSettings, parse_algo, parse_shape
 from framework.bench.timing import peak_matmul_gflops
 from framework.config import resolve_device
+from framework.hardware import describe
 
 SCHEMA = 1
 
@@ -46,15 +47,19 @@ def _run(settings: BenchSettings, tuned: bool) -> dict:
            "command": settings.command, "machine": machine_info(device), "settings": asdict(settings),
            "allocator": {"mode": settings.allocator, "tuned": tuned, "settings": allocator.allocator_state(),
                          "thp": os.environ.get(allocator.THP_ENV) == "1"}}
+    machine = doc["machine"]
+    _log(settings, f"machine: {describe(machine)}")
+    if settings.dtype == "bf16" and not machine["bf16_native"]:
+        _log(settings, f"bf16 is not native here: {machine['bf16_why']}; a row whose first update takes over "
+             f"--max-update-s {settings.max_update_s:g} s is skipped")
     t0 = time.perf_counter()
-    peak = {"gemm_n": settings.gemm_n,
-            "fp32_gflops": peak_matmul_gflops(settings.gemm_n, torch.float32, device, settings.gemm_repeats),
-            "bf16_gflops": None}
-    if settings.dtype == "bf16":
-        peak["bf16_gflops"] = peak_matmul_gflops(settings.gemm_n, torch.bfloat16, device, settings.gemm_repeats)
+    peak = {"gemm_n": settings.gemm_n, "fp32_n": None, "fp32_gflops": None, "bf16_n": None, "bf16_gflops": None}
+    for dtype in ("fp32", "bf16") if settings.dtype == "bf16" else ("fp32",):
+        peak[f"{dtype}_gflops"], peak[f"{dtype}_n"] = peak_matmul_gflops(
+            settings.gemm_n, getattr(torch, {"fp32": "float32", "bf16": "bfloat16"}[dtype]), device,
+            settings.gemm_repeats)
     doc["peak"] = peak
-    _log(settings, f"peak matmul ({settings.gemm_n}^3): fp32 {peak['fp32_gflops']:.1f} GFLOP/s"
-         + (f", bf16 {peak['bf16_gflops']:.1f} GFLOP/s" if peak["bf16_gflops"] else ""))
+    _log(settings, f"peak matmul: {format_peak(peak)}")
     rows = []
     for shape in shapes:
         for spec in specs:

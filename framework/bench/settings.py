@@ -36,8 +36,9 @@ class BenchSettings:
     overhead_algos: list = field(default_factory=lambda: ["decqn"])
     overhead_steps: int = 300
     overhead_warmup: int = 300
-    gemm_n: int = 2048
+    gemm_n: int = 2048               # the peak GEMM's largest size (it stops lower where a dtype runs slowly)
     gemm_repeats: int = 5
+    max_update_s: float = 60.0       # a row whose first update (after compilation) takes longer is skipped
     drift_updates: int = 0
     profile: bool = False            # one profiled actor cycle per row: where the time goes
     n_batches: int = 4

@@ -2,9 +2,12 @@
 implementation's update."""
 from __future__ import annotations
 
+import contextlib
 import math
 import resource
+import signal
 import statistics
+import threading
 import time
 
 import torch
@@ -15,23 +18,63 @@ def sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def peak_matmul_gflops(n: int, dtype: torch.dtype, device: torch.device, repeats: int = 5) -> float:
-    """Best-of-`repeats` rate of an n x n x n GEMM, GFLOP/s."""
-    g = torch.Generator(device="cpu").manual_seed(0)
-    a = torch.randn(n, n, generator=g).to(device=device, dtype=dtype)
-    b = torch.randn(n, n, generator=g).to(device=device, dtype=dtype)
-    c = torch.empty(n, n, device=device, dtype=dtype)
-    torch.mm(a, b, out=c)
+def _mm_seconds(a: torch.Tensor, b: torch.Tensor, c: torch.Tensor, device: torch.device, inner: int) -> float:
+    t0 = time.perf_counter()
+    for _ in range(inner):
+        torch.mm(a, b, out=c)
     sync(device)
-    best = math.inf
+    return (time.perf_counter() - t0) / inner
+
+
+def peak_matmul_gflops(n_max: int, dtype: torch.dtype, device: torch.device, repeats: int = 5,
+                       budget_s: float = 2.0) -> tuple[float, int]:
+    """Best-of-`repeats` rate of an n x n x n GEMM, GFLOP/s, and the n it ran at.
+
+    n starts at 256 (or n_max if smaller) and doubles up to n_max while the timed repeats at the
+    next size (8x the work) are expected to fit in `budget_s`: a dtype the device runs slowly (bf16
+    on a CPU without native bf16: up to 350x slower than fp32) is measured at a smaller n in
+    seconds instead of minutes at n_max."""
+    g = torch.Generator(device="cpu").manual_seed(0)
     inner = 1 if device.type == "cpu" else 10
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(inner):
-            torch.mm(a, b, out=c)
+    n = min(256, n_max)
+    while True:
+        a = torch.randn(n, n, generator=g).to(device=device, dtype=dtype)
+        b = torch.randn(n, n, generator=g).to(device=device, dtype=dtype)
+        c = torch.empty(n, n, device=device, dtype=dtype)
+        torch.mm(a, b, out=c)  # the first call sets up the kernel
         sync(device)
-        best = min(best, (time.perf_counter() - t0) / inner)
-    return 2 * n**3 / best / 1e9
+        best = _mm_seconds(a, b, c, device, inner)
+        if n >= n_max or 8 * best * inner * (repeats + 1) > budget_s:
+            break
+        n = min(2 * n, n_max)
+    for _ in range(repeats - 1):
+        best = min(best, _mm_seconds(a, b, c, device, inner))
+    return 2 * n**3 / best / 1e9, n
+
+
+class RowTooSlow(Exception):
+    """An update ran past the benchmark's per-row bound (--max-update-s)."""
+
+
+@contextlib.contextmanager
+def time_limit(seconds: float):
+    """Raise RowTooSlow once `seconds` have passed, at the next Python-level step of the code inside
+    (a torch op in progress finishes first). Signals reach only the main thread: elsewhere the
+    block runs to its end and the caller compares its time with the bound."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def on_alarm(signum, frame):
+        raise RowTooSlow
+
+    previous = signal.signal(signal.SIGALRM, on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 class Timed:

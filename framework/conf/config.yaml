@@ -14,8 +14,10 @@ k: 0                   # |C_i| (excluding i) for strategies that take a size: kn
 show_mask: false       # print each dimension's conditioning set C_i and exit
 device: auto           # auto | cpu | cuda
 threads: null          # torch CPU threads; null keeps torch's default (one per core)
-precision: fp32        # fp32 | bf16: the update's network passes under bf16 autocast (matmuls in bf16;
-                       # weights, gradients, Adam and the losses stay fp32). Template agents only.
+precision: fp32        # fp32 | bf16 | auto: the update's network passes under bf16 autocast (matmuls in bf16;
+                       # weights, gradients, Adam and the losses stay fp32). Template agents only. auto: bf16
+                       # where bf16 matmuls are native (AMX / AVX512_BF16 CPUs, CUDA >= 8.0), else fp32
+precision_force: false # precision=bf16 on a device without native bf16 matmuls (tens of times slower): run it anyway
 compile: false         # torch.compile the critic, target critic and actor (the first updates compile:
                        # tens of seconds on a CPU). Template agents only.
 total_steps: 1000000   # environment steps

@@ -1,7 +1,8 @@
 from framework.nets.ensemble import (EnsembleBlockHeads, EnsembleInputLinear, EnsembleLayerNorm, EnsembleLinear,
                                     EnsembleMLP, frozen)
 from framework.nets.optim import adam
-from framework.nets.precision import PRECISIONS, autocast, compile_modules
+from framework.nets.precision import PRECISIONS, autocast, check_precision, compile_modules, run_precision
 
 __all__ = ["EnsembleBlockHeads", "EnsembleInputLinear", "EnsembleLayerNorm", "EnsembleLinear", "EnsembleMLP", "frozen",
-           "adam", "PRECISIONS", "autocast", "compile_modules"]
+           "adam", "PRECISIONS", "autocast", "check_precision", "compile_modules",
+           "run_precision"]

@@ -3,7 +3,16 @@
 - `precision=bf16`: the network passes run under `torch.autocast(bfloat16)`, so every matmul
   (`baddbmm`, `linear`) takes bf16 inputs, while weights, gradients, Adam moments and the losses
   stay fp32 (the critic and actor cast their outputs back to fp32). On CPUs with AMX or
-  AVX512-BF16 and on GPUs with bf16 tensor cores the matmuls run several times faster.
+  AVX512-BF16 and on GPUs with bf16 tensor cores the matmuls run several times faster; anywhere
+  else they run tens of times slower than fp32 (framework.hardware), so there `precision=bf16`
+  is refused before any work unless `precision_force=true`.
+- `precision=auto`: bf16 where bf16 matmuls are native, fp32 elsewhere (and fp32 for TD3 and SAC,
+  which run fp32 only). It is resolved on the machine that runs the update, once per process
+  (the CPU flags are read once; a CUDA device's capability is fixed): the learner loop prints the
+  choice when a run starts or resumes and records it in the run's machine.json with the step it
+  started at. config.yaml keeps `auto`, and a checkpoint holds fp32 weights and Adam moments
+  whatever the choice, so a run resumed on another kind of machine continues with that machine's
+  choice and machine.json says which precision each stretch of the run used.
 - `compile=true`: `torch.compile` on the networks, which fuses LayerNorm, its per-member
   affine, ReLU and the casts into a few kernels in the forward and backward passes; without it
   that elementwise work costs more than the matmuls on a CPU. The first calls compile.
@@ -17,12 +26,42 @@ import warnings
 import torch
 from torch import nn
 
-PRECISIONS = ("fp32", "bf16")
+from framework.errors import ConfigError
+from framework.hardware import bf16_support, machine_report
+
+PRECISIONS = ("fp32", "bf16", "auto")
+
+
+def resolve_precision(precision: str, device: torch.device) -> str:
+    """fp32 or bf16: `auto` becomes bf16 where bf16 matmuls are native on `device`, else fp32."""
+    if precision == "auto":
+        return "bf16" if bf16_support(device)[0] else "fp32"
+    return precision
+
+
+def run_precision(cfg, device: torch.device) -> str:
+    """The precision a run's update uses on `device` (continuous agents: fp32 always)."""
+    return "fp32" if cfg.action_space == "continuous" else resolve_precision(cfg.precision, device)
+
+
+def check_precision(cfg, device: torch.device) -> None:
+    """`precision` is one of PRECISIONS and `precision_force` a boolean; `precision=bf16` on a device
+    without native bf16 matmuls is refused (one ConfigError line) unless precision_force=true."""
+    if cfg.precision not in PRECISIONS:
+        raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {cfg.precision!r}")
+    if not isinstance(cfg.precision_force, bool):
+        raise ConfigError(f"precision_force must be true or false, got {cfg.precision_force!r}")
+    native, why = bf16_support(device)
+    if cfg.precision == "bf16" and not native and not cfg.precision_force:
+        raise ConfigError(f"precision=bf16 on {machine_report(device)['device_name']} ({device.type}): {why}; "
+                          "use precision=fp32 (or precision=auto, which picks fp32 here), or precision=bf16 "
+                          "precision_force=true to run bf16 anyway")
 
 
 def autocast(device: torch.device, precision: str):
-    """The context the update's forward passes run in: bf16 autocast, or a no-op for fp32."""
-    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
+    """The context the update's forward passes run in: bf16 autocast, or a no-op for fp32
+    (`auto` as resolve_precision decides on this device)."""
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=resolve_precision(precision, device) == "bf16")
 
 
 def compile_modules(*modules: nn.Module | None) -> None:
