@@ -8,7 +8,8 @@ import torch
 from framework.bench import (BaselineAgent, BaselineMismatch, BenchSettings, build_agent, check_agreement, compose_cfg,
                              loop_overhead, make_batches, parse_algo, quick_settings, row_overrides, run_benchmark,
                              format_table, update_flop, write_json)
-from framework.bench.timing import Timed
+from framework.bench.timing import Timed, peak_matmul_gflops
+from framework.hardware import describe
 
 CPU = torch.device("cpu")
 OBS, N, K, B, HIDDEN = 5, 2, 2, 16, 4
@@ -32,13 +33,15 @@ def doc(tmp_path_factory):
 
 def test_quick_run_writes_every_documented_field(doc):
     assert doc["schema"] == 1
-    assert {"device", "device_name", "torch", "threads"} <= set(doc["machine"])
-    assert doc["peak"]["fp32_gflops"] > 0 and doc["peak"]["gemm_n"] == 64
+    assert {"device", "device_name", "cpu_model", "isa", "bf16_native", "bf16_why", "torch", "threads"} <= set(doc["machine"])
+    assert doc["peak"]["fp32_gflops"] > 0 and doc["peak"]["gemm_n"] == 64 and doc["peak"]["fp32_n"] == 64
+    assert format_table(doc).startswith(f"machine: {describe(doc['machine'])}\n")
     assert doc["allocator"]["mode"] == "default" and doc["overhead"] == []
     assert [r["algo"] for r in doc["rows"]] == ["decqn", "revalued", "dac_ac[per_dimension]",
                                                 "dac_ac[torso_heads]", "dac_ddpg"]
     for r in doc["rows"]:
         assert r["status"] == "ok", r["status"]
+        assert 0 < r["first_update_s"] < 60  # under the default bound
         assert (r["shape"], r["obs_dim"], r["n_dims"], r["ensemble"], r["batch"]) == ("tiny", OBS, N, K, B)
         u = r["updates_per_s"]
         assert u["min"] <= u["median"] <= u["max"] and len(u["repeats"]) == 2 and u["page_faults_per_update"] >= 0
@@ -256,3 +259,62 @@ def test_bad_bench_options_stop_with_one_line_before_timing(args, message, tmp_p
 def test_a_bad_algo_spec_is_refused_by_name(spec, message):
     with pytest.raises(ValueError, match=message):
         parse_algo(spec)
+
+
+def test_a_row_whose_first_update_passes_the_bound_is_stopped_reported_and_skipped(monkeypatch, tmp_path):
+    import time
+
+    from framework.bench import main
+    from framework.template import Agent
+
+    update = Agent.update
+
+    def slow_for_torso_heads(self, batch):  # a slow path for one config only
+        if self.critic.backbone == "torso_heads":
+            time.sleep(5.0)
+        return update(self, batch)
+
+    monkeypatch.setattr(Agent, "update", slow_for_torso_heads)
+    out = tmp_path / "bench.json"
+    argv = ["--algos", "decqn", "dac_ac[torso_heads]", "--shapes", f"tiny={OBS}x{N}", "--ensemble", str(K),
+            "--batch", str(B), "--hidden", str(HIDDEN), "--layers", "1", "--threads", "1", "--allocator", "default",
+            "--gemm-n", "64", "--repeats", "2", "--min-time", "0", "--no-overhead", "--no-baseline", "--quiet",
+            "--max-update-s", "0.5", "--out", str(out)]
+    t0 = time.perf_counter()
+    assert main(argv) == 0  # a skipped row is a measurement, not a failure
+    assert time.perf_counter() - t0 < 30  # the 5 s update was stopped, not waited for
+    decqn, slow = json.loads(out.read_text())["rows"]
+    assert decqn["status"] == "ok" and decqn["updates_per_s"]["median"] > 0
+    assert slow["status"].startswith("too slow: its first update was stopped after ")
+    assert slow["status"].endswith("(--max-update-s 0.5); skipped") and "updates_per_s" not in slow
+    assert 0.5 <= slow["first_update_s"] < 5.0
+    assert f"{slow['algo']}" in format_table(json.loads(out.read_text()))
+
+
+def test_off_the_main_thread_an_update_over_the_bound_is_measured_to_its_end():
+    import threading
+    import time
+
+    from framework.bench.rows import first_update
+
+    timed = Timed(lambda batch: time.sleep(0.3), [None], CPU, cycle=1)
+    result = []
+    thread = threading.Thread(target=lambda: result.append(first_update(timed, 0.1)))
+    thread.start()
+    thread.join()
+    (seconds, stopped), = result
+    assert not stopped and seconds >= 0.3  # no signal there: the caller compares with the bound
+
+
+def test_the_peak_gemm_grows_only_while_the_next_size_fits_its_time_budget():
+    rate, n = peak_matmul_gflops(1024, torch.float32, CPU, repeats=2, budget_s=0.0)
+    assert n == 256 and rate > 0  # nothing fits: the starting size
+    assert peak_matmul_gflops(512, torch.float32, CPU, repeats=2, budget_s=60.0)[1] == 512  # up to the largest
+    assert peak_matmul_gflops(64, torch.float32, CPU, repeats=2)[1] == 64  # a largest size below the start
+
+
+def test_bf16_rows_measure_bf16_whether_native_or_not():
+    settings = BenchSettings(**{**{k: v for k, v in TINY.items() if k != "shapes"}, "dtype": "bf16"})
+    overrides = row_overrides(settings, parse_algo("decqn"), CPU)
+    assert "precision=bf16" in overrides and "precision_force=true" in overrides
+    assert "precision_force=true" not in row_overrides(settings, parse_algo("decqn"), CPU, fp32_eager=True)

@@ -63,3 +63,81 @@ def test_compiled_update_equals_eager_and_keeps_state_dict_keys():
     assert state["critic"].keys() == eager.state_dict()["critic"].keys()
     for name, value in eager.critic.state_dict().items():
         torch.testing.assert_close(state["critic"][name], value, rtol=1e-4, atol=1e-6)
+
+
+# -- precision=auto and the refusal of bf16 where it is not native ---------------------------------
+NOT_NATIVE = (False, "no AMX or AVX512_BF16: bf16 matmuls there are converted to fp32 and back")
+
+
+def validated(*overrides):
+    from framework.config import compose, validate
+
+    cfg = compose(["device=cpu", *overrides])
+    validate(cfg)
+    return cfg
+
+
+@pytest.fixture
+def bf16_native(monkeypatch):
+    """Pretend the hardware report says bf16 is native (True) or not (False)."""
+    import framework.nets.precision as precision
+
+    def pretend(native: bool):
+        monkeypatch.setattr(precision, "bf16_support", lambda device: (True, "AMX (amx_bf16)") if native else NOT_NATIVE)
+
+    return pretend
+
+
+@pytest.mark.parametrize("native, choice", [(True, "bf16"), (False, "fp32")])
+def test_auto_picks_bf16_only_where_native_and_fp32_for_td3(bf16_native, native, choice):
+    from framework.nets.precision import run_precision
+
+    bf16_native(native)
+    cpu = torch.device("cpu")
+    assert run_precision(validated("precision=auto"), cpu) == choice
+    assert run_precision(validated("algo=td3", "precision=auto"), cpu) == "fp32"  # TD3 and SAC: fp32 only
+    assert run_precision(validated("precision=fp32"), cpu) == "fp32"
+    agent, _ = agent_and_batches("algo=decqn", "precision=auto")
+    with agent.autocast():  # the update's passes run as auto chose
+        product = torch.ones(4, 4) @ torch.ones(4, 4)
+    assert product.dtype == (torch.bfloat16 if choice == "bf16" else torch.float32)
+
+
+def test_bf16_where_not_native_is_refused_unless_forced(bf16_native):
+    from framework.errors import ConfigError
+
+    bf16_native(False)
+    with pytest.raises(ConfigError) as refused:
+        validated("precision=bf16")
+    message = str(refused.value)
+    assert message.startswith("precision=bf16 on ") and "(cpu)" in message and "\n" not in message
+    assert "converted to fp32" in message  # the penalty
+    assert "use precision=fp32" in message and "precision=bf16 precision_force=true" in message  # the ways out
+    assert validated("precision=bf16", "precision_force=true").precision == "bf16"
+    validated("precision=auto")
+    with pytest.raises(ConfigError, match="precision_force must be true or false, got 'yes'"):
+        validated("precision_force=yes")
+    with pytest.raises(ConfigError, match="precision must be one of fp32, bf16, auto, got 'fp16'"):
+        validated("precision=fp16")
+    with pytest.raises(ConfigError, match="runs fp32 eager"):  # TD3 is refused bf16 even when forced
+        validated("algo=td3", "precision=bf16", "precision_force=true")
+    bf16_native(True)
+    validated("precision=bf16")
+
+
+def test_the_command_line_refuses_bf16_where_not_native_with_one_line_and_exit_2(tmp_path):
+    import subprocess
+    import sys
+
+    from tests.test_cli import ROOT
+
+    # A fresh process whose CPU reads as an AVX2-only one (the refusal comes before any work).
+    script = ("import framework.hardware as h; h._cpu_flags = lambda: frozenset({'avx2', 'fma'}); "
+              "from framework.cli import main; main()")
+    out = tmp_path / "run"
+    result = subprocess.run([sys.executable, "-c", script, "precision=bf16", "device=cpu", f"out_dir={out}"],
+                            cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.count("\n") == 1 and result.stderr.startswith("error: precision=bf16 on ")
+    assert "about 350x" in result.stderr and "precision_force=true" in result.stderr
+    assert not out.exists()  # nothing written
