@@ -144,7 +144,9 @@ def test_resume_accepts_saved_values_and_refuses_changes(reference):
     cfg = api.resume_config(reference, ["threads=1", "seed=7", "critic.hidden=32", "total_steps=1000"])
     assert cfg.total_steps == 1000 and cfg.threads == 1
     assert api.resume_config(reference, ["threads=2"]).threads == 2  # threads do not change the arithmetic
-    with pytest.raises(ConfigError, match="only total_steps, progress, device, threads can be changed.*'seed'"):
+    assert api.resume_config(reference, ["precision_force=true"]).precision_force is True  # bf16 on another CPU
+    with pytest.raises(ConfigError, match="only total_steps, progress, device, threads, precision_force can be "
+                                          "changed.*'seed'"):
         api.resume_config(reference, ["seed=8"])
 
 
