@@ -28,7 +28,7 @@ What a row measures
   ReLU, copies, Adam are not counted). GFLOP/s = GFLOP/update x updates/s, and its fraction of
   the peak matmul rate measured in the same run: the best of several square GEMMs (fp32, and
   bf16 too when `--dtype bf16`; a bf16 row's fraction is of the bf16 peak). Their size starts at
-  256 and doubles up to `--gemm-n` while the next size is expected to take under 2 seconds, so a
+  256 and doubles up to `--gemm-n` while the next size is expected to take under 5 seconds, so a
   dtype the device runs slowly (bf16 on a CPU without native bf16) is measured smaller, in
   seconds; the size each ran at is recorded.
 - the bound: before anything is timed, the row's first update (after compilation with

@@ -27,7 +27,7 @@ def _mm_seconds(a: torch.Tensor, b: torch.Tensor, c: torch.Tensor, device: torch
 
 
 def peak_matmul_gflops(n_max: int, dtype: torch.dtype, device: torch.device, repeats: int = 5,
-                       budget_s: float = 2.0) -> tuple[float, int]:
+                       budget_s: float = 5.0) -> tuple[float, int]:
     """Best-of-`repeats` rate of an n x n x n GEMM, GFLOP/s, and the n it ran at.
 
     n starts at 256 (or n_max if smaller) and doubles up to n_max while the timed repeats at the
