@@ -18,8 +18,7 @@ import torch
 # /proc/cpuinfo flag -> the name the report prints, in the order that matters for matmuls.
 ISA_FEATURES = {"avx2": "AVX2", "fma": "FMA", "avx512f": "AVX-512", "avx512_bf16": "AVX512_BF16",
                 "amx_tile": "AMX", "amx_bf16": "AMX-BF16"}
-BF16_PENALTY = ("bf16 matmuls there are converted to fp32 and back: 22x slower than fp32 at 256x256 and "
-                "about 350x at 2048^3 (an AVX2-only AMD EPYC, 2026-12-16)")
+BF16_PENALTY = "bf16 matmuls run 22-350x slower than fp32 (256^2 to 2048^3 on an AVX2-only AMD EPYC, 2026-12-16)"
 
 
 @functools.lru_cache(maxsize=None)

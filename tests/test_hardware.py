@@ -27,7 +27,7 @@ def test_cpuinfo_gives_the_first_cpus_model_vendor_and_flags(tmp_path):
     (SAPPHIRE_RAPIDS, True, "AMX (amx_bf16)"),
     (EPYC_AVX2 | {"avx512f", "avx512_bf16"}, True, "AVX512_BF16"),  # e.g. Zen 4, Cooper Lake
     (EPYC_AVX2 | {"avx512f"}, False, "no AMX or AVX512_BF16"),     # AVX-512 without its bf16 extension
-    (EPYC_AVX2, False, "about 350x"),
+    (EPYC_AVX2, False, "22-350x slower than fp32"),
     (None, False, "unknown"),                                        # no /proc/cpuinfo
 ])
 def test_bf16_is_native_on_cpus_with_amx_or_avx512_bf16_only(monkeypatch, flags, native, why):

@@ -66,7 +66,7 @@ def test_compiled_update_equals_eager_and_keeps_state_dict_keys():
 
 
 # -- precision=auto and the refusal of bf16 where it is not native ---------------------------------
-NOT_NATIVE = (False, "no AMX or AVX512_BF16: bf16 matmuls there are converted to fp32 and back")
+NOT_NATIVE = (False, "no AMX or AVX512_BF16: bf16 matmuls run 22-350x slower than fp32")
 
 
 def validated(*overrides):
@@ -111,7 +111,7 @@ def test_bf16_where_not_native_is_refused_unless_forced(bf16_native):
         validated("precision=bf16")
     message = str(refused.value)
     assert message.startswith("precision=bf16 on ") and "(cpu)" in message and "\n" not in message
-    assert "converted to fp32" in message  # the penalty
+    assert "22-350x slower" in message  # the penalty
     assert "use precision=fp32" in message and "precision=bf16 precision_force=true" in message  # the ways out
     assert validated("precision=bf16", "precision_force=true").precision == "bf16"
     validated("precision=auto")
@@ -139,5 +139,5 @@ def test_the_command_line_refuses_bf16_where_not_native_with_one_line_and_exit_2
                             cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert result.returncode == 2, result.stderr
     assert result.stderr.count("\n") == 1 and result.stderr.startswith("error: precision=bf16 on ")
-    assert "about 350x" in result.stderr and "precision_force=true" in result.stderr
+    assert "22-350x slower than fp32" in result.stderr and "precision_force=true" in result.stderr
     assert not out.exists()  # nothing written
