@@ -83,4 +83,5 @@ def describe(report: dict) -> str:
     where = (f"{report['device_name']} (capability {report['capability']})" if report["device"] == "cuda"
              else f"{report['cpu_model']} ({' '.join(report['isa']) or 'no AVX2, AVX-512 or AMX'})")
     bf16 = "native" if report["bf16_native"] else "not native"
-    return f"{where}, {report['threads']} threads, torch {report['torch']}; bf16 matmuls {bf16}"
+    threads = f"{report['threads']} thread{'s' if report['threads'] != 1 else ''}"
+    return f"{where}, {threads}, torch {report['torch']}; bf16 matmuls {bf16}"
