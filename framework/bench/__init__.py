@@ -34,7 +34,8 @@ What a row measures
 - the bound: before anything is timed, the row's first update (after compilation with
   `--compile`) runs under `--max-update-s` (default 60 s; on the main thread it is stopped once
   past the bound). A row over it is reported as "too slow" with the time its update took (or ran
-  before it was stopped) and skipped; such a row does not make the exit status 1.
+  before it was stopped) and skipped; such a row does not make the exit status 1. The compiling
+  cycle itself (`compile_s`) is not bounded: stopping Inductor mid-compilation is not safe.
 - peak MiB: the bytes of every persistent tensor (critic, target critic and actor parameters and
   buffers, gradients, Adam moments), plus the memory growth during one actor cycle run after
   the timed repeats (activations, temporaries, what the allocator keeps). That growth comes from
