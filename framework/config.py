@@ -29,7 +29,7 @@ from framework.datasets.load import recorded_env
 from framework.envs import ACTION_SPACES
 from framework.errors import ConfigError
 from framework.hardware import resolve_device
-from framework.nets import PRECISIONS
+from framework.nets import check_precision
 from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES, STRATEGIES
 
 OFFLINE_PRESETS = "bc, dac_ac_bc, dac_ddpg_bc, decqn_cql, decqn_iql"
@@ -220,7 +220,7 @@ def _check_action_space(cfg: DictConfig) -> None:
         raise ConfigError(f"action_space={cfg.action_space} does not fit {which}, which acts in action_space={needed}")
     if needed != "continuous":
         return
-    if cfg.precision != "fp32" or cfg.compile:
+    if cfg.precision == "bf16" or cfg.compile:  # precision=auto means fp32 for them
         raise ConfigError(f"precision={cfg.precision} compile={str(cfg.compile).lower()}: {which} runs fp32 "
                           "eager; precision=bf16 and compile=true apply to the template presets")
     if cfg.strategy.name != "empty":
@@ -277,8 +277,7 @@ def validate(cfg: DictConfig) -> None:
     if cfg.threads is not None and (not isinstance(cfg.threads, int) or isinstance(cfg.threads, bool)
                                     or cfg.threads <= 0):
         raise ConfigError(f"threads must be a positive integer or null, got {cfg.threads!r}")
-    if cfg.precision not in PRECISIONS:
-        raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {cfg.precision!r}")
+    check_precision(cfg, resolve_device(cfg.device))  # bf16 only where native, unless precision_force
     if cfg.batch_size > cfg.replay_capacity:
         raise ConfigError(f"batch_size ({cfg.batch_size}) must not exceed replay_capacity ({cfg.replay_capacity})")
     if (not OmegaConf.is_interpolation(cfg, "out_dir") and cfg.out_dir is not None  # Hydra's own dir is fine

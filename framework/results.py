@@ -6,6 +6,8 @@
     conditioning.jsonl  an adaptive strategy's selections (step, influence matrix, the chosen C_i)
     checkpoint.pt  everything needed to resume
     curve.png      the learning curve so far
+    machine.json   the machine of each start of the run (fresh, then each resume): its hardware
+                   report (framework.hardware), torch, threads, the precision used, the start step
     tb/            TensorBoard events
     .lock          held (flock) by the live run that owns the directory
 Every file is replaced atomically (written beside, then renamed), so a killed run never
@@ -34,9 +36,10 @@ METRIC_COLUMNS = ("step", "episodes", "eval_return_mean", "eval_return_std", "ev
 TIMING_COLUMNS = ("updates_per_s", "env_steps_per_s", "wall_s")
 # Config keys that change neither what a run computes nor what its checkpoint holds: a run's saved
 # config and the job that continues or reuses it may differ in these (and only these).
-RUNTIME_KEYS = ("total_steps", "progress", "device", "threads", "out_dir", "resume", "overwrite")
-# Of those, the ones a resume may set (framework.api.resume_config): a longer budget, another machine.
-RESUME_OVERRIDABLE = ("total_steps", "progress", "device", "threads")
+RUNTIME_KEYS = ("total_steps", "progress", "device", "threads", "precision_force", "out_dir", "resume", "overwrite")
+# Of those, the ones a resume may set (framework.api.resume_config): a longer budget, another machine
+# (and on it, bf16 insisted on where it is not native).
+RESUME_OVERRIDABLE = ("total_steps", "progress", "device", "threads", "precision_force")
 
 
 class RunDir:
@@ -48,13 +51,15 @@ class RunDir:
         self.conditioning_log = self.path / "conditioning.jsonl"  # an adaptive strategy's selections
         self.checkpoint = self.path / "checkpoint.pt"
         self.curve = self.path / "curve.png"
+        self.machine = self.path / "machine.json"
         self.tensorboard = self.path / "tb"
         self.lock = self.path / ".lock"
         self._lock_fd: int | None = None
 
     @property
     def files(self) -> tuple[Path, ...]:
-        return self.config, self.metrics, self.train_log, self.conditioning_log, self.checkpoint, self.curve
+        return (self.config, self.metrics, self.train_log, self.conditioning_log, self.checkpoint, self.curve,
+                self.machine)
 
     def has_results(self) -> bool:
         return any(p.exists() for p in (self.metrics, self.train_log, self.checkpoint))
@@ -110,6 +115,17 @@ class RunDir:
         if self._lock_fd is not None:
             os.close(self._lock_fd)  # closing the descriptor releases the flock
             self._lock_fd = None
+
+    def record_machine(self, entry: dict, fresh: bool) -> None:
+        """machine.json: a fresh run starts its list of starts with `entry`; a resume appends it (the
+        run may continue on another machine), keeping the earlier entries if the file reads back."""
+        starts = []
+        if not fresh:
+            try:
+                starts = json.loads(self.machine.read_text())["starts"]
+            except (OSError, ValueError, KeyError, TypeError):
+                starts = []  # a run from before machine.json, or a damaged file: its history starts here
+        atomic_write_text(self.machine, json.dumps({"starts": [*starts, entry]}, indent=1) + "\n")
 
     def clear(self) -> None:
         """Remove an earlier run's files (overwrite=true)."""

@@ -34,7 +34,8 @@ from framework.analysis import config_differences, plot_curve
 from framework.build import build_agent, build_source
 from framework.envs import env_label, make_env
 from framework.errors import ConfigError
-from framework.hardware import resolve_device
+from framework.hardware import describe, machine_report, resolve_device
+from framework.nets.precision import run_precision
 from framework.results import (RUNTIME_KEYS, RunDir, append_jsonl, atomic_write, atomic_write_text, read_jsonl,
                                write_jsonl, write_metrics)
 from framework.sources import EVAL_EPISODES, TRAIN_EPISODES, episode_seed
@@ -223,6 +224,13 @@ class Trainer:
             if not self._started:
                 self._start(resume)
                 self._started = True
+                # The machine of this start (a resume may run elsewhere) and the precision it uses.
+                machine = {"step": self.state.step, "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                           "precision": run_precision(self.cfg, self.device), "precision_config": self.cfg.precision,
+                           **machine_report(self.device)}
+                self.run.record_machine(machine, fresh=not resume)
+                print(f"machine: {describe(machine)}; precision={self.cfg.precision}: {machine['precision']}",
+                      file=sys.stderr)
             from torch.utils.tensorboard import SummaryWriter
 
             s = self.state
