@@ -10,6 +10,12 @@ checkpoint resumes exactly (online: at episode ends), so a run resumed from one 
 uninterrupted run's metrics exactly on the CPU. A checkpoint written mid-episode (Ctrl-C, a
 callback's stop, the end of the run) resumes with a fresh episode.
 
+Stopping signals: Ctrl-C (SIGINT) and what a scheduler sends before it stops a job (SIGTERM on
+preemption, scancel or the time limit, SIGKILL following after a grace period; SIGUSR1 from
+`sbatch --signal=USR1@<s>` and SIGUSR2 from submitit ahead of the time limit) end the run after
+the current step with a checkpoint: exit code 130 for Ctrl-C, EXIT_PREEMPTED for the others, so a
+job script can tell "resume me" from a failure.
+
 A run works in-process, several times in one process and off the main thread (SIGINT is caught
 only on the main thread, where Python delivers it). Runs in threads of one process share torch's
 global RNG and thread count: for concurrent runs use processes.
@@ -41,6 +47,9 @@ from framework.sources import EVAL_EPISODES, TRAIN_EPISODES, episode_seed, make_
 from framework.template import Agent, NonFiniteLoss
 
 CHECKPOINT_FORMAT = 2
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
+EXIT_INTERRUPTED = 130  # Ctrl-C
+EXIT_PREEMPTED = 75     # sysexits' EX_TEMPFAIL: stopped by the scheduler with a checkpoint; resume to continue
 
 
 class RunningMeans:
@@ -73,11 +82,13 @@ class LoopState:
 
 
 class Stop(Exception):
-    """Ends a run early with a message and an exit code (non-finite loss, interruption)."""
+    """Ends a run early with a message and an exit code (non-finite loss, interruption); `signal`
+    names the stopping signal (SIGTERM, ...), if one stopped it."""
 
-    def __init__(self, message: str, code: int):
+    def __init__(self, message: str, code: int, signal: str | None = None):
         super().__init__(message)
         self.code = code
+        self.signal = signal
 
 
 @dataclass
@@ -202,7 +213,7 @@ class Trainer:
         self.state = LoopState()
         self.stopped = False  # a callback ended the run
         self._started = False  # a second train() call continues in memory (e.g. after raising total_steps)
-        self._interrupted = False
+        self._interrupted: int | None = None  # the stopping signal received, once one is
         self._checkpoint_step: int | None = None  # the step of the checkpoint on disk, once there is one
 
     # -- checkpoint --------------------------------------------------------------------------------
@@ -281,12 +292,12 @@ class Trainer:
             print(f"run directory: {self.run.path} ({'resuming at step ' + str(s.step) if resume else 'new run'})",
                   file=sys.stderr)
             on_main_thread = threading.current_thread() is threading.main_thread()
-            previous_handler = signal.signal(signal.SIGINT, self._on_interrupt) if on_main_thread else None
+            previous = {sig: signal.signal(sig, self._on_interrupt) for sig in STOP_SIGNALS} if on_main_thread else {}
             try:
                 self._loop()
             finally:
-                if on_main_thread:
-                    signal.signal(signal.SIGINT, previous_handler)
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
                 self.tb.close()
         finally:
             self.run.release()
@@ -313,7 +324,7 @@ class Trainer:
         atomic_write_text(self.run.config, OmegaConf.to_yaml(self.cfg, resolve=True))
 
     def _on_interrupt(self, signum, frame) -> None:
-        self._interrupted = True
+        self._interrupted = signum
 
     def _loop(self) -> None:
         from tqdm import tqdm
@@ -362,8 +373,11 @@ class Trainer:
             if self._interrupted:
                 self.save_checkpoint()
                 bar.close()
-                raise Stop(f"interrupted at step {s.step}; checkpoint saved, continue with "
-                           f"python -m framework resume={self.run.path}", 130)
+                name = signal.Signals(self._interrupted).name
+                ctrl_c = self._interrupted == signal.SIGINT
+                raise Stop(f"{'interrupted' if ctrl_c else f'stopped by {name}'} at step {s.step}; checkpoint saved, "
+                           f"continue with python -m framework resume={self.run.path}",
+                           EXIT_INTERRUPTED if ctrl_c else EXIT_PREEMPTED, name)
         bar.close()
         self.save_checkpoint()  # the curve is already drawn: the last step is always evaluated
 
