@@ -46,6 +46,11 @@ class FigureError(Exception):
     """Bad input to a figure script (a --runs directory, an option): one line, exit code 2."""
 
 
+class JobsFailed(Exception):
+    """Launched jobs that failed, each with its job id and log; their run directories stay resumable
+    (rerunning the command resumes them). Exit code 1."""
+
+
 def task_label(task: str) -> str:
     """cheetah_run -> Cheetah-Run (the paper's panel titles); gym ids stay as they are."""
     return "-".join(part.capitalize() for part in task.split("_")) if "_" in task else task
@@ -95,6 +100,9 @@ def main_guard(main) -> None:
     except (FigureError, ConfigError) as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
+    except JobsFailed as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(1)
 
 
 def check_runs_dir(path: Path) -> None:
@@ -179,11 +187,65 @@ def ensure_runs(jobs: list[Job], launcher: str | None = None, launcher_args=()) 
         ensure_run(job.run_dir, cfg, label=f"[{i + 1}/{len(jobs)}] {job.describe()}: ")
 
 
+def _this_job() -> str:
+    """'job <id> (log <path>)' inside a submitit job, else this host and process."""
+    if api.slurm.job_id() is None:
+        return f"process {os.getpid()}"
+    try:
+        import submitit
+
+        env = submitit.JobEnvironment()
+        return f"job {env.job_id} (log {env.paths.stderr})"
+    except (ImportError, RuntimeError):
+        return f"job {api.slurm.job_id()}"
+
+
 def _hydra_task(cfg) -> None:
-    """The job a Hydra launcher runs (on any machine): the same skip / resume / start as in-process."""
+    """The job a Hydra launcher runs (on any machine): the same skip / resume / start as in-process.
+
+    Stopped by a stopping signal (the run is checkpointed): requeue after a time-limit warning and
+    exit with EXIT_PREEMPTED, writing no result, so the launcher keeps waiting for the job's next start,
+    which resumes the run. Any other failure names the job, its log and the resumable run directory."""
     from hydra.core.hydra_config import HydraConfig
 
-    ensure_run(Path(HydraConfig.get().runtime.output_dir), cfg)
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        ensure_run(run_dir, cfg)
+    except api.Stop as e:
+        if e.code != api.EXIT_PREEMPTED:
+            raise RuntimeError(f"{_this_job()}: {run_dir}: {e}") from None
+        requeued = api.slurm.requeue_if_warned(e.signal)
+        print(f"{e}{'; job requeued' if requeued else ''}", file=sys.stderr)
+        sys.exit(e.code)  # SystemExit passes Hydra's and submitit's handlers: no result is written
+    except Exception as e:  # noqa: BLE001  (reported to the launching command with the job's log)
+        lines = str(e).strip().splitlines()
+        raise RuntimeError(f"{_this_job()}: {run_dir} failed ({type(e).__name__}: {lines[0] if lines else ''}); "
+                           "rerun the command to resume it") from None
+
+
+class _SacctOnce:
+    """Without SLURM accounting every status poll of submitit warns that sacct failed; say it once.
+    submitit then learns a job's end from the result file the job writes (a job killed before it
+    writes one, e.g. by scancel, is waited for until Ctrl-C: see paper_figures/README.md)."""
+
+    said = False
+
+    def filter(self, record) -> bool:
+        if "Bypassing sacct error" not in record.getMessage():
+            return True
+        if _SacctOnce.said:
+            return False
+        _SacctOnce.said = True
+        record.msg, record.args = "sacct failed (no SLURM accounting?): job ends are read from their result files", ()
+        return True
+
+
+def _quiet_sacct() -> None:
+    import logging
+
+    logger = logging.getLogger("submitit")
+    if not any(isinstance(f, _SacctOnce) for f in logger.filters):
+        logger.addFilter(_SacctOnce())
 
 
 def launch_with_hydra(jobs: list[Job], launcher: str, launcher_args=()) -> None:
@@ -201,6 +263,15 @@ def launch_with_hydra(jobs: list[Job], launcher: str, launcher_args=()) -> None:
 
     import framework
 
+    submission_errors = ()
+    if "slurm" in launcher:
+        api.slurm.require("sbatch")
+        try:
+            from submitit.core.utils import FailedJobError, FailedSubmissionError
+        except ImportError:
+            raise ConfigError(f"--launcher {launcher} needs the cluster extra: pip install -e \".[cluster]\"") from None
+        submission_errors = (FailedJobError, FailedSubmissionError)
+        _quiet_sacct()
     conf_dir = Path(framework.__file__).parent / "conf"  # the config tree api.compose reads
     root = Path(os.path.commonpath([str(j.run_dir.resolve()) for j in jobs])) if len(jobs) > 1 \
         else jobs[0].run_dir.resolve().parent
@@ -211,14 +282,35 @@ def launch_with_hydra(jobs: list[Job], launcher: str, launcher_args=()) -> None:
             cfg = hydra.compose_config("config", overrides=[f"hydra/launcher={launcher}", f"hydra.sweep.dir={root}",
                                                             "hydra.output_subdir=null", *launcher_args],
                                        run_mode=RunMode.MULTIRUN)
+            if "slurm" in launcher:
+                api.slurm.check_partition(cfg.hydra.launcher.get("partition"))
             context = HydraContext(config_loader=hydra.config_loader, callbacks=Callbacks(cfg))
             plugin = Plugins.instance().instantiate_launcher(hydra_context=context, task_function=_hydra_task,
                                                              config=cfg)
             batch = [[*job.overrides, f"hydra.sweep.subdir={job.run_dir.resolve().relative_to(root)}"]
                      for job in jobs]
-            plugin.launch(batch, initial_job_idx=0)
+            logs = f" (job logs under {root}/.submitit)" if "submitit" in launcher else ""
+            print(f"launching {len(batch)} runs through {launcher}{logs}", file=sys.stderr)
+            returns = plugin.launch(batch, initial_job_idx=0)
     except HydraException as e:
         raise ConfigError(f"--launcher {launcher}: {str(e).strip().splitlines()[0]}") from None
+    except submission_errors as e:
+        lines = [line for line in str(e).strip().splitlines() if line.strip()]
+        if "submission failed" in str(e) or type(e).__name__ == "FailedSubmissionError":  # nothing was submitted
+            raise ConfigError(f"--launcher {launcher}: the jobs were not submitted: {api.slurm.sbatch_error(str(e))}") from None
+        raise JobsFailed(f"a job of {len(jobs)} failed outside its run: {' '.join(lines[:1] + lines[-3:])}; "
+                         "rerun the command to resume the runs") from None
+    from hydra.core.utils import JobStatus
+
+    failed = []
+    for job_return in returns:
+        if job_return.status == JobStatus.FAILED:
+            try:
+                job_return.return_value  # noqa: B018  (raises the job's error)
+            except Exception as e:  # noqa: BLE001
+                failed.append(str(e))
+    if failed:
+        raise JobsFailed(f"{len(failed)} of {len(returns)} jobs failed; the first: {failed[0]}")
 
 
 # -- loading and plotting -----------------------------------------------------------------------
