@@ -13,9 +13,12 @@ A callback is called after every evaluation with an `EvalEvent` (step, the metri
 directory, the agent) and stops the run by returning True: Optuna's `trial.report` and
 `should_prune` go through one. `run` works in-process, several times in one process and off the
 main thread. A non-finite loss or an interruption raises `Stop` (its `code` is the exit status
-the command line uses). Result files are written with `atomic_write` / `atomic_write_text`.
+the command line uses; EXIT_PREEMPTED after SIGTERM, SIGUSR1 or SIGUSR2, with a checkpoint).
+Result files are written with `atomic_write` / `atomic_write_text`. `slurm` is what the launchers
+of figures and studies share: requeueing a job after a time-limit warning, submitting and watching
+sbatch arrays.
 """
-from framework import keys
+from framework import keys, slurm
 from framework.analysis import config_differences, load_runs
 from framework.arguments import parse_value
 from framework.config import CONF_DIR
@@ -28,12 +31,14 @@ from framework.errors import ConfigError
 from framework.results import RESUME_OVERRIDABLE, RUNTIME_KEYS, WriteFailed, atomic_write, atomic_write_text
 from framework.runner import (EnvSpec, RunResult, compose, compose_all, ensure_run, env_spec, resume, resume_config,
                               run, run_state)
-from framework.train import Callback, EvalEvent, Stop
+from framework.train import EXIT_PREEMPTED, Callback, EvalEvent, Stop
 
 __all__ = [
     # composing and running
     "compose", "compose_all", "env_spec", "EnvSpec", "run", "resume", "resume_config", "run_state", "ensure_run",
-    "RunResult", "EvalEvent", "Callback", "Stop", "RESUME_OVERRIDABLE", "RUNTIME_KEYS", "CONF_DIR",
+    "RunResult", "EvalEvent", "Callback", "Stop", "EXIT_PREEMPTED", "RESUME_OVERRIDABLE", "RUNTIME_KEYS", "CONF_DIR",
+    # clusters
+    "slurm",
     # reading and writing results
     "load_runs", "config_differences", "atomic_write", "atomic_write_text", "WriteFailed",
     # offline datasets

@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pandas as pd
 import torch
 from hydra import compose, initialize_config_dir
 from torch import nn
@@ -12,6 +13,7 @@ from framework.agents.template import Agent
 from framework.config import CONF_DIR
 from framework.datasets import store
 from framework.replay import ReplayBuffer
+from framework.results import TIMING_COLUMNS
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -36,6 +38,11 @@ def make_cfg(*overrides: str):
     """The config `python -m framework <overrides>` would run (out_dir excepted)."""
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
         return compose("config", overrides=list(overrides))
+
+
+def learning_columns(run_dir):
+    """A run's metrics.csv without the columns that time the machine: what a seed fixes."""
+    return pd.read_csv(os.path.join(run_dir, "metrics.csv")).drop(columns=list(TIMING_COLUMNS))
 
 
 # A run of a few seconds: cartpole with action repeat 8 (125-step episodes), two tiny critics.

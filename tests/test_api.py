@@ -9,16 +9,12 @@ import pytest
 
 from framework import api
 from framework.errors import ConfigError
-from framework.results import TIMING_COLUMNS, RunDir
-from tests.helpers import make_cfg
+from framework.results import RunDir
+from tests.helpers import learning_columns, make_cfg
 from tests.helpers import ROOT
 from tests.helpers import TINY_RUN as TINY
 
 TINY_RUN = [*TINY, "algo=decqn", "total_steps=500"]  # 125-step episodes, evaluated at each episode end
-
-
-def learning_columns(run_dir):
-    return pd.read_csv(os.path.join(run_dir, "metrics.csv")).drop(columns=list(TIMING_COLUMNS))
 
 
 @pytest.fixture(scope="module")

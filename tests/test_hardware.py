@@ -69,7 +69,11 @@ def test_without_cpuinfo_the_report_falls_back_to_torchs_dispatch_level(monkeypa
 
 def test_machine_json_gets_an_entry_per_start_and_keeps_it_on_resume(tmp_path, monkeypatch):
     import framework.nets.precision as precision
-    from tests.test_train import train
+    from framework.train import Trainer
+    from tests.helpers import TINY_RUN, make_cfg
+
+    def train(run_dir, *overrides, resume=False):
+        return Trainer(make_cfg(*TINY_RUN, *overrides), run_dir).train(resume=resume)
 
     run_dir = tmp_path / "run"
     monkeypatch.setattr(precision, "bf16_support", lambda device: (True, "AMX (amx_bf16)"))

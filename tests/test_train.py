@@ -11,17 +11,12 @@ import torch
 
 from framework import api
 from framework.analysis import load_runs
-from framework.results import METRIC_COLUMNS, TIMING_COLUMNS
+from framework.results import METRIC_COLUMNS
 from framework.train import Trainer
-from tests.helpers import ROOT, assert_one_line_error, make_cfg, run_cli
+from tests.helpers import assert_one_line_error, learning_columns, make_cfg, ROOT, run_cli
 from tests.helpers import TINY_RUN as TINY
 
 # cartpole with action_repeat 8: 125-step episodes, so checkpoints (taken at episode ends) come often.
-
-
-def learning_columns(run_dir):
-    frame = pd.read_csv(os.path.join(run_dir, "metrics.csv"))
-    return frame.drop(columns=list(TIMING_COLUMNS))
 
 
 def train(run_dir, *overrides, resume=False):

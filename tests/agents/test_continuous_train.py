@@ -1,5 +1,4 @@
 """TD3 and SAC through the shared loop: same outputs, exact resume, one-line config errors."""
-import os
 
 import numpy as np
 import pandas as pd
@@ -8,9 +7,9 @@ import torch
 
 from framework.cli import check_command_line
 from framework.errors import ConfigError
-from framework.results import METRIC_COLUMNS, TIMING_COLUMNS
+from framework.results import METRIC_COLUMNS
 from framework.train import Trainer
-from tests.helpers import make_cfg
+from tests.helpers import learning_columns, make_cfg
 from tests.helpers import assert_one_line_error, run_cli
 
 # cartpole with action_repeat 8: 125-step episodes, so checkpoints (taken at episode ends) come often.
@@ -22,10 +21,6 @@ TINY = ["env=cartpole_swingup", "env.action_repeat=8", "critic.hidden=32", "acto
 def train(run_dir, algo, *overrides, resume=False):
     cfg = make_cfg(*TINY, f"algo={algo}", *overrides)
     return Trainer(cfg, run_dir).train(resume=resume)
-
-
-def learning_columns(run_dir):
-    return pd.read_csv(os.path.join(run_dir, "metrics.csv")).drop(columns=list(TIMING_COLUMNS))
 
 
 @pytest.mark.parametrize("algo", ["td3", "sac"])

@@ -4,7 +4,7 @@ import pytest
 
 from framework import api
 from framework.datasets.__main__ import main
-from framework.results import TIMING_COLUMNS
+from tests.helpers import learning_columns
 
 BEHAVIOUR = ["behaviour.env.action_repeat=8", "behaviour.critic.ensemble=2", "behaviour.critic.hidden=16",
              "behaviour.batch_size=16", "behaviour.warmup_steps=50", "behaviour.eval_every=100",
@@ -22,10 +22,6 @@ def root(tmp_path_factory):
                  "behaviour_steps=300", "threads=1", "allow_weak_expert=true", *BEHAVIOUR])
     assert code == 0
     return root
-
-
-def learning_columns(run_dir):
-    return pd.read_csv(run_dir / "metrics.csv").drop(columns=list(TIMING_COLUMNS))
 
 
 @pytest.mark.parametrize("algo", ["decqn_iql", "bc"])

@@ -129,7 +129,7 @@ def test_the_command_line_refuses_bf16_where_not_native_with_one_line_and_exit_2
     import subprocess
     import sys
 
-    from tests.test_cli import ROOT
+    from tests.helpers import ROOT
 
     # A fresh process whose CPU reads as an AVX2-only one (the refusal comes before any work).
     script = ("import framework.hardware as h; h._cpu_flags = lambda: frozenset({'avx2', 'fma'}); "
