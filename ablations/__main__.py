@@ -35,7 +35,7 @@ def show(study_dir: Path, draw: bool = True) -> None:
 
 def main(argv: list[str]) -> int:
     os.environ.setdefault("MUJOCO_GL", "disable")
-    from ablations import driver
+    from ablations import _framework, driver
     from ablations.spec import build
 
     worker = "--worker" in argv  # a process started by workers=N: join the study its parent checked, and work
@@ -56,7 +56,14 @@ def main(argv: list[str]) -> int:
     except driver.Interrupted:
         print("interrupted; rerun the same command to resume the study", file=sys.stderr)
         return 130
-    if not worker:
+    except driver.WorkersFailed as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except _framework.Preempted as e:  # a worker's run was checkpointed on a scheduler's signal
+        requeued = _framework.slurm.requeue_if_warned(e.signal)
+        print(f"{e}{'; job requeued' if requeued else ''}", file=sys.stderr)
+        return _framework.EXIT_PREEMPTED
+    if not worker and "dry_run=true" not in args:
         show(path, draw=False)  # the run drew the plots
     return 0
 

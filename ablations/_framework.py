@@ -1,6 +1,8 @@
 """The framework functions a study calls, in one place: compose, run, action_dims (all `framework.api`'s).
 
-`action_dims` is N, to clip k to N-1 before the grid is made (`api.env_spec`).
+`action_dims` is N, to clip k to N-1 before the grid is made (`api.env_spec`). `slurm` submits and
+watches the worker jobs of `launcher=slurm` and requeues a job after a time-limit warning; `plan`
+estimates a dry run's compute.
 """
 from __future__ import annotations
 
@@ -12,6 +14,8 @@ from omegaconf import DictConfig
 
 from framework import api
 
+slurm, plan = api.slurm, api.plan
+EXIT_PREEMPTED = api.EXIT_PREEMPTED
 # on_eval(step, metrics row) -> True stops the run (a pruned trial)
 OnEval = Callable[[int, dict], bool]
 
@@ -31,13 +35,28 @@ def action_dims(cfg: DictConfig) -> int:
     return api.env_spec(cfg).n_dims
 
 
+def env_spec(cfg: DictConfig) -> api.EnvSpec:
+    return api.env_spec(cfg)
+
+
+class Preempted(Exception):
+    """The run was stopped by a scheduler's signal (SIGTERM, SIGUSR1, SIGUSR2) with a checkpoint."""
+
+    def __init__(self, stop: api.Stop):
+        super().__init__(str(stop))
+        self.signal = stop.signal
+
+
 def run(cfg: DictConfig, out_dir: Path, on_eval: OnEval) -> RunOutcome:
     """Train `cfg` in this process into `out_dir`, calling on_eval after every evaluation.
-    Ctrl-C (the trainer's own handler stops the run) raises KeyboardInterrupt: the study stops too."""
+    Ctrl-C (the trainer's own handler stops the run) raises KeyboardInterrupt: the study stops too;
+    a scheduler's stopping signal raises Preempted."""
     try:
         result = api.run(cfg, out_dir=out_dir, callbacks=[lambda event: on_eval(event.step, event.row)])
     except api.Stop as e:
         if e.code == 130:
             raise KeyboardInterrupt from None
+        if e.code == api.EXIT_PREEMPTED:
+            raise Preempted(e) from None
         raise
     return RunOutcome(result.metrics, result.stopped)

@@ -41,6 +41,10 @@ class Interrupted(Exception):
     """Ctrl-C during a trial: the trial is failed as interrupted (a rerun queues it again), the worker ends."""
 
 
+class WorkersFailed(Exception):
+    """Workers ended with points of the study left unfinished: which, and where their logs are."""
+
+
 def one_line(error: BaseException) -> str:
     text = str(error).strip().splitlines()
     return f"{type(error).__name__}: {text[0]}" if text else type(error).__name__
@@ -180,12 +184,18 @@ def _run_trial(spec: Study, study: optuna.Study, trial: optuna.Trial, runner: Ru
         point = trial.user_attrs.get("point") or f"trial{trial.number:04d}"
         trial.set_user_attr("point", point)
         trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+        if _framework.slurm.job_id():
+            trial.set_user_attr("slurm_job", _framework.slurm.job_id())
         value = _objective(spec, trial, params, point, runner, threads)
     except optuna.TrialPruned:
         _finish(study, trial, TrialState.PRUNED)
     except (KeyboardInterrupt, Interrupted):
         _finish(study, trial, TrialState.FAIL, reason="interrupted")
         raise Interrupted from None
+    except _framework.Preempted:
+        # The run is checkpointed. The trial stays RUNNING: without its heartbeat it goes stale and is
+        # retried once by whichever worker (this job requeued, or another) looks next, as for a lost worker.
+        raise
     except Exception as e:  # noqa: BLE001  (any error of one trial is that trial's failure; the study goes on)
         _finish(study, trial, TrialState.FAIL, reason=one_line(e))
         print(f"trial {trial.number} failed: {one_line(e)}", file=sys.stderr)
@@ -249,16 +259,55 @@ def cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
+def print_plan(spec: Study, bench: Path | None = None) -> None:
+    """dry_run=true: every grid point's runs, their budget and estimated update time (framework.plan)."""
+    plan = _framework.plan
+    rows, source = plan.load_bench(bench)
+    points = spec.points if spec.sampler == "grid" else [{}] * spec.trials
+    shape = None
+    header = f"{'point':<36} {'seeds':>5} {'steps':>8} {'h/run':>7}  rate"
+    lines, total, unestimated = [header, "-" * len(header)], 0.0, 0
+    for point in points:
+        cfg = _framework.compose(spec.run_overrides(point, 0, 1))
+        shape = shape or _framework.env_spec(cfg)
+        rate = plan.update_rate(cfg, shape.obs_dim, shape.n_dims, rows)
+        hours = plan.run_hours(cfg, rate)
+        if math.isfinite(hours):
+            total += hours * spec.seeds
+        else:
+            unestimated += spec.seeds
+        name = point_name(point) if point else f"a {spec.sampler} trial"
+        lines.append(f"{name:<36} {spec.seeds:>5} {cfg.total_steps:>8} {plan.format_hours(hours):>7}  "
+                     f"{f'{rate.updates_per_s:.1f} upd/s, {rate.row}' if rate else 'not benchmarked'}")
+    runs = len(points) * spec.seeds
+    where = (f"{spec.workers} SLURM worker jobs (one array)" if spec.launcher == "slurm"
+             else f"{spec.workers} local worker processes")
+    print(f"study {spec.name} on {spec.env} ({spec.scale}), {spec.sampler}: {len(points)} trials x {spec.seeds} seeds "
+          f"= {runs} runs by {where}, storage {spec.storage or spec.out_dir / 'journal.log'}")
+    print("\n".join(lines))
+    print(f"update time: {plan.format_hours(total) if runs > unestimated else '-'} in all"
+          f"{f' ({unestimated} runs not estimated)' if unestimated else ''}, env steps and evaluations not counted; "
+          f"{source}. Dry run: nothing launched.")
+
+
 def run(spec: Study, args: list[str], runner: Runner = framework_runner, worker: bool = False) -> Path:
     """Run (or resume, or join) the study: `workers` local processes, or this one for workers=1."""
+    if spec.dry_run:
+        print_plan(spec, spec.bench)
+        return spec.out_dir
     held = report.stored_name(spec.out_dir)
     if held not in (None, spec.name):  # its runs would share run directories with this study's
         raise ConfigError(f"{spec.out_dir} holds study '{held}'; a study directory holds one study: "
                           "pass another out_dir=")
+    if spec.launcher == "slurm" and not worker:
+        _check_slurm(spec)
     storage, lock = open_storage(spec.storage, spec.out_dir, spec.name, spec.heartbeat)
     study = create_or_join(spec, storage, lock)
-    threads = max(1, cores() // spec.workers)
-    if worker or spec.workers == 1:
+    # A SLURM job's CPUs are its own; local workers share this machine's.
+    threads = max(1, cores() // (1 if _framework.slurm.job_id() else spec.workers))
+    if spec.launcher == "slurm" and not worker:
+        _launch_slurm(spec, args, study)
+    elif worker or spec.workers == 1:
         try:
             work(spec, study, lock, runner, threads)
         except (Interrupted, KeyboardInterrupt):  # Ctrl-C inside a trial, or between trials
@@ -280,3 +329,49 @@ def run(spec: Study, args: list[str], runner: Runner = framework_runner, worker:
     if not worker:
         report.write(spec, study, final=True)
     return spec.out_dir
+
+
+def _check_slurm(spec: Study) -> None:
+    """Before any job: sbatch on PATH, the partition known, a PostgreSQL host the job nodes can reach."""
+    _framework.slurm.check_partition(spec.partition)
+    _framework.slurm.check_request(_sbatch_options(spec))
+    if spec.storage is None:
+        return
+    from sqlalchemy.engine import make_url
+
+    host = make_url("postgresql://" + spec.storage.split("://", 1)[1]).host or ""
+    nodes = _framework.slurm.partition_nodes(spec.partition)
+    if host in ("localhost", "127.0.0.1", "::1") and nodes != [socket.gethostname().split(".")[0]]:
+        raise ConfigError(f"storage: {host} is this machine; the worker jobs run on {', '.join(nodes)}, where "
+                          f"{host} is another: name a host they can reach")
+
+
+def _sbatch_options(spec: Study) -> list[str]:
+    return [*([f"--partition={spec.partition}"] if spec.partition else []), *spec.sbatch]
+
+
+def _launch_slurm(spec: Study, args: list[str], study: optuna.Study) -> None:
+    """`workers` worker jobs as one sbatch array, each the same command as a local worker; waits for
+    them. Points left unfinished (a job failed twice on one) raise WorkersFailed with the jobs' logs."""
+    command = [sys.executable, "-m", "ablations", *args, "--worker"]
+    submitted = _framework.slurm.submit_array(command, spec.workers, spec.out_dir / "slurm", spec.name,
+                                              _sbatch_options(spec))
+    print(f"submitted {spec.workers} worker jobs as array {submitted.job_id} (logs {submitted.log_pattern}); "
+          f"progress: python -m ablations show {spec.out_dir}", file=sys.stderr)
+    try:
+        states = _framework.slurm.wait(submitted)
+    except KeyboardInterrupt:
+        print(f"stopped waiting; the worker jobs go on (scancel {submitted.job_id} stops them)", file=sys.stderr)
+        raise Interrupted from None
+    ended = {task: state for task, state in states.items() if state[0] != "COMPLETED"}
+    for task, (state, code) in ended.items():
+        print(f"worker job {task} ended {state or 'unknown'} (exit {code or '?'}): log "
+              f"{submitted.log(int(task.rsplit('_', 1)[1]))}", file=sys.stderr)
+    report.write(spec, study)
+    finished = (TrialState.COMPLETE, TrialState.PRUNED)
+    done = {t.user_attrs.get("point") for t in study.get_trials(deepcopy=False) if t.state in finished}
+    missing = [point_name(p) for p in spec.points if point_name(p) not in done] if spec.sampler == "grid" else []
+    if missing:
+        logs = ", ".join(f"{task}: {submitted.log(int(task.rsplit('_', 1)[1]))}" for task in ended) or "none failed"
+        raise WorkersFailed(f"{len(missing)} points unfinished ({', '.join(missing[:3])}); worker logs {logs}; "
+                            "rerun the command to run them")

@@ -19,7 +19,7 @@ The YAML keys (every one but `space` has a default):
     plot         the figures' axes, {x: <space key>, hue: <space key>} (default: the first two keys)
 
 On the command line, after `study=<name>`: the study's keys (seeds, trials, workers, storage,
-scale, out_dir, name, heartbeat, retry_failed), a space key (`k=0,2,4` replaces its values), and
+scale, out_dir, name, heartbeat, retry_failed, launcher, partition, sbatch, dry_run, bench), a space key (`k=0,2,4` replaces its values), and
 any framework key, which every trial gets. Everything is checked here, before any trial runs:
 every grid point (tpe: every choice and both ends of every range) is composed and validated by
 the framework.
@@ -37,7 +37,8 @@ from framework.errors import ConfigError
 
 STUDY_DIR = Path(__file__).parent / "conf" / "study"
 STUDY_KEYS = ("study", "seeds", "trials", "workers", "storage", "scale", "out_dir", "name", "heartbeat",
-              "retry_failed")
+              "retry_failed", "launcher", "partition", "sbatch", "dry_run", "bench")
+LAUNCHERS = ("local", "slurm")
 # Framework keys that say how a run uses this machine, not what it computes: not part of a study's identity.
 MACHINE_KEYS = ("threads", "progress", "device")
 YAML_KEYS = ("description", "env", "base", "sampler", "space", "clip_k", "seeds", "trials", "objective",
@@ -92,6 +93,11 @@ class Study:
     distributions: dict = field(default_factory=dict)       # tpe: key -> optuna distribution
     trials: int | None = None       # tpe
     plot: dict = field(default_factory=dict)                # the figures' axes (ablations.plots)
+    launcher: str = "local"         # local: `workers` processes here; slurm: `workers` SLURM jobs (one array)
+    partition: str | None = None    # slurm: the partition the worker jobs go to
+    sbatch: list[str] = field(default_factory=list)         # slurm: more sbatch options (--time=..., --gres=...)
+    dry_run: bool = False           # print the jobs and their estimated compute, run nothing
+    bench: Path | None = None       # dry_run: the bench.json its estimate reads (default ./bench.json)
 
     def run_overrides(self, params: dict, seed: int, threads: int) -> list[str]:
         machine = self.machine if any(o.startswith("threads=") for o in self.machine) else [
@@ -250,6 +256,12 @@ def build(args: list[str], check: bool = True) -> Study:
     from ablations.storage import check_url
 
     check_url(study_args.get("storage") or None)
+    launcher = _choice("launcher", study_args.get("launcher", "local"), LAUNCHERS)
+    if launcher == "local" and ("partition" in study_args or "sbatch" in study_args):
+        raise ConfigError("partition and sbatch apply to launcher=slurm")
+    dry_run = _parse_value(study_args.get("dry_run", "false"))
+    if not isinstance(dry_run, bool):
+        raise ConfigError(f"dry_run must be true or false, got {study_args['dry_run']!r}")
     sampler = _choice("sampler", data.get("sampler", "grid"), SAMPLERS)
     objective = _choice("objective", data.get("objective", "final"), OBJECTIVES)
     direction = _choice("direction", data.get("direction", "maximize"), DIRECTIONS)
@@ -270,7 +282,9 @@ def build(args: list[str], check: bool = True) -> Study:
                  name=study_args.get("name") or f"{study}_{env}_{scale}", heartbeat=heartbeat,
                  retry_failed=retry_failed, sampler=sampler, objective=objective, direction=direction, pruner=pruner,
                  pruner_startup=_positive_int("pruner_startup", data.get("pruner_startup", 4)), base=base,
-                 machine=machine, trials=trials, plot=dict(data.get("plot") or {}))
+                 machine=machine, trials=trials, plot=dict(data.get("plot") or {}), launcher=launcher,
+                 partition=study_args.get("partition") or None, sbatch=study_args.get("sbatch", "").split(),
+                 dry_run=dry_run, bench=Path(study_args["bench"]) if study_args.get("bench") else None)
 
     try:
         base_cfg = _framework.compose([*base, *machine])

@@ -12,8 +12,8 @@ directory, the agent) and stops the run by returning True: Optuna's `trial.repor
 `should_prune` go through one. `run` works in-process, several times in one process and off the
 main thread. A non-finite loss or an interruption raises `Stop` (its `code` is the exit status
 the command line uses; EXIT_PREEMPTED after SIGTERM, SIGUSR1 or SIGUSR2, with a checkpoint).
-`slurm` is what the launchers of figures and studies share: requeueing a job after a time-limit
-warning, submitting and watching sbatch arrays.
+`slurm` and `plan` are what the launchers of figures and studies share: requeueing a job after a
+time-limit warning, submitting and watching sbatch arrays; a dry run's compute estimate.
 """
 from __future__ import annotations
 
@@ -25,13 +25,13 @@ from typing import Iterable, Sequence
 from omegaconf import DictConfig, OmegaConf
 
 from framework import config as _config
-from framework import slurm
+from framework import plan, slurm
 from framework.errors import ConfigError
 from framework.results import config_differences, load_runs
 from framework.train import EXIT_PREEMPTED, Callback, EvalEvent, Stop, Trainer
 
 __all__ = ["compose", "compose_all", "env_spec", "EnvSpec", "config_differences", "run", "resume", "resume_config", "load_runs", "RunResult", "EvalEvent",
-           "Callback", "Stop", "EXIT_PREEMPTED", "ConfigError", "RESUME_OVERRIDABLE", "slurm"]
+           "Callback", "Stop", "EXIT_PREEMPTED", "ConfigError", "RESUME_OVERRIDABLE", "plan", "slurm"]
 
 # Keys that do not change a run's arithmetic, or extend it: the only ones a resume may change.
 RESUME_OVERRIDABLE = ("total_steps", "progress", "device", "threads")

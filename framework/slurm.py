@@ -31,8 +31,10 @@ LIVE_STATES = ("PENDING", "RUNNING", "CONFIGURING", "COMPLETING", "REQUEUED", "R
 
 
 def job_id() -> str | None:
-    """This process's SLURM job (an array task has its own SLURM_JOB_ID), or None outside one."""
-    return os.environ.get("SLURM_JOB_ID")
+    """This process's SLURM job as squeue and scontrol name it (<array job>_<task> for an array task),
+    or None outside one."""
+    array, task = os.environ.get("SLURM_ARRAY_JOB_ID"), os.environ.get("SLURM_ARRAY_TASK_ID")
+    return f"{array}_{task}" if array and task else os.environ.get("SLURM_JOB_ID")
 
 
 def requeue_if_warned(signal_name: str | None) -> bool:
@@ -66,6 +68,15 @@ def sbatch_error(stderr: str) -> str:
     return "; ".join(line.strip().removeprefix("sbatch: error: ") for line in stderr.splitlines() if line.strip())
 
 
+def partition_nodes(partition: str | None) -> list[str]:
+    """The node names of `partition` (the default one if None), expanded."""
+    which = ["-p", partition] if partition else []
+    listed = subprocess.run(["sinfo", "-h", *which, "-o", "%N"], capture_output=True, text=True, timeout=60).stdout
+    names = subprocess.run(["scontrol", "show", "hostnames", ",".join(listed.split())], capture_output=True,
+                           text=True, timeout=60).stdout
+    return names.split()
+
+
 @dataclass
 class Submitted:
     job_id: str                     # the array's job id
@@ -77,6 +88,16 @@ class Submitted:
 
     def task_ids(self) -> list[str]:
         return [f"{self.job_id}_{task}" for task in range(self.tasks)]
+
+
+def check_request(sbatch_args=()) -> None:
+    """`sbatch --test-only` with these options: ConfigError (one line) if SLURM would refuse them,
+    before anything is submitted."""
+    require("sbatch")
+    result = subprocess.run(["sbatch", "--test-only", *sbatch_args, "--wrap=true"], capture_output=True, text=True,
+                            timeout=120)
+    if result.returncode != 0:
+        raise ConfigError(f"sbatch refused the jobs: {sbatch_error(result.stderr) or f'exit code {result.returncode}'}")
 
 
 def submit_array(command: list[str], tasks: int, log_dir: Path, name: str, sbatch_args=()) -> Submitted:

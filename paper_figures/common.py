@@ -46,6 +46,10 @@ class FigureError(Exception):
     """Bad input to a figure script (a --runs directory, an option): one line, exit code 2."""
 
 
+class PlanOnly(Exception):
+    """--dry-run: the plan is printed and nothing launched (exit code 0)."""
+
+
 class JobsFailed(Exception):
     """Launched jobs that failed, each with its job id and log; their run directories stay resumable
     (rerunning the command resumes them). Exit code 1."""
@@ -90,6 +94,11 @@ def parser(description: str) -> argparse.ArgumentParser:
     p.add_argument("--launcher-arg", action="append", default=[], metavar="KEY=VALUE",
                    help="an override for the launcher, e.g. hydra.launcher.partition=gpu (repeatable)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="where the figure files go (default %(default)s)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="print the runs it would launch and their estimated compute, and launch nothing")
+    p.add_argument("--bench", type=Path, default=None,
+                   help="the bench.json (python -m framework.bench) whose update rates --dry-run estimates from "
+                        "(default: ./bench.json, this machine's, if there is one)")
     return p
 
 
@@ -103,6 +112,8 @@ def main_guard(main) -> None:
     except JobsFailed as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)
+    except PlanOnly:
+        sys.exit(0)
 
 
 def check_runs_dir(path: Path) -> None:
@@ -175,9 +186,48 @@ def _overwriting(cfg):
     return cfg
 
 
-def ensure_runs(jobs: list[Job], launcher: str | None = None, launcher_args=()) -> None:
-    """Every job validated first (a bad one stops before any runs), then run where missing."""
+def print_plan(jobs: list[Job], cfgs, bench: Path | None = None) -> None:
+    """The --dry-run table: per (task, algorithm) the runs, how many are still to launch, their
+    budget and estimated update time (framework.plan), and the totals. Launches nothing."""
+    rows, source = api.plan.load_bench(bench)
+    groups: dict[tuple[str, str], dict] = {}
+    shapes: dict[str, object] = {}
+    for job, cfg in zip(jobs, cfgs):
+        task = next((o.split("=", 1)[1] for o in reversed(job.overrides) if o.startswith(("env=", "dataset="))), "?")
+        group = groups.setdefault((task, cfg.algo), {"cfg": cfg, "runs": 0, "todo": 0})
+        group["runs"] += 1
+        group["todo"] += run_state(job.run_dir, cfg) != "finished"
+        if task not in shapes:
+            shapes[task] = api.env_spec(cfg)
+    header = f"{'task':<22} {'algorithm':<12} {'runs':>5} {'to run':>6} {'steps':>8} {'h/run':>7}  rate"
+    lines, total, todo, unestimated = [header, "-" * len(header)], 0.0, 0, 0
+    for (task, algo), g in groups.items():
+        spec = shapes[task]
+        rate = api.plan.update_rate(g["cfg"], spec.obs_dim, spec.n_dims, rows)
+        hours = api.plan.run_hours(g["cfg"], rate)
+        if math.isfinite(hours):
+            total += hours * g["todo"]
+        else:
+            unestimated += g["todo"]
+        todo += g["todo"]
+        lines.append(f"{task:<22} {algo:<12} {g['runs']:>5} {g['todo']:>6} {g['cfg'].total_steps:>8} "
+                     f"{api.plan.format_hours(hours):>7}  "
+                     f"{f'{rate.updates_per_s:.1f} upd/s, {rate.row}' if rate else 'not benchmarked'}")
+    print("\n".join(lines))
+    print(f"{len(jobs)} runs, {todo} to launch (one job each), {len(jobs) - todo} finished; update time of "
+          f"those to launch: {api.plan.format_hours(total) if todo > unestimated else '-'} in all"
+          f"{f' ({unestimated} runs not estimated)' if unestimated else ''}, env steps and evaluations not counted; "
+          f"{source}. Dry run: nothing launched.")
+
+
+def ensure_runs(jobs: list[Job], launcher: str | None = None, launcher_args=(), dry_run: bool = False,
+                bench: Path | None = None) -> None:
+    """Every job validated first (a bad one stops before any runs), then run where missing.
+    `dry_run`: print the plan (print_plan) and raise PlanOnly instead."""
     cfgs = api.compose_all([job.overrides for job in jobs])
+    if dry_run:
+        print_plan(jobs, cfgs, bench)
+        raise PlanOnly
     if launcher:
         todo = [job for job, cfg in zip(jobs, cfgs) if run_state(job.run_dir, cfg) != "finished"]
         if todo:

@@ -31,12 +31,16 @@ def study_runs(args, study: str, tasks: dict[str, tuple]) -> list[Path]:
 
     jobs = []
     for task in args.tasks or tasks[args.scale]:
-        overrides = [f"env={task}", f"scale={args.scale}", *args.study_arg]
+        overrides = [f"env={task}", f"scale={args.scale}", *args.study_arg,
+                     *([f"dry_run=true", *([f"bench={args.bench}"] if args.bench else [])] if args.dry_run else [])]
         if args.run_root:
             overrides.append(f"out_dir={args.run_root / f'{study}_{task}_{args.scale}'}")
         ablations.study_dir(study, overrides)  # checks every task's study before any of them runs
         jobs.append(overrides)
-    return [ablations.run_study(study, overrides) for overrides in jobs]
+    paths = [ablations.run_study(study, overrides) for overrides in jobs]
+    if args.dry_run:
+        raise common.PlanOnly
+    return paths
 
 
 def curves(args, study: str, tasks: dict[str, tuple], algorithms, keys, paper_order):

@@ -374,7 +374,10 @@ def main(argv=None) -> int:
         paths = [args.runs]
     else:
         jobs = offline_jobs(args)
-        api.compose_all([job.overrides for job in jobs])  # every job checked before any dataset or run
+        cfgs = api.compose_all([job.overrides for job in jobs])  # every job checked before any dataset or run
+        if args.dry_run:  # the datasets' behaviour runs are not in the estimate
+            common.print_plan(jobs, cfgs, args.bench)
+            raise common.PlanOnly
         ensure_datasets(args)
         ensure_runs(args, jobs)
         paths = [job.run_dir for job in jobs]

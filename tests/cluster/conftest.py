@@ -57,3 +57,6 @@ def slurm_cluster():
             os.environ["SLURM_CONF"] = previous
         if not was_up:
             _script("stop")
+
+
+from tests.ablations.conftest import postgres_url  # noqa: E402,F401  (the studies' PostgreSQL server, for both storages)

@@ -1,0 +1,85 @@
+"""Studies through SLURM on the test cluster: `launcher=slurm workers=2` submits two worker jobs
+(one array) on one storage (the journal file, and PostgreSQL); one job scancelled mid-trial stops
+sending heartbeats, its trial is failed as stale and retried once, and every grid point completes
+exactly once."""
+import time
+import uuid
+
+import optuna
+import pandas as pd
+from optuna.trial import TrialState
+
+from ablations.storage import JOURNAL, HeartbeatJournalStorage
+from slurm_helpers import job_field
+from tests.ablations.ablation_helpers import cli, start, wait_for, write_study
+
+POINTS = [1, 2, 4, 8]
+
+
+def _load(storage_factory, name):
+    try:
+        return optuna.load_study(study_name=name, storage=storage_factory())
+    except (KeyError, FileNotFoundError):  # not created yet
+        return None
+
+
+def _cancel_one_worker_job(cluster, tmp_path, extra_args, storage_factory, name):
+    import subprocess
+
+    study_file = write_study(tmp_path / "w.yaml", {"actor_freq": POINTS}, seeds=1)
+    args = [f"study={study_file}", f"out_dir={tmp_path / 'study'}", f"name={name}", "heartbeat=1", "threads=1",
+            "launcher=slurm", "workers=2", f"partition={cluster.partition}", *extra_args]
+    began = time.monotonic()
+    parent = start(*args, log=tmp_path / "parent.log")
+
+    def a_job_mid_trial():
+        study = _load(storage_factory, name)
+        running = study.get_trials(states=(TrialState.RUNNING,)) if study else []
+        return next(((t.number, t.user_attrs["slurm_job"]) for t in running
+                     if "slurm_job" in t.user_attrs and "seed_0" in t.user_attrs), None)
+
+    try:
+        killed, job = wait_for(a_job_mid_trial, 120, "a worker job inside a trial's run")
+        subprocess.run(["scancel", job], check=True)
+        assert parent.wait(timeout=300) == 0, (tmp_path / "parent.log").read_text()[-3000:]
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait()
+    log = (tmp_path / "parent.log").read_text()
+    assert f"worker job {job} ended CANCELLED" in log
+    assert job_field(job, "JobState") == "CANCELLED"
+    trials = pd.read_csv(tmp_path / "study" / "trials.csv").drop_duplicates("trial").set_index("trial")
+    complete = trials[trials["state"] == "COMPLETE"]
+    counts = complete["actor_freq"].value_counts().to_dict()
+    print(f"\n{name}: {time.monotonic() - began:.1f} s; points complete {len(counts)}/{len(POINTS)}, duplicated "
+          f"{sum(n - 1 for n in counts.values())}, lost {len(POINTS) - len(counts)}; trials "
+          f"{trials[['actor_freq', 'state', 'retry_of', 'retried_by']].to_dict('index')}")
+    assert counts == {p: 1 for p in POINTS}
+    assert trials.loc[killed, "state"] == "FAIL" and trials.loc[killed, "reason"].startswith("worker lost")
+    retry = int(trials.loc[killed, "retried_by"])
+    assert trials.loc[retry, "state"] == "COMPLETE" and trials.loc[retry, "actor_freq"] == trials.loc[killed, "actor_freq"]
+    assert len(trials) == len(POINTS) + 1  # every point and one retry: nothing else ran
+
+
+def test_journal_two_worker_jobs_one_cancelled_mid_trial(slurm_cluster, tmp_path):
+    _cancel_one_worker_job(slurm_cluster, tmp_path, [],
+                           lambda: HeartbeatJournalStorage(tmp_path / "study" / JOURNAL, 1), "slurm_journal")
+
+
+def test_postgresql_two_worker_jobs_one_cancelled_mid_trial(slurm_cluster, tmp_path, postgres_url):
+    name = f"slurm_pg_{uuid.uuid4().hex[:8]}"
+    url = "postgresql+psycopg://" + postgres_url.split("://", 1)[1]
+    _cancel_one_worker_job(slurm_cluster, tmp_path, [f"storage={postgres_url}"],
+                           lambda: optuna.storages.RDBStorage(url), name)
+
+
+def test_bad_slurm_input_is_one_line_before_any_job(slurm_cluster, tmp_path):
+    study_file = write_study(tmp_path / "w.yaml", {"actor_freq": [1]}, seeds=1)
+    base = [f"study={study_file}", f"out_dir={tmp_path / 'study'}", "launcher=slurm"]
+    for args, message in [(["partition=nope"], "partition=nope: SLURM has no such partition"),
+                          (["launcher=pbs"], "launcher must be one of local, slurm"),
+                          (["sbatch=--mem=100000G"], "sbatch refused the jobs: allocation failure")]:
+        result = cli(*base, *args)
+        assert result.returncode == 2 and message in result.stderr, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
