@@ -66,4 +66,4 @@ def run_hours(cfg, rate: Rate | None) -> float:
 
 
 def format_hours(hours: float) -> str:
-    return "-" if not math.isfinite(hours) else f"{hours:.1f}" if hours >= 1 else f"{hours * 60:.0f} min"
+    return "-" if not math.isfinite(hours) else f"{hours:.1f} h" if hours >= 1 else f"{hours * 60:.0f} min"
