@@ -6,7 +6,7 @@ from pathlib import Path
 
 import optuna
 
-from ablations import driver, plots, report
+from ablations import _framework, driver, plots, report
 from ablations.spec import build
 from ablations.storage import HeartbeatJournalStorage
 from framework.api import ConfigError
@@ -51,7 +51,14 @@ def main(argv: list[str]) -> int:
     except driver.Interrupted:
         print("interrupted; rerun the same command to resume the study", file=sys.stderr)
         return 130
-    if not worker:
+    except driver.WorkersFailed as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except _framework.Preempted as e:  # a worker's run was checkpointed on a scheduler's signal
+        requeued = _framework.slurm.requeue_if_warned(e.signal)
+        print(f"{e}{'; job requeued' if requeued else ''}", file=sys.stderr)
+        return _framework.EXIT_PREEMPTED
+    if not worker and "dry_run=true" not in args:
         show(path, draw=False)  # the run drew the plots
     return 0
 

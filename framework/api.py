@@ -14,11 +14,11 @@ directory, the agent) and stops the run by returning True: Optuna's `trial.repor
 `should_prune` go through one. `run` works in-process, several times in one process and off the
 main thread. A non-finite loss or an interruption raises `Stop` (its `code` is the exit status
 the command line uses; EXIT_PREEMPTED after SIGTERM, SIGUSR1 or SIGUSR2, with a checkpoint).
-Result files are written with `atomic_write` / `atomic_write_text`. `slurm` is what the launchers
-of figures and studies share: requeueing a job after a time-limit warning, submitting and watching
-sbatch arrays.
+Result files are written with `atomic_write` / `atomic_write_text`. `slurm` and `plan` are what
+the launchers of figures and studies share: requeueing a job after a time-limit warning, submitting
+and watching sbatch arrays; a dry run's compute estimate.
 """
-from framework import keys, slurm
+from framework import keys, plan, slurm
 from framework.analysis import config_differences, load_runs
 from framework.arguments import parse_value
 from framework.config import CONF_DIR
@@ -38,7 +38,7 @@ __all__ = [
     "compose", "compose_all", "env_spec", "EnvSpec", "run", "resume", "resume_config", "run_state", "ensure_run",
     "RunResult", "EvalEvent", "Callback", "Stop", "EXIT_PREEMPTED", "RESUME_OVERRIDABLE", "RUNTIME_KEYS", "CONF_DIR",
     # clusters
-    "slurm",
+    "slurm", "plan",
     # reading and writing results
     "load_runs", "config_differences", "atomic_write", "atomic_write_text", "WriteFailed",
     # offline datasets
