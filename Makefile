@@ -19,8 +19,11 @@ $(VENV)/.installed: pyproject.toml
 
 install: $(VENV)/.installed
 
+# The SLURM cluster tests run in a process of their own: after the in-process study tests in the same
+# process, the figure launch through submitit finds pytest's captured stderr closed (not yet understood).
 test: install
-	$(PY) -m pytest
+	$(PY) -m pytest --ignore=tests/cluster
+	$(PY) -m pytest tests/cluster
 
 run: install
 	$(PY) -m framework $(RUN_ARGS)
