@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from framework import api
 from paper_figures import common, fig2_online, fig4_context_size
 
 
@@ -46,5 +47,5 @@ def test_figure4_at_paper_scale_prints_each_tasks_study_plan(tmp_path, capsys):
 
 def test_an_unreadable_bench_is_one_line(tmp_path, capsys):
     (tmp_path / "bench.json").write_text("not json")
-    with pytest.raises(common.ConfigError, match="bench: cannot read .*bench.json as a bench.json"):
+    with pytest.raises(api.ConfigError, match="bench: cannot read .*bench.json as a bench.json"):
         fig2_online.main(["--scale", "paper", "--dry-run", "--bench", str(tmp_path / "bench.json")])
