@@ -14,16 +14,13 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e ".[dev,cluster]"
+	$(PY) -m pip install -q -e ".[dev]"
 	touch $@
 
 install: $(VENV)/.installed
 
-# The SLURM cluster tests run in a process of their own: after the in-process study tests in the same
-# process, the figure launch through submitit finds pytest's captured stderr closed (not yet understood).
 test: install
-	$(PY) -m pytest --ignore=tests/cluster
-	$(PY) -m pytest tests/cluster
+	$(PY) -m pytest
 
 run: install
 	$(PY) -m framework $(RUN_ARGS)

@@ -12,8 +12,8 @@
 # SLURM_TEST_PORT  slurmctld's port; slurmd takes the next one (default 16817)
 #
 # The node is this host with its CPUs and memory; one partition, `debug`. Accounting is off
-# (accounting_storage/none): the launchers here read job states from squeue/scontrol and
-# submitit falls back to its result files (see paper_figures/README.md, "On a cluster").
+# (accounting_storage/none): the launchers here read job states from squeue/scontrol (see
+# paper_figures/README.md, "On a cluster").
 set -euo pipefail
 
 DIR="${SLURM_TEST_DIR:-${TMPDIR:-/tmp}/dac-slurm-test}"

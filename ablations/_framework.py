@@ -1,4 +1,4 @@
-"""The framework functions a study calls, in one place: compose, run, action_dims (all `framework.api`'s).
+"""The framework functions a study calls, in one place: compose, run, resume, action_dims (all `framework.api`'s).
 
 `action_dims` is N, to clip k to N-1 before the grid is made (`api.env_spec`). `slurm` submits and
 watches the worker jobs of `launcher=slurm` and requeues a job after a time-limit warning; `plan`
@@ -51,8 +51,20 @@ def run(cfg: DictConfig, out_dir: Path, on_eval: OnEval) -> RunOutcome:
     """Train `cfg` in this process into `out_dir`, calling on_eval after every evaluation.
     Ctrl-C (the trainer's own handler stops the run) raises KeyboardInterrupt: the study stops too;
     a scheduler's stopping signal raises Preempted."""
+    return _outcome(lambda callbacks: api.run(cfg, out_dir=out_dir, callbacks=callbacks), on_eval)
+
+
+def resume(cfg: DictConfig, run_dir: Path, on_eval: OnEval) -> RunOutcome:
+    """Continue the unfinished run of `cfg` in `run_dir` from its checkpoint, on this machine's threads;
+    on_eval sees the evaluations made from there on. Stops as `run` does."""
+    threads = "null" if cfg.threads is None else cfg.threads
+    overrides = [f"total_steps={cfg.total_steps}", f"threads={threads}"]
+    return _outcome(lambda callbacks: api.resume(run_dir, overrides, callbacks=callbacks), on_eval)
+
+
+def _outcome(start: Callable[[list], api.RunResult], on_eval: OnEval) -> RunOutcome:
     try:
-        result = api.run(cfg, out_dir=out_dir, callbacks=[lambda event: on_eval(event.step, event.row)])
+        result = start([lambda event: on_eval(event.step, event.row)])
     except api.Stop as e:
         if e.code == 130:
             raise KeyboardInterrupt from None

@@ -61,20 +61,24 @@ def auc(steps: list[float], returns: list[float]) -> float:
 
 def framework_runner(overrides: list[str], run_dir: Path, on_eval: _framework.OnEval) -> _framework.RunOutcome:
     """Run one seed with the framework. A run directory left by an earlier try of this point (a
-    killed worker) is reused when it holds this config's finished run, else replaced (overwrite)."""
+    preempted or lost worker) is reused where it holds this config's run: its evaluations so far
+    are replayed to on_eval, then a finished run is taken as it is and an unfinished one resumed
+    from its checkpoint. One without a checkpoint or made with another config is replaced."""
     cfg = _framework.compose(overrides)
+    try:
+        state = api.run_state(run_dir, cfg)
+    except ConfigError:
+        state = "another config"
+    if state in ("finished", "unfinished"):
+        metrics = run_dir / "metrics.csv"
+        rows = pd.read_csv(metrics).to_dict("records") if metrics.is_file() and metrics.stat().st_size else []
+        for row in rows:
+            if on_eval(int(row["step"]), row):
+                return _framework.RunOutcome(rows, True)
+        if state == "finished":
+            return _framework.RunOutcome(rows, False)
+        return _framework.resume(cfg, run_dir, on_eval)
     if run_dir.exists():
-        finished = None
-        if (run_dir / "config.yaml").is_file() and (run_dir / "metrics.csv").is_file():
-            rows = pd.read_csv(run_dir / "metrics.csv").to_dict("records")
-            same = not api.config_differences(OmegaConf.load(run_dir / "config.yaml"), cfg, api.RUNTIME_KEYS)
-            if same and rows and rows[-1]["step"] == cfg.total_steps:
-                finished = rows
-        if finished is not None:
-            for row in finished:
-                if on_eval(int(row["step"]), row):
-                    return _framework.RunOutcome(finished, True)
-            return _framework.RunOutcome(finished, False)
         cfg.overwrite = True
     return _framework.run(cfg, run_dir, on_eval)
 
@@ -119,8 +123,8 @@ def _queue_missing_points(spec: Study, study: optuna.Study) -> None:
 
 
 def _budget_used(trials) -> int:
-    """TPE: trials that count against `trials`; a retry replaces the trial it retries."""
-    return len(trials) - sum(1 for t in trials if "failed_trial" in t.system_attrs)
+    """TPE: trials that count against `trials`; a retry or a resumption replaces the trial before it."""
+    return len(trials) - sum(1 for t in trials if "failed_trial" in t.system_attrs or "resumes" in t.user_attrs)
 
 
 WAIT = object()
@@ -159,22 +163,23 @@ def _suggest(spec: Study, study: optuna.Study, trial: optuna.Trial) -> dict:
 
 
 def _finish(study: optuna.Study, trial: optuna.Trial, state: TrialState, value: float | None = None,
-            reason: str | None = None) -> None:
-    """Record the trial's end; a trial another worker already failed as stale (its retry runs) stays as it is."""
+            reason: str | None = None, raised: bool = True) -> None:
+    """Record the trial's end; a trial another worker already failed as stale (its retry runs) stays as it is.
+    `raised`: the trial failed by an error of its own (a rerun queues it again only with retry_failed)."""
     try:
         if reason is not None:
             trial.set_user_attr("reason", reason)
-            trial.set_user_attr("raised", reason != "interrupted")
+            trial.set_user_attr("raised", raised)
         study.tell(trial, value, state=state, skip_if_finished=True)
     except optuna.exceptions.UpdateFinishedTrialError:
         pass
 
 
-def _run_trial(spec: Study, study: optuna.Study, trial: optuna.Trial, runner: Runner, threads: int) -> None:
+def _run_trial(spec: Study, study: optuna.Study, trial: optuna.Trial, runner: Runner, threads: int, lock) -> None:
     heartbeat = Heartbeat(study._storage, trial._trial_id, spec.heartbeat)
+    params, point = {}, trial.user_attrs.get("point") or f"trial{trial.number:04d}"
     try:
         params = _suggest(spec, study, trial)
-        point = trial.user_attrs.get("point") or f"trial{trial.number:04d}"
         trial.set_user_attr("point", point)
         trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
         if _framework.slurm.job_id():
@@ -183,11 +188,15 @@ def _run_trial(spec: Study, study: optuna.Study, trial: optuna.Trial, runner: Ru
     except optuna.TrialPruned:
         _finish(study, trial, TrialState.PRUNED)
     except (KeyboardInterrupt, Interrupted):
-        _finish(study, trial, TrialState.FAIL, reason="interrupted")
+        _finish(study, trial, TrialState.FAIL, reason="interrupted", raised=False)
         raise Interrupted from None
-    except _framework.Preempted:
-        # The run is checkpointed. The trial stays RUNNING: without its heartbeat it goes stale and is
-        # retried once by whichever worker (this job requeued, or another) looks next, as for a lost worker.
+    except _framework.Preempted as e:
+        # The run is checkpointed: the trial ends as preempted and its point is queued at once, so the
+        # next worker to look (this job requeued, or another) resumes the run. Preemption is routine on
+        # a cluster, so it is not a failure and does not use up the one retry a lost worker's trial gets.
+        with lock.held():
+            _finish(study, trial, TrialState.FAIL, reason=f"preempted: {e}", raised=False)
+            study.enqueue_trial(params, user_attrs={"point": point, "resumes": trial.number})
         raise
     except Exception as e:  # noqa: BLE001  (any error of one trial is that trial's failure; the study goes on)
         _finish(study, trial, TrialState.FAIL, reason=one_line(e))
@@ -244,7 +253,7 @@ def work(spec: Study, study: optuna.Study, lock, runner: Runner, threads: int) -
         if trial is WAIT:
             time.sleep(spec.heartbeat)
             continue
-        _run_trial(spec, study, trial, runner, threads)
+        _run_trial(spec, study, trial, runner, threads, lock)
         report.write(spec, study)
 
 

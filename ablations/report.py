@@ -25,7 +25,9 @@ RUN_COLUMNS = ("seed", "objective", "final_return", "auc", "final_q_mean", "step
 
 def trials_frame(study: optuna.Study, space_keys: list[str], heartbeat: int) -> pd.DataFrame:
     trials = study.get_trials(deepcopy=False)
-    retried_by = {t.system_attrs["failed_trial"]: t.number for t in trials if "failed_trial" in t.system_attrs}
+    # a trial's retry (a lost worker's, by Optuna's stale-trial callback) or resumption (a preempted one's)
+    retry_of = {t.number: t.system_attrs.get("failed_trial", t.user_attrs.get("resumes")) for t in trials}
+    retried_by = {before: number for number, before in retry_of.items() if before is not None}
     rows = []
     for t in trials:
         reason = t.user_attrs.get("reason", "")
@@ -34,7 +36,7 @@ def trials_frame(study: optuna.Study, space_keys: list[str], heartbeat: int) -> 
         common = {"trial": t.number, "point": t.user_attrs.get("point", ""),
                   **{key: t.params.get(key, t.system_attrs.get("fixed_params", {}).get(key)) for key in space_keys},
                   "objective": t.value if t.state == TrialState.COMPLETE else math.nan,
-                  "state": t.state.name, "reason": reason, "retry_of": t.system_attrs.get("failed_trial"),
+                  "state": t.state.name, "reason": reason, "retry_of": retry_of[t.number],
                   "retried_by": retried_by.get(t.number), "worker": t.user_attrs.get("worker", "")}
         seeds = sorted((int(k.removeprefix("seed_")), v) for k, v in t.user_attrs.items() if k.startswith("seed_"))
         for seed, record in seeds or [(None, {})]:

@@ -7,7 +7,7 @@ config is composed, not when a sweep's job comes up.
 from __future__ import annotations
 
 import torch
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 import framework.agents  # noqa: F401  (registers the agent kinds)
 import strategies  # noqa: F401  (registers the strategies)
@@ -44,39 +44,39 @@ def build_source(cfg, env, agent):
     return OnlineSource(cfg, env, agent)
 
 
-def describe_conditioning(cfg) -> str:
-    """The text `show_mask=true` prints: each dimension's C_i on this env."""
+def describe_conditioning(cfg, run_dir=None) -> str:
+    """The text `show_mask=true` prints: each dimension's C_i on this env. With `run_dir` (`resume=<run
+    dir> show_mask=true`): the sets the run's critics ended with, an adaptive strategy's last selection
+    in conditioning.jsonl (else the strategy's sets, which do not change)."""
     env = make_env(cfg.env, 0)
-    built = build_conditioning(cfg, env)
-    mask = built if isinstance(built, torch.Tensor) else built.mask
-    note = ""
-    if isinstance(built, AdaptiveConditioning):
-        note = (f" (adaptive: the sets training starts from; the k most influential are kept at step "
-                f"{built.select_at}; resume=<run dir> show_mask=true prints a run's final sets)")
-    elif not isinstance(built, torch.Tensor):
-        note = " (learned: attention weights over these)"
-    header = f"strategy={cfg.strategy.name} k={cfg.k} on {env_label(cfg.env)}: C_i per row, N={env.n_dims}{note}"
+    selections = read_jsonl(RunDir(run_dir).conditioning_log) if run_dir is not None else []
+    if selections:
+        last = selections[-1]
+        mask = torch.zeros(env.n_dims, env.n_dims, dtype=torch.bool)
+        for i, chosen in enumerate(last["sets"]):
+            mask[i, chosen] = True
+        strategy = f"strategy={cfg.strategy.name} ({last['measure']}) k={last['k']}"
+        when, note = f" as selected at step {last['step']} ({len(selections)} selection(s))", ""
+    else:
+        built = build_conditioning(cfg, env)
+        mask = built if isinstance(built, torch.Tensor) else built.mask
+        strategy, when, note = f"strategy={cfg.strategy.name} k={cfg.k}", "", ""
+        if isinstance(built, AdaptiveConditioning):
+            note = (f" (adaptive: the sets training starts from; the k most influential are kept at step "
+                    f"{built.select_at}; resume=<run dir> show_mask=true prints a run's final sets)")
+        elif not isinstance(built, torch.Tensor):
+            note = " (learned: attention weights over these)"
+    run = "" if run_dir is None else f"{RunDir(run_dir).path}: "
+    header = f"{run}{strategy} on {env_label(cfg.env)}: C_i per row{when}, N={env.n_dims}{note}"
     return header + "\n" + format_mask(mask, env.structure.actuator_names)
 
 
-def describe_run_conditioning(run_dir) -> str:
-    """The text `resume=<run dir> show_mask=true` prints: the sets the run's critics ended with (an
-    adaptive strategy's last selection in conditioning.jsonl, else the strategy's fixed sets)."""
+def run_config(run_dir) -> DictConfig:
+    """A run directory's saved config, for reading (show_mask); ConfigError if there is none."""
     run = RunDir(run_dir)
     if not run.config.is_file():
         raise ConfigError(f"resume: {run.path} has no config.yaml; pass a run directory")
-    cfg = OmegaConf.load(run.config)
-    selections = read_jsonl(run.conditioning_log)
-    if not selections:
-        return describe_conditioning(cfg)
-    env = make_env(cfg.env, 0)
-    last = selections[-1]
-    mask = torch.zeros(env.n_dims, env.n_dims, dtype=torch.bool)
-    for i, chosen in enumerate(last["sets"]):
-        mask[i, chosen] = True
-    header = (f"{run.path}: strategy={cfg.strategy.name} ({last['measure']}) k={last['k']} on {env_label(cfg.env)}: "
-              f"C_i per row as selected at step {last['step']} ({len(selections)} selection(s)), N={env.n_dims}")
-    return header + "\n" + format_mask(mask, env.structure.actuator_names)
+    return OmegaConf.load(run.config)
 
 
 _built_envs: dict[str, object] = {}  # checking only: one env per distinct env config in this process

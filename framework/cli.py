@@ -16,7 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from framework import api
 from framework.allocator import tune_allocator
-from framework.build import describe_conditioning, describe_run_conditioning
+from framework.build import describe_conditioning, run_config
 from framework.config import CONF_DIR, GROUPS, check_group_choice, dataset_env_overrides, parse_overrides
 from framework.errors import ConfigError
 from framework.results import RunDir, WriteFailed, check_writable
@@ -125,7 +125,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         given = {o.key_or_group: o.value() for o in parse_overrides([a for a in argv if not a.startswith("-")])}
         if given.get("resume") and given.get("show_mask") is True:  # a run's final sets; nothing runs
-            print(describe_run_conditioning(given["resume"]))
+            print(describe_conditioning(run_config(given["resume"]), run_dir=given["resume"]))
             return
         check_command_line(argv)
         # `dataset=` without an env: the env the dataset was made on, as compose takes it.

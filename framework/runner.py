@@ -4,7 +4,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence
 
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
@@ -130,11 +130,14 @@ def run_state(run_dir: str | Path, cfg: DictConfig, hint: str = "move it away") 
 
 
 def ensure_run(run_dir: str | Path, cfg: DictConfig, callbacks: Iterable[Callback] = (),
-               hint: str = "move it away") -> str:
+               hint: str = "move it away", on_state: Callable[[str], None] | None = None) -> str:
     """Skip a finished run, resume an unfinished one, start a missing one; returns which it found
-    (`run_state`). Results without a checkpoint are a run killed before its first one: nothing to
-    resume, so they are replaced (a directory a live run holds is still refused)."""
+    (`run_state`), after telling `on_state` before it acts. Results without a checkpoint are a run
+    killed before its first one: nothing to resume, so they are replaced (a directory a live run
+    holds is still refused)."""
     state = run_state(run_dir, cfg, hint)
+    if on_state is not None:
+        on_state(state)
     if state == "unfinished":
         resume(run_dir, overrides=[f"total_steps={cfg.total_steps}"], callbacks=callbacks)
     elif state == "missing":

@@ -3,8 +3,8 @@ stopping signal, and submitting, watching and describing batch jobs with sbatch/
 
 A run stopped by a stopping signal (framework/train.py: SIGTERM, SIGUSR1, SIGUSR2) has written
 its checkpoint and raised Stop with EXIT_PREEMPTED. What the job does then:
-    SIGUSR1, SIGUSR2  the time-limit warnings (`sbatch --signal=USR1@<s>`; submitit's SIGUSR2):
-                      the job requeues itself (`scontrol requeue`), and its next start resumes.
+    SIGUSR1, SIGUSR2  the time-limit warnings (`sbatch --signal=B:USR1@<s>`, which submit_array
+                      asks for unless given a --signal): the job requeues itself (`scontrol requeue`), and its next start resumes.
     SIGTERM           nothing: SLURM requeues a preempted job (PreemptMode=REQUEUE) or one named by
                       `scontrol requeue` itself. SIGTERM is also what scancel and the time limit
                       send, and a requeue from inside the job would undo a scancel (SLURM accepts it).
@@ -25,6 +25,9 @@ from pathlib import Path
 from framework.errors import ConfigError
 
 WARNING_SIGNALS = ("SIGUSR1", "SIGUSR2")
+# What submit_array asks for unless told otherwise: SIGUSR1 to the job 120 s before its time limit,
+# so a run checkpoints, the job requeues itself, and its next start resumes the run.
+TIME_LIMIT_WARNING = "--signal=B:USR1@120"
 # squeue's states of a job that will still run (or is running)
 LIVE_STATES = ("PENDING", "RUNNING", "CONFIGURING", "COMPLETING", "REQUEUED", "REQUEUE_FED", "REQUEUE_HOLD",
                "RESIZING", "SUSPENDED", "PREEMPTED", "SIGNALING", "STAGE_OUT", "STOPPED")
@@ -109,9 +112,12 @@ def submit_array(command: list[str], tasks: int, log_dir: Path, name: str, sbatc
     require("sbatch")
     log_dir.mkdir(parents=True, exist_ok=True)
     log_pattern = str(log_dir.resolve() / f"{name}_%A_%a.log")
+    # exec: the command is the batch step itself, so `--signal=B:...` and `scancel --batch` reach it
     script = "#!/bin/sh\nexec " + " ".join(shlex.quote(part) for part in command) + "\n"
+    warning = [] if any(a.startswith("--signal") for a in sbatch_args) else [TIME_LIMIT_WARNING]
     result = subprocess.run(["sbatch", "--parsable", f"--array=0-{tasks - 1}", f"--job-name={name}",
-                             f"--output={log_pattern}", "--requeue", "--export=ALL", *sbatch_args],
+                             f"--output={log_pattern}", "--requeue", "--open-mode=append", "--export=ALL",
+                             *warning, *sbatch_args],
                             input=script, capture_output=True, text=True, timeout=120)
     if result.returncode != 0:
         raise ConfigError(f"sbatch refused the jobs: {sbatch_error(result.stderr) or f'exit code {result.returncode}'}")

@@ -12,7 +12,7 @@ callback's stop, the end of the run) resumes with a fresh episode.
 
 Stopping signals: Ctrl-C (SIGINT) and what a scheduler sends before it stops a job (SIGTERM on
 preemption, scancel or the time limit, SIGKILL following after a grace period; SIGUSR1 from
-`sbatch --signal=USR1@<s>` and SIGUSR2 from submitit ahead of the time limit) end the run after
+`sbatch --signal=B:USR1@<s>`, or SIGUSR2, ahead of the time limit) end the run after
 the current step with a checkpoint: exit code 130 for Ctrl-C, EXIT_PREEMPTED for the others, so a
 job script can tell "resume me" from a failure.
 

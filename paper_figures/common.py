@@ -7,9 +7,12 @@ Only `framework.api` is used from the framework.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
+import shlex
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -87,11 +90,12 @@ def parser(description: str) -> argparse.ArgumentParser:
                    help="where launched runs go (default: <out>/runs/<run set>_<scale>); finished runs there are "
                         "skipped, unfinished ones resumed")
     p.add_argument("--tasks", nargs="+", default=None, help="tasks to launch or plot instead of the scale's")
-    p.add_argument("--launcher", default=None,
-                   help="a Hydra launcher for the missing runs (e.g. submitit_slurm, joblib); default: in-process, "
-                        "one after another")
-    p.add_argument("--launcher-arg", action="append", default=[], metavar="KEY=VALUE",
-                   help="an override for the launcher, e.g. hydra.launcher.partition=gpu (repeatable)")
+    p.add_argument("--launcher", default="local",
+                   help="local (default: the missing runs here, one after another) or slurm (one sbatch array, "
+                        "waited for)")
+    p.add_argument("--partition", default=None, help="--launcher slurm: the partition")
+    p.add_argument("--sbatch", default="", metavar="OPTIONS",
+                   help="--launcher slurm: more sbatch options as one string, e.g. --sbatch=\"--time=1-00:00:00 --gres=gpu:1\"")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="where the figure files go (default %(default)s)")
     p.add_argument("--dry-run", action="store_true",
                    help="print the runs it would launch and their estimated compute, and launch nothing")
@@ -151,8 +155,8 @@ def run_state(run_dir: Path, cfg) -> str:
 
 def ensure_run(run_dir: Path, cfg, label: str = "") -> str:
     """Skip a finished run, resume an unfinished one, start a missing one. Returns what it found."""
-    print(f"{label}{run_dir}: {run_state(run_dir, cfg)}", file=sys.stderr)
-    return api.ensure_run(run_dir, cfg, hint=RUN_HINT)
+    return api.ensure_run(run_dir, cfg, hint=RUN_HINT,
+                          on_state=lambda state: print(f"{label}{run_dir}: {state}", file=sys.stderr))
 
 
 def print_plan(jobs: list[Job], cfgs, bench: Path | None = None) -> None:
@@ -189,145 +193,85 @@ def print_plan(jobs: list[Job], cfgs, bench: Path | None = None) -> None:
           f"{source}. Dry run: nothing launched.")
 
 
-def ensure_runs(jobs: list[Job], launcher: str | None = None, launcher_args=(), dry_run: bool = False,
+def ensure_runs(jobs: list[Job], launcher: Launcher | None = None, dry_run: bool = False,
                 bench: Path | None = None) -> None:
-    """Every job validated first (a bad one stops before any runs), then run where missing.
-    `dry_run`: print the plan (print_plan) and raise PlanOnly instead."""
+    """Every job validated first (a bad one stops before any runs), then run where missing, here or
+    through `launcher`. `dry_run`: print the plan (print_plan) and raise PlanOnly instead."""
+    launcher = launcher or Launcher()
+    launcher.check()
     cfgs = api.compose_all([job.overrides for job in jobs])
     if dry_run:
         print_plan(jobs, cfgs, bench)
         raise PlanOnly
-    if launcher:
+    if launcher.name == "slurm":
+        api.slurm.require("sbatch")
         todo = [job for job, cfg in zip(jobs, cfgs) if run_state(job.run_dir, cfg) != "finished"]
         if todo:
-            launch_with_hydra(todo, launcher, launcher_args)
+            launch_on_slurm(todo, launcher, _common_root(jobs) / "slurm")
         return
     for i, (job, cfg) in enumerate(zip(jobs, cfgs)):
         ensure_run(job.run_dir, cfg, label=f"[{i + 1}/{len(jobs)}] {job.describe()}: ")
 
 
-def _this_job() -> str:
-    """'job <id> (log <path>)' inside a submitit job, else this host and process."""
-    if api.slurm.job_id() is None:
-        return f"process {os.getpid()}"
+LAUNCHERS = ("local", "slurm")
+
+
+@dataclass(frozen=True)
+class Launcher:
+    """Where the missing runs go: `local` runs them here one after another; `slurm` submits them as
+    one sbatch array (framework.api.slurm, as `python -m ablations launcher=slurm` does) and waits."""
+    name: str = "local"
+    partition: str | None = None
+    sbatch: tuple[str, ...] = ()   # more sbatch options, e.g. ("--time=1-00:00:00", "--gres=gpu:1")
+
+    @classmethod
+    def from_args(cls, args) -> "Launcher":
+        return cls(args.launcher, args.partition, tuple(shlex.split(args.sbatch)))
+
+    def check(self) -> None:
+        if self.name not in LAUNCHERS:
+            raise api.ConfigError(f"--launcher must be one of {', '.join(LAUNCHERS)}, got {self.name}")
+        if self.name == "local" and (self.partition or self.sbatch):
+            raise api.ConfigError("--partition and --sbatch are for --launcher slurm")
+
+    def options(self) -> list[str]:
+        return [*([f"--partition={self.partition}"] if self.partition else []), *self.sbatch]
+
+
+def _common_root(jobs: list[Job]) -> Path:
+    """The deepest directory holding every job's run directory."""
+    if len(jobs) == 1:
+        return jobs[0].run_dir.resolve().parent
+    return Path(os.path.commonpath([str(j.run_dir.resolve()) for j in jobs]))
+
+
+def launch_on_slurm(jobs: list[Job], launcher: Launcher, slurm_dir: Path) -> None:
+    """Submit `jobs` as one sbatch array, each task running `python -m paper_figures.slurm_job` on
+    its entry of a jobs file in `slurm_dir` (the same skip / resume / start as in-process; logs
+    beside it), and wait until no task is queued or running (a requeued task runs again first).
+    SLURM's refusal is one line before anything is submitted; a run left unfinished is reported
+    with its job id and log (JobsFailed)."""
+    api.slurm.check_partition(launcher.partition)
+    api.slurm.check_request(launcher.options())
+    jobs_file = slurm_dir / f"jobs_{time.strftime('%Y%m%d-%H%M%S')}_{os.getpid()}.json"
+    jobs_file.parent.mkdir(parents=True, exist_ok=True)
+    api.atomic_write_text(jobs_file, json.dumps([{"run_dir": str(j.run_dir.resolve()), "overrides": j.overrides}
+                                                 for j in jobs], indent=1))
+    submitted = api.slurm.submit_array([sys.executable, "-m", "paper_figures.slurm_job", str(jobs_file)], len(jobs),
+                                       slurm_dir, "figure", launcher.options())
+    print(f"submitted {len(jobs)} runs as array {submitted.job_id} (logs {submitted.log_pattern})", file=sys.stderr)
     try:
-        import submitit
-
-        env = submitit.JobEnvironment()
-        return f"job {env.job_id} (log {env.paths.stderr})"
-    except (ImportError, RuntimeError):
-        return f"job {api.slurm.job_id()}"
-
-
-def _hydra_task(cfg) -> None:
-    """The job a Hydra launcher runs (on any machine): the same skip / resume / start as in-process.
-
-    Stopped by a stopping signal (the run is checkpointed): requeue after a time-limit warning and
-    exit with EXIT_PREEMPTED, writing no result, so the launcher keeps waiting for the job's next start,
-    which resumes the run. Any other failure names the job, its log and the resumable run directory."""
-    from hydra.core.hydra_config import HydraConfig
-
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
-    try:
-        ensure_run(run_dir, cfg)
-    except api.Stop as e:
-        if e.code != api.EXIT_PREEMPTED:
-            raise RuntimeError(f"{_this_job()}: {run_dir}: {e}") from None
-        requeued = api.slurm.requeue_if_warned(e.signal)
-        print(f"{e}{'; job requeued' if requeued else ''}", file=sys.stderr)
-        sys.exit(e.code)  # SystemExit passes Hydra's and submitit's handlers: no result is written
-    except Exception as e:  # noqa: BLE001  (reported to the launching command with the job's log)
-        lines = str(e).strip().splitlines()
-        raise RuntimeError(f"{_this_job()}: {run_dir} failed ({type(e).__name__}: {lines[0] if lines else ''}); "
-                           "rerun the command to resume it") from None
-
-
-class _SacctOnce:
-    """Without SLURM accounting every status poll of submitit warns that sacct failed; say it once.
-    submitit then learns a job's end from the result file the job writes (a job killed before it
-    writes one, e.g. by scancel, is waited for until Ctrl-C: see paper_figures/README.md)."""
-
-    said = False
-
-    def filter(self, record) -> bool:
-        if "Bypassing sacct error" not in record.getMessage():
-            return True
-        if _SacctOnce.said:
-            return False
-        _SacctOnce.said = True
-        record.msg, record.args = "sacct failed (no SLURM accounting?): job ends are read from their result files", ()
-        return True
-
-
-def _quiet_sacct() -> None:
-    import logging
-
-    logger = logging.getLogger("submitit")
-    if not any(isinstance(f, _SacctOnce) for f in logger.filters):
-        logger.addFilter(_SacctOnce())
-
-
-def launch_with_hydra(jobs: list[Job], launcher: str, launcher_args=()) -> None:
-    """Hand `jobs` to the Hydra launcher `launcher` (hydra/launcher=<name>) as one batch.
-
-    Each job's run directory is its Hydra output directory, so the worker resumes or starts it there.
-    """
-    from hydra import initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.core.plugins import Plugins
-    from hydra.core.utils import setup_globals
-    from hydra.errors import HydraException
-    from hydra.types import HydraContext, RunMode
-    from hydra._internal.callbacks import Callbacks
-
-    submission_errors = ()
-    if "slurm" in launcher:
-        api.slurm.require("sbatch")
-        try:
-            from submitit.core.utils import FailedJobError, FailedSubmissionError
-        except ImportError:
-            raise api.ConfigError(f"--launcher {launcher} needs the cluster extra: pip install -e \".[cluster]\"") from None
-        submission_errors = (FailedJobError, FailedSubmissionError)
-        _quiet_sacct()
-    conf_dir = api.CONF_DIR  # the config tree api.compose reads
-    root = Path(os.path.commonpath([str(j.run_dir.resolve()) for j in jobs])) if len(jobs) > 1 \
-        else jobs[0].run_dir.resolve().parent
-    setup_globals()
-    try:
-        with initialize_config_dir(config_dir=str(conf_dir), version_base=None):
-            hydra = GlobalHydra.instance().hydra
-            cfg = hydra.compose_config("config", overrides=[f"hydra/launcher={launcher}", f"hydra.sweep.dir={root}",
-                                                            "hydra.output_subdir=null", *launcher_args],
-                                       run_mode=RunMode.MULTIRUN)
-            if "slurm" in launcher:
-                api.slurm.check_partition(cfg.hydra.launcher.get("partition"))
-            context = HydraContext(config_loader=hydra.config_loader, callbacks=Callbacks(cfg))
-            plugin = Plugins.instance().instantiate_launcher(hydra_context=context, task_function=_hydra_task,
-                                                             config=cfg)
-            batch = [[*job.overrides, f"hydra.sweep.subdir={job.run_dir.resolve().relative_to(root)}"]
-                     for job in jobs]
-            logs = f" (job logs under {root}/.submitit)" if "submitit" in launcher else ""
-            print(f"launching {len(batch)} runs through {launcher}{logs}", file=sys.stderr)
-            returns = plugin.launch(batch, initial_job_idx=0)
-    except HydraException as e:
-        raise api.ConfigError(f"--launcher {launcher}: {str(e).strip().splitlines()[0]}") from None
-    except submission_errors as e:
-        lines = [line for line in str(e).strip().splitlines() if line.strip()]
-        if "submission failed" in str(e) or type(e).__name__ == "FailedSubmissionError":  # nothing was submitted
-            raise api.ConfigError(f"--launcher {launcher}: the jobs were not submitted: {api.slurm.sbatch_error(str(e))}") from None
-        raise JobsFailed(f"a job of {len(jobs)} failed outside its run: {' '.join(lines[:1] + lines[-3:])}; "
-                         "rerun the command to resume the runs") from None
-    from hydra.core.utils import JobStatus
-
-    failed = []
-    for job_return in returns:
-        if job_return.status == JobStatus.FAILED:
-            try:
-                job_return.return_value  # noqa: B018  (raises the job's error)
-            except Exception as e:  # noqa: BLE001
-                failed.append(str(e))
+        states = api.slurm.wait(submitted)
+    except KeyboardInterrupt:
+        print(f"stopped waiting; the jobs go on (scancel {submitted.job_id} stops them)", file=sys.stderr)
+        raise SystemExit(130) from None
+    cfgs = api.compose_all([job.overrides for job in jobs])
+    failed = [f"job {task} ended {state or 'unknown'} (exit {code or '?'}), run {job.run_dir}, log {submitted.log(i)}"
+              for i, (job, cfg, (task, (state, code))) in enumerate(zip(jobs, cfgs, states.items()))
+              if run_state(job.run_dir, cfg) != "finished"]
     if failed:
-        raise JobsFailed(f"{len(failed)} of {len(returns)} jobs failed; the first: {failed[0]}")
+        raise JobsFailed(f"{len(failed)} of {len(jobs)} runs unfinished; the first: {failed[0]}; "
+                         "rerun the command to resume them")
 
 
 # -- loading and plotting -----------------------------------------------------------------------

@@ -2,7 +2,7 @@
 DAC-DDPG, mean +- 1 std over seeds, one panel per task.
 
     python -m paper_figures.fig2_online                     # smoke: 3 cheap tasks, 10k steps, 2 seeds
-    python -m paper_figures.fig2_online --scale paper --launcher submitit_slurm   # 13 tasks x 6 x 5 seeds, 1M steps
+    python -m paper_figures.fig2_online --scale paper --launcher slurm --partition gpu   # 13 tasks x 6 x 5 seeds, 1M steps
     python -m paper_figures.fig2_online --runs multirun/2026-01-01_00-00-00     # plot runs made elsewhere
 """
 from __future__ import annotations

@@ -20,7 +20,7 @@ def online_runs(args, tasks: dict[str, tuple]) -> list[Path]:
         return [args.runs]
     root = args.run_root or args.out / "runs" / f"{RUN_SET}_{args.scale}"
     jobs = common.online_jobs(root, args.scale, args.tasks or tasks[args.scale], common.ALGORITHMS)
-    common.ensure_runs(jobs, args.launcher, args.launcher_arg, args.dry_run, args.bench)
+    common.ensure_runs(jobs, common.Launcher.from_args(args), args.dry_run, args.bench)
     return [job.run_dir for job in jobs]
 
 

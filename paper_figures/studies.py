@@ -24,10 +24,10 @@ def study_runs(args, study: str, tasks: dict[str, tuple]) -> list[Path]:
     if args.runs is not None:
         common.check_runs_dir(args.runs)
         return [args.runs]
-    if args.launcher:
-        raise common.FigureError(f"--launcher: this figure runs the {study} study, which fans out through its own "
-                                 "storage: pass --study-arg storage=<url> and start the same command (or "
-                                 "`python -m ablations`) on each cluster worker")
+    if args.launcher != "local":
+        raise common.FigureError(f"--launcher: this figure runs the {study} study, which submits its own worker "
+                                 "jobs: pass --study-arg launcher=slurm --study-arg workers=<N> (and partition=, "
+                                 "sbatch=, storage=) instead")
     jobs = []
     for task in args.tasks or tasks[args.scale]:
         overrides = [f"env={task}", f"scale={args.scale}", *args.study_arg,

@@ -2,7 +2,7 @@
 task and dataset level, our mean +- standard error over seeds beside the paper's numbers.
 
     python paper_figures/table1_offline.py --scale smoke --workers 2     # datasets made here, ~40 min on 2 cores
-    python paper_figures/table1_offline.py --scale paper --launcher submitit_slurm   # the paper's grid
+    python paper_figures/table1_offline.py --scale paper --launcher slurm --partition gpu   # the paper's grid
     python paper_figures/table1_offline.py --runs multirun/2026-01-01_00-00-00       # tabulate runs made elsewhere
 
 What it does, in order: every offline job is composed and checked (a bad key stops it before any
@@ -24,7 +24,7 @@ Scales:
     paper  cheetah_run, quadruped_walk, humanoid_stand, dog_trot; `make`'s defaults (1M-step
            behaviour runs, 1M transitions, 200k for random-medium-expert); the presets' own settings
            for 1M gradient steps, evaluation every 10k steps over 10 episodes; 5 seeds. The runs go
-           through --launcher (a Hydra launcher, e.g. submitit_slurm); the datasets are made in this
+           through --launcher (e.g. slurm: one sbatch array); the datasets are made in this
            process first (four behaviour runs of 1M steps: start it on a machine that may run a day).
 """
 from __future__ import annotations
@@ -123,7 +123,7 @@ def parse_args(argv):
         raise common.FigureError(f"--seeds must be a positive integer, got {args.seeds}")
     if args.workers < 1:
         raise common.FigureError(f"--workers must be a positive integer, got {args.workers}")
-    if args.workers > 1 and args.launcher:
+    if args.workers > 1 and args.launcher != "local":
         raise common.FigureError("--workers is for an in-process launch; a --launcher runs the jobs its own way")
     args.seeds = args.seeds or SEEDS[args.scale]
     args.reference = args.reference or REFERENCE_DEFAULT[args.scale]
@@ -189,8 +189,8 @@ def _ensure_run(run_dir: Path, overrides: list[str], label: str) -> str:
 
 
 def ensure_runs(args, jobs: list[common.Job]) -> None:
-    if args.launcher or args.workers == 1:
-        common.ensure_runs(jobs, args.launcher, args.launcher_arg)
+    if args.launcher != "local" or args.workers == 1:
+        common.ensure_runs(jobs, common.Launcher.from_args(args))
         return
     _map(_ensure_run, [(job.run_dir, job.overrides, f"[{i + 1}/{len(jobs)}] {job.describe()}: ")
                        for i, job in enumerate(jobs)], args.workers)

@@ -131,15 +131,14 @@ def ensure_behaviour(s: dict, overrides: list[str], run_dir: Path) -> None:
     there made with other keys (beyond the budget and machine keys) is refused rather than silently used."""
     cfg = behaviour_config(s, overrides)
     hint = f"pass behaviour={run_dir} to use it, or move it away"
+    messages = {"finished": f"make: reusing the behaviour run {run_dir}",
+                "unfinished": f"make: resuming the behaviour run {run_dir} ({s['behaviour_steps']} env steps)",
+                "missing": f"make: training the DecQN_N behaviour agent into {run_dir} ({s['behaviour_steps']} env steps)"}
     try:
-        state = runner.run_state(run_dir, cfg, hint)
+        runner.ensure_run(run_dir, cfg, callbacks=[Snapshotter(run_dir)], hint=hint,
+                          on_state=lambda state: print(messages[state], file=sys.stderr))
     except ConfigError as e:
         raise ConfigError(f"make: the behaviour run {e}") from None
-    print({"finished": f"make: reusing the behaviour run {run_dir}",
-           "unfinished": f"make: resuming the behaviour run {run_dir} ({s['behaviour_steps']} env steps)",
-           "missing": f"make: training the DecQN_N behaviour agent into {run_dir} ({s['behaviour_steps']} env steps)"
-           }[state], file=sys.stderr)
-    runner.ensure_run(run_dir, cfg, callbacks=[Snapshotter(run_dir)], hint=hint)
 
 
 def behaviour_snapshots(run_dir: Path, s: dict) -> tuple[object, list[dict]]:

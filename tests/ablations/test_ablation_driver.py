@@ -6,8 +6,10 @@ import yaml
 
 from ablation_helpers import write_study
 from ablations import driver, run_study, study_dir
+from ablations import _framework
 from ablations._framework import RunOutcome
 from ablations.spec import build
+from framework import api
 from framework.errors import ConfigError
 from framework.analysis import load_runs
 
@@ -122,7 +124,7 @@ def test_a_stored_study_with_another_space_or_a_directory_of_another_study_is_re
         driver.run(build([*_study(tmp_path, [1, 2]), "name=other"]), [], HandMade(slope=lambda freq: 1.0))
 
 
-def test_a_retried_seed_reuses_its_finished_run_and_replaces_an_unfinished_one(tmp_path):
+def test_a_retried_seed_reuses_its_finished_run_resumes_an_unfinished_one_and_replaces_another(tmp_path, capsys):
     from ablation_helpers import TINY
 
     overrides = ["algo=dac_ac", "env=cartpole_swingup", *TINY, "seed=0", "threads=1", "progress=false"]
@@ -132,10 +134,51 @@ def test_a_retried_seed_reuses_its_finished_run_and_replaces_an_unfinished_one(t
     again = driver.framework_runner(overrides, run_dir, lambda step, row: seen.append(step) or False)
     assert seen == [125, 250] and not again.stopped
     assert [r["eval_return_mean"] for r in again.rows] == pytest.approx([r["eval_return_mean"] for r in first.rows])
-    # another config in the same directory (here: a longer run) is not this run: it is run again, replacing it
-    longer = driver.framework_runner([*overrides, "total_steps=375"], run_dir, lambda step, row: False)
-    assert [r["step"] for r in longer.rows] == [125, 250, 375]
-    assert pd.read_csv(run_dir / "metrics.csv")["step"].tolist() == [125, 250, 375]
+    # unfinished (stopped after its first evaluation, checkpointed): its evaluation is replayed, then it resumes
+    cut = tmp_path / "cut"
+    assert driver.framework_runner(overrides, cut, lambda step, row: True).stopped
+    seen.clear()
+    resumed = driver.framework_runner(overrides, cut, lambda step, row: seen.append(step) or False)
+    assert seen == [125, 250] and "resuming at step 125" in capsys.readouterr().err
+    assert resumed.rows[0]["eval_return_mean"] == first.rows[0]["eval_return_mean"]
+    # another config in the same directory is not this run: it is run again, replacing it
+    other = driver.framework_runner([*overrides, "critic.lr=0.002"], run_dir, lambda step, row: False)
+    assert [r["step"] for r in other.rows] == [125, 250]
+    assert load_runs([run_dir])["critic.lr"].unique().tolist() == [0.002]
+
+
+class PreemptedFirst(HandMade):
+    """HandMade, but the first `times` runs of point `freq` are stopped by a scheduler's SIGTERM."""
+
+    def __init__(self, slope, freq, times):
+        super().__init__(slope)
+        self.freq, self.left = freq, times
+
+    def __call__(self, overrides, run_dir, on_eval):
+        if f"actor_freq={self.freq}" in overrides and self.left:
+            self.left -= 1
+            self.calls.append(str(self.freq))
+            raise _framework.Preempted(api.Stop("stopped by SIGTERM at step 3; checkpoint saved", 75, "SIGTERM"))
+        return super().__call__(overrides, run_dir, on_eval)
+
+
+def test_a_preempted_trial_is_queued_at_once_and_resumed_however_often_it_is_preempted(tmp_path):
+    runner = PreemptedFirst(slope=lambda freq: 1.0, freq=2, times=2)
+    for _ in range(2):  # the worker stops with the preempted run; its requeued job joins the study again
+        with pytest.raises(_framework.Preempted):
+            driver.run(build(_study(tmp_path, [1, 2, 4])), [], runner)
+    driver.run(build(_study(tmp_path, [1, 2, 4])), [], runner)
+    trials = _trials(tmp_path).drop_duplicates("trial").set_index("trial")
+    complete = trials[trials["state"] == "COMPLETE"]
+    assert sorted(complete["actor_freq"]) == [1, 2, 4] and len(trials) == 5
+    preempted = trials[trials["state"] == "FAIL"]
+    assert preempted["actor_freq"].tolist() == [2, 2]
+    assert preempted["reason"].str.startswith("preempted: stopped by SIGTERM at step 3").all()
+    first, second = preempted.index
+    assert trials.loc[first, "retried_by"] == second and trials.loc[second, "retry_of"] == first
+    final = int(trials.loc[second, "retried_by"])
+    assert trials.loc[final, "state"] == "COMPLETE" and trials.loc[final, "point"] == trials.loc[first, "point"]
+    assert runner.calls.count("2") == 3
 
 
 def test_a_tpe_study_runs_its_trials_budget_within_its_space(tmp_path, capsys):

@@ -1,4 +1,6 @@
 """Helpers for the tests on the SLURM test cluster: its script, its partition, job states."""
+import os
+import signal
 import subprocess
 import time
 from pathlib import Path
@@ -20,3 +22,12 @@ def wait_until_gone(job_ids, timeout: float) -> None:
     while subprocess.run(["squeue", "-h", "-j", ",".join(job_ids)], capture_output=True, text=True).stdout.strip():
         assert time.monotonic() - began < timeout, f"jobs {job_ids} still queued or running after {timeout} s"
         time.sleep(0.2)
+
+
+def kill_job_processes(job_id: str) -> None:
+    """SIGKILL every process of a running job on this node, as when its node or process dies: no
+    signal handler runs and nothing is checkpointed (scancel --signal=KILL cancels with SIGTERM first)."""
+    raw = subprocess.run(["squeue", "-h", "-j", job_id, "-o", "%A"], capture_output=True, text=True).stdout.split()
+    listed = subprocess.run(["scontrol", "listpids", raw[0]], capture_output=True, text=True, check=True).stdout
+    for line in listed.splitlines()[1:]:
+        os.kill(int(line.split()[0]), signal.SIGKILL)

@@ -1,7 +1,8 @@
-"""Figures through SLURM (hydra-submitit-launcher) on the test cluster: a cut-down Figure 2 submits
-its runs as one array, draws the figure from their run directories, and submits nothing when rerun;
-a run stopped by SIGUSR1 (`scancel --signal`) or requeued (`scontrol requeue`) resumes in its
-requeued job; bad launcher input is one line before anything is submitted."""
+"""Figures through SLURM (`--launcher slurm`) on the test cluster: a cut-down Figure 2 submits its
+runs as one array, draws the figure from their run directories, and submits nothing when rerun; a
+run stopped by SIGUSR1 (`scancel --signal`) or requeued (`scontrol requeue`) resumes in its
+requeued job; a job cancelled before its run ends is reported with its id and log, and the rerun
+resumes the run; bad launcher input is one line before anything is submitted."""
 import re
 import subprocess
 import threading
@@ -17,14 +18,15 @@ from slurm_helpers import job_field
 from tests.helpers import make_cfg
 from tests.paper_figures.runs import TINY, TINY_ENV_STEPS
 
-pytest.importorskip("hydra_plugins.hydra_submitit_launcher", reason="the cluster extra: pip install -e .[cluster]")
-
 ALGOS = ("decqn", "dac_ac")
 
 
 def launcher_args(cluster):
-    return ["--launcher", "submitit_slurm", "--launcher-arg", f"hydra.launcher.partition={cluster.partition}",
-            "--launcher-arg", "hydra.launcher.timeout_min=10"]
+    return ["--launcher", "slurm", "--partition", cluster.partition, "--sbatch=--time=10"]
+
+
+def launcher(cluster, *sbatch):
+    return common.Launcher("slurm", cluster.partition, ("--time=10", *sbatch))
 
 
 @pytest.fixture
@@ -37,12 +39,12 @@ def cut_down_figure2(monkeypatch):
 
 
 def submitted_jobs(root):
-    """The array tasks submitit made folders for under `root` (<sweep dir>/.submitit/<array>_<task>)."""
-    return sorted(p.name for folder in root.rglob(".submitit") for p in folder.iterdir() if "_" in p.name and p.is_dir())
+    """The array tasks whose logs are under `root` (<run set>/slurm/figure_<array>_<task>.log)."""
+    return sorted(p.stem.removeprefix("figure_") for p in root.rglob("slurm/figure_*.log"))
 
 
 def job_log(root, job_id):
-    return next(root.rglob(f".submitit/{job_id}/*_log.err")).read_text()
+    return next(root.rglob(f"slurm/figure_{job_id}.log")).read_text()
 
 
 def test_figure2_through_slurm_submits_an_array_and_nothing_when_rerun(slurm_cluster, cut_down_figure2, tmp_path,
@@ -61,7 +63,7 @@ def test_figure2_through_slurm_submits_an_array_and_nothing_when_rerun(slurm_clu
         assert job_field(job, "JobState") == "COMPLETED"
     capsys.readouterr()
     assert fig2_online.main(argv) == 0
-    assert submitted_jobs(root) == jobs and "launching" not in capsys.readouterr().err
+    assert submitted_jobs(root) == jobs and "submitted" not in capsys.readouterr().err
 
 
 def _cut_step(log: str) -> int:
@@ -72,8 +74,7 @@ def test_a_signalled_or_requeued_job_resumes_its_run_in_the_requeued_job(slurm_c
     overrides = ["algo=decqn", "env=cartpole_swingup", "seed=0",
                  *[o for o in TINY if not o.startswith("total_steps")], "total_steps=1000", "checkpoint_every=125"]
     jobs = [common.Job(tmp_path / "runs" / name, overrides) for name in ("usr1", "requeue")]
-    launch = threading.Thread(target=common.ensure_runs,
-                              args=(jobs, "submitit_slurm", launcher_args(slurm_cluster)[3::2]))
+    launch = threading.Thread(target=common.ensure_runs, args=(jobs, launcher(slurm_cluster)))
     began = time.monotonic()
     launch.start()
     deadline = time.monotonic() + 120
@@ -82,7 +83,8 @@ def test_a_signalled_or_requeued_job_resumes_its_run_in_the_requeued_job(slurm_c
         time.sleep(0.1)
     array = submitted_jobs(tmp_path / "runs")[0].split("_")[0]
     usr1, requeue = f"{array}_0", f"{array}_1"
-    subprocess.run(["scancel", "--signal=USR1", usr1], check=True)  # the time-limit warning: the job requeues itself
+    subprocess.run(["scancel", "--batch", "--signal=USR1", usr1], check=True)  # the time-limit warning: the
+    # job requeues itself
     subprocess.run(["scontrol", "requeue", requeue], check=True)    # SLURM sends SIGTERM and requeues it
     launch.join(timeout=240)
     assert not launch.is_alive(), "the requeued jobs did not finish"
@@ -103,16 +105,46 @@ def test_a_signalled_or_requeued_job_resumes_its_run_in_the_requeued_job(slurm_c
               f"rows after it identical: {got[~before].equals(expected[~before])}")
 
 
+def test_a_job_cancelled_mid_run_is_reported_and_its_run_resumed_on_rerun(slurm_cluster, tmp_path):
+    overrides = ["algo=decqn", "env=cartpole_swingup", "seed=0",
+                 *[o for o in TINY if not o.startswith("total_steps")], "total_steps=1000", "checkpoint_every=125"]
+    job = common.Job(tmp_path / "runs" / "cancelled", overrides)
+    failure = []
+
+    def launch():
+        try:
+            common.ensure_runs([job], launcher(slurm_cluster))
+        except common.JobsFailed as e:
+            failure.append(str(e))
+
+    thread = threading.Thread(target=launch)
+    thread.start()
+    deadline = time.monotonic() + 120
+    while not (job.run_dir / "checkpoint.pt").exists():
+        assert time.monotonic() < deadline and thread.is_alive(), "the run did not reach its first checkpoint"
+        time.sleep(0.1)
+    task = submitted_jobs(tmp_path / "runs")[0]
+    subprocess.run(["scancel", task], check=True)
+    thread.join(timeout=120)
+    assert not thread.is_alive(), "the launch still waits on a cancelled job"
+    assert failure and f"job {task} ended CANCELLED" in failure[0], failure
+    assert f"log {tmp_path / 'runs' / 'slurm' / f'figure_{task}.log'}" in failure[0]
+    assert common.run_state(job.run_dir, make_cfg(*overrides)) == "unfinished"
+    common.ensure_runs([job], launcher(slurm_cluster))  # the rerun resumes it in a new job
+    rerun = [t for t in submitted_jobs(tmp_path / "runs") if t != task]
+    assert len(rerun) == 1 and "resuming at step" in job_log(tmp_path / "runs", rerun[0])
+    assert common.run_state(job.run_dir, make_cfg(*overrides)) == "finished"
+
+
 def test_bad_launcher_input_is_one_line_before_any_job(slurm_cluster, tmp_path, monkeypatch):
     job = [common.Job(tmp_path / "a", ["algo=decqn", "env=cartpole_swingup", *TINY])]
     with pytest.raises(ConfigError, match="partition=nope: SLURM has no such partition; it has debug"):
-        common.ensure_runs(job, "submitit_slurm", ["hydra.launcher.partition=nope"])
-    with pytest.raises(ConfigError, match="--launcher submitit_slurm: .*partitionn"):
-        common.ensure_runs(job, "submitit_slurm", ["hydra.launcher.partitionn=debug"])
-    with pytest.raises(ConfigError, match="the jobs were not submitted: Memory specification can not be satisfied"):
-        common.ensure_runs(job, "submitit_slurm", [f"hydra.launcher.partition={slurm_cluster.partition}",
-                                                   "hydra.launcher.mem_gb=100000"])
+        common.ensure_runs(job, common.Launcher("slurm", "nope"))
+    with pytest.raises(ConfigError, match="sbatch refused the jobs: allocation failure"):
+        common.ensure_runs(job, launcher(slurm_cluster, "--mem=100000G"))
+    with pytest.raises(ConfigError, match="--launcher must be one of local, slurm, got submitit_slurm"):
+        common.ensure_runs(job, common.Launcher("submitit_slurm"))
     monkeypatch.setenv("PATH", "/nonexistent")
     with pytest.raises(ConfigError, match="sbatch is not on PATH"):
-        common.ensure_runs(job, "submitit_slurm", [])
+        common.ensure_runs(job, common.Launcher("slurm"))
     assert not (tmp_path / "a").exists()

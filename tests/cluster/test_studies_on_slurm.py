@@ -1,6 +1,8 @@
 """Studies through SLURM on the test cluster: `launcher=slurm workers=2` submits two worker jobs
-(one array) on one storage (the journal file, and PostgreSQL); one job scancelled mid-trial stops
-sending heartbeats, its trial is failed as stale and retried once, and every grid point completes
+(one array) on one storage (the journal file, and PostgreSQL), and one job is stopped mid-trial.
+scancel (SIGTERM, as preemption sends) checkpoints the run: its trial ends as preempted, its point
+is queued at once and the other worker resumes the run. SIGKILL leaves no checkpoint and no
+heartbeat: the trial is failed as stale and retried once. Either way every grid point completes
 exactly once."""
 import time
 import uuid
@@ -10,8 +12,8 @@ import pandas as pd
 from optuna.trial import TrialState
 
 from ablations.storage import JOURNAL, HeartbeatJournalStorage
-from slurm_helpers import job_field
-from tests.ablations.ablation_helpers import cli, start, wait_for, write_study
+from slurm_helpers import job_field, kill_job_processes
+from tests.ablations.ablation_helpers import TINY, cli, start, wait_for, write_study
 
 POINTS = [1, 2, 4, 8]
 
@@ -23,32 +25,39 @@ def _load(storage_factory, name):
         return None
 
 
-def _cancel_one_worker_job(cluster, tmp_path, extra_args, storage_factory, name):
+def _cancel_one_worker_job(cluster, tmp_path, extra_args, storage_factory, name, kill=False):
     import subprocess
 
-    study_file = write_study(tmp_path / "w.yaml", {"actor_freq": POINTS}, seeds=1)
+    # 500 steps: the job is stopped after the run's first evaluation (step 125), well before its end
+    base = ["algo=dac_ac", *[o for o in TINY if not o.startswith("total_steps")], "total_steps=500"]
+    study_file = write_study(tmp_path / "w.yaml", {"actor_freq": POINTS}, seeds=1, base=base)
     args = [f"study={study_file}", f"out_dir={tmp_path / 'study'}", f"name={name}", "heartbeat=1", "threads=1",
             "launcher=slurm", "workers=2", f"partition={cluster.partition}", *extra_args]
     began = time.monotonic()
     parent = start(*args, log=tmp_path / "parent.log")
 
-    def a_job_mid_trial():
+    def a_job_mid_trial():  # a worker job whose run is past its first evaluation (its signal handlers are set)
         study = _load(storage_factory, name)
         running = study.get_trials(states=(TrialState.RUNNING,)) if study else []
         return next(((t.number, t.user_attrs["slurm_job"]) for t in running
-                     if "slurm_job" in t.user_attrs and "seed_0" in t.user_attrs), None)
+                     if "slurm_job" in t.user_attrs and "seed_0" in t.user_attrs
+                     and (tmp_path / "study" / t.user_attrs["seed_0"]["run_dir"] / "metrics.csv").is_file()), None)
 
     try:
         killed, job = wait_for(a_job_mid_trial, 120, "a worker job inside a trial's run")
-        subprocess.run(["scancel", job], check=True)
+        if kill:
+            kill_job_processes(job)
+        else:
+            subprocess.run(["scancel", job], check=True)
         assert parent.wait(timeout=300) == 0, (tmp_path / "parent.log").read_text()[-3000:]
     finally:
         if parent.poll() is None:
             parent.kill()
             parent.wait()
     log = (tmp_path / "parent.log").read_text()
-    assert f"worker job {job} ended CANCELLED" in log
-    assert job_field(job, "JobState") == "CANCELLED"
+    ended = "FAILED" if kill else "CANCELLED"
+    assert f"worker job {job} ended {ended}" in log
+    assert job_field(job, "JobState") == ended
     trials = pd.read_csv(tmp_path / "study" / "trials.csv").drop_duplicates("trial").set_index("trial")
     complete = trials[trials["state"] == "COMPLETE"]
     counts = complete["actor_freq"].value_counts().to_dict()
@@ -56,22 +65,26 @@ def _cancel_one_worker_job(cluster, tmp_path, extra_args, storage_factory, name)
           f"{sum(n - 1 for n in counts.values())}, lost {len(POINTS) - len(counts)}; trials "
           f"{trials[['actor_freq', 'state', 'retry_of', 'retried_by']].to_dict('index')}")
     assert counts == {p: 1 for p in POINTS}
-    assert trials.loc[killed, "state"] == "FAIL" and trials.loc[killed, "reason"].startswith("worker lost")
+    reason = "worker lost" if kill else "preempted: stopped by SIGTERM"
+    assert trials.loc[killed, "state"] == "FAIL" and trials.loc[killed, "reason"].startswith(reason)
     retry = int(trials.loc[killed, "retried_by"])
+    if not kill:  # the run went on from its checkpoint, in the other worker's job
+        logs = "".join(path.read_text() for path in (tmp_path / "study" / "slurm").glob("*.log"))
+        assert "resuming at step" in logs
     assert trials.loc[retry, "state"] == "COMPLETE" and trials.loc[retry, "actor_freq"] == trials.loc[killed, "actor_freq"]
     assert len(trials) == len(POINTS) + 1  # every point and one retry: nothing else ran
 
 
-def test_journal_two_worker_jobs_one_cancelled_mid_trial(slurm_cluster, tmp_path):
+def test_journal_two_worker_jobs_one_cancelled_mid_trial_its_run_resumed(slurm_cluster, tmp_path):
     _cancel_one_worker_job(slurm_cluster, tmp_path, [],
                            lambda: HeartbeatJournalStorage(tmp_path / "study" / JOURNAL, 1), "slurm_journal")
 
 
-def test_postgresql_two_worker_jobs_one_cancelled_mid_trial(slurm_cluster, tmp_path, postgres_url):
+def test_postgresql_two_worker_jobs_one_killed_mid_trial_its_trial_retried(slurm_cluster, tmp_path, postgres_url):
     name = f"slurm_pg_{uuid.uuid4().hex[:8]}"
     url = "postgresql+psycopg://" + postgres_url.split("://", 1)[1]
     _cancel_one_worker_job(slurm_cluster, tmp_path, [f"storage={postgres_url}"],
-                           lambda: optuna.storages.RDBStorage(url), name)
+                           lambda: optuna.storages.RDBStorage(url), name, kill=True)
 
 
 def test_bad_slurm_input_is_one_line_before_any_job(slurm_cluster, tmp_path):

@@ -72,9 +72,9 @@ def test_fig6_rows_per_actor_freq_seed_step(actor_freq_runs, tmp_path):
         ("Cartpole-Swingup", f, 0, e) for f in (1, 4) for e in TINY_ENV_STEPS}
 
 
-def test_study_figures_refuse_a_hydra_launcher(tmp_path):
-    with pytest.raises(common.FigureError, match="--launcher.*--study-arg storage"):
-        fig6_actor_freq.main(["--launcher", "submitit_slurm", "--out", str(tmp_path)])
+def test_study_figures_refuse_a_launcher_and_name_the_study_keys(tmp_path):
+    with pytest.raises(common.FigureError, match="--launcher.*--study-arg launcher=slurm"):
+        fig6_actor_freq.main(["--launcher", "slurm", "--out", str(tmp_path)])
 
 
 def test_without_runs_the_figure_runs_its_study(tmp_path):

@@ -52,19 +52,20 @@ def test_every_job_is_checked_before_any_runs(tmp_path):
     assert not (tmp_path / "a").exists()
 
 
-def test_a_hydra_launcher_runs_the_missing_jobs_in_their_run_directories(tmp_path):
-    done = tiny_job(tmp_path, "set/a", "algo=decqn")
-    common.ensure_runs([done])
-    before = (done.run_dir / "metrics.csv").read_text()
-    todo = tiny_job(tmp_path, "set/b", "algo=decqn", "seed=1")
-    common.ensure_runs([done, todo], launcher="basic")  # Hydra's in-process launcher: no cluster needed
-    assert steps(todo.run_dir) == [125, 250]
-    assert (done.run_dir / "metrics.csv").read_text() == before
+def test_launcher_input_is_one_line_before_any_run(tmp_path):
+    job = [tiny_job(tmp_path, "a", "algo=decqn")]
+    with pytest.raises(ConfigError, match="--launcher must be one of local, slurm, got submitit_slurm"):
+        common.ensure_runs(job, common.Launcher("submitit_slurm"))
+    with pytest.raises(ConfigError, match="--partition and --sbatch are for --launcher slurm"):
+        common.ensure_runs(job, common.Launcher("local", partition="gpu"))
+    assert not (tmp_path / "a").exists()
 
 
-def test_an_unknown_launcher_is_one_line(tmp_path):
-    with pytest.raises(ConfigError, match="--launcher nope"):
-        common.ensure_runs([tiny_job(tmp_path, "a", "algo=decqn")], launcher="nope")
+def test_sbatch_options_come_from_one_string():
+    args = common.parser("test").parse_args(["--launcher", "slurm", "--partition", "gpu",
+                                             "--sbatch=--time=1-00:00:00 --gres=gpu:1"])
+    launcher = common.Launcher.from_args(args)
+    assert launcher.options() == ["--partition=gpu", "--time=1-00:00:00", "--gres=gpu:1"]
 
 
 def test_runs_dir_must_exist_and_hold_runs(tmp_path):

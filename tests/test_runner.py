@@ -1,4 +1,5 @@
-"""framework.api: compose with the command line's checks, run with callbacks, resume, run-directory ownership."""
+"""framework.runner, through framework.api: compose with the command line's checks, run with callbacks,
+resume, ensure_run (skip / resume / refuse / start), run-directory ownership."""
 import os
 import subprocess
 import sys
@@ -176,3 +177,30 @@ def test_resume_gives_keys_added_since_the_run_their_defaults(tmp_path, referenc
 def test_env_spec_names_the_envs_shape():
     spec = api.env_spec(api.compose(["env=cheetah_run"]))
     assert (spec.obs_dim, spec.n_dims, len(spec.actuator_names)) == (17, 6, 6)
+
+
+def test_ensure_run_starts_skips_resumes_and_refuses_and_says_which_first(tmp_path, reference):
+    cfg, said = api.compose(TINY_RUN), []
+    run_dir = tmp_path / "run"
+    assert api.ensure_run(run_dir, cfg, on_state=said.append) == "missing"
+    assert learning_columns(run_dir).equals(learning_columns(reference))
+    written = (run_dir / "metrics.csv").read_text()
+    assert api.ensure_run(run_dir, cfg, on_state=said.append) == "finished"
+    assert (run_dir / "metrics.csv").read_text() == written  # nothing ran
+    cut = tmp_path / "cut"
+    api.run(cfg, out_dir=cut, callbacks=[lambda event: event.step >= 250])  # stopped, checkpointed at step 250
+    assert api.ensure_run(cut, cfg, on_state=said.append) == "unfinished"
+    assert pd.read_csv(cut / "metrics.csv")["step"].tolist() == [125, 250, 375, 500]
+    assert said == ["missing", "finished", "unfinished"]
+    with pytest.raises(ConfigError, match=r"was made with critic.lr=.*this job asks for 0.5; move it elsewhere"):
+        api.ensure_run(run_dir, api.compose([*TINY_RUN, "critic.lr=0.5"]), hint="move it elsewhere",
+                       on_state=said.append)
+    assert len(said) == 3  # refused before it was told anything
+
+
+def test_ensure_run_replaces_results_left_without_a_checkpoint(tmp_path, reference):
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "metrics.csv").write_text("step,eval_return_mean\n125,0.0\n")  # a run killed before its first checkpoint
+    assert api.ensure_run(run_dir, api.compose(TINY_RUN)) == "missing"
+    assert learning_columns(run_dir).equals(learning_columns(reference))
