@@ -132,9 +132,13 @@ def job_state(task_id: str) -> tuple[str, str]:
 
 
 def live(job: str) -> bool:
-    """Whether the job (all of an array's tasks) still has a task queued or running."""
-    out = subprocess.run(["squeue", "-h", "-j", job, "-o", "%T"], capture_output=True, text=True).stdout.split()
-    return any(state in LIVE_STATES for state in out)
+    """Whether the job (all of an array's tasks) still has a task queued or running. A job SLURM has
+    forgotten (MinJobAge after its end) is not; a squeue that fails otherwise (the controller briefly
+    unreachable) counts as live, so the watcher asks again."""
+    found = subprocess.run(["squeue", "-h", "-j", job, "-o", "%T"], capture_output=True, text=True)
+    if found.returncode != 0:
+        return "Invalid job id" not in found.stderr
+    return any(state in LIVE_STATES for state in found.stdout.split())
 
 
 def wait(submitted: Submitted, poll_s: float = 2.0) -> dict[str, tuple[str, str]]:

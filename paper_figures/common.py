@@ -204,8 +204,7 @@ def ensure_runs(jobs: list[Job], launcher: Launcher | None = None, dry_run: bool
         print_plan(jobs, cfgs, bench)
         raise PlanOnly
     if launcher.name == "slurm":
-        api.slurm.require("sbatch")
-        todo = [job for job, cfg in zip(jobs, cfgs) if run_state(job.run_dir, cfg) != "finished"]
+        todo = [(job, cfg) for job, cfg in zip(jobs, cfgs) if run_state(job.run_dir, cfg) != "finished"]
         if todo:
             launch_on_slurm(todo, launcher, _common_root(jobs) / "slurm")
         return
@@ -245,14 +244,15 @@ def _common_root(jobs: list[Job]) -> Path:
     return Path(os.path.commonpath([str(j.run_dir.resolve()) for j in jobs]))
 
 
-def launch_on_slurm(jobs: list[Job], launcher: Launcher, slurm_dir: Path) -> None:
-    """Submit `jobs` as one sbatch array, each task running `python -m paper_figures.slurm_job` on
+def launch_on_slurm(todo: list[tuple[Job, object]], launcher: Launcher, slurm_dir: Path) -> None:
+    """Submit the (job, config) pairs `todo` as one sbatch array, each task running `python -m paper_figures.slurm_job` on
     its entry of a jobs file in `slurm_dir` (the same skip / resume / start as in-process; logs
     beside it), and wait until no task is queued or running (a requeued task runs again first).
     SLURM's refusal is one line before anything is submitted; a run left unfinished is reported
     with its job id and log (JobsFailed)."""
     api.slurm.check_partition(launcher.partition)
     api.slurm.check_request(launcher.options())
+    jobs = [job for job, _ in todo]
     jobs_file = slurm_dir / f"jobs_{time.strftime('%Y%m%d-%H%M%S')}_{os.getpid()}.json"
     jobs_file.parent.mkdir(parents=True, exist_ok=True)
     api.atomic_write_text(jobs_file, json.dumps([{"run_dir": str(j.run_dir.resolve()), "overrides": j.overrides}
@@ -265,9 +265,8 @@ def launch_on_slurm(jobs: list[Job], launcher: Launcher, slurm_dir: Path) -> Non
     except KeyboardInterrupt:
         print(f"stopped waiting; the jobs go on (scancel {submitted.job_id} stops them)", file=sys.stderr)
         raise SystemExit(130) from None
-    cfgs = api.compose_all([job.overrides for job in jobs])
     failed = [f"job {task} ended {state or 'unknown'} (exit {code or '?'}), run {job.run_dir}, log {submitted.log(i)}"
-              for i, (job, cfg, (task, (state, code))) in enumerate(zip(jobs, cfgs, states.items()))
+              for i, ((job, cfg), (task, (state, code))) in enumerate(zip(todo, states.items()))
               if run_state(job.run_dir, cfg) != "finished"]
     if failed:
         raise JobsFailed(f"{len(failed)} of {len(jobs)} runs unfinished; the first: {failed[0]}; "
