@@ -25,7 +25,6 @@ from typing import Callable
 
 import optuna
 import pandas as pd
-from omegaconf import OmegaConf
 from optuna.trial import TrialState
 
 from ablations import _framework, plots, report
@@ -194,9 +193,10 @@ def _run_trial(spec: Study, study: optuna.Study, trial: optuna.Trial, runner: Ru
         # The run is checkpointed: the trial ends as preempted and its point is queued at once, so the
         # next worker to look (this job requeued, or another) resumes the run. Preemption is routine on
         # a cluster, so it is not a failure and does not use up the one retry a lost worker's trial gets.
-        with lock.held():
-            _finish(study, trial, TrialState.FAIL, reason=f"preempted: {e}", raised=False)
-            study.enqueue_trial(params, user_attrs={"point": point, "resumes": trial.number})
+        with lock.held():  # unless another worker failed it as stale meanwhile: then its retry is queued
+            if study.get_trials(deepcopy=False)[trial.number].state == TrialState.RUNNING:
+                _finish(study, trial, TrialState.FAIL, reason=f"preempted: {e}", raised=False)
+                study.enqueue_trial(params, user_attrs={"point": point, "resumes": trial.number})
         raise
     except Exception as e:  # noqa: BLE001  (any error of one trial is that trial's failure; the study goes on)
         _finish(study, trial, TrialState.FAIL, reason=one_line(e))
