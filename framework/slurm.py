@@ -4,7 +4,8 @@ stopping signal, and submitting, watching and describing batch jobs with sbatch/
 A run stopped by a stopping signal (framework/train.py: SIGTERM, SIGUSR1, SIGUSR2) has written
 its checkpoint and raised Stop with EXIT_PREEMPTED. What the job does then:
     SIGUSR1, SIGUSR2  the time-limit warnings (`sbatch --signal=B:USR1@<s>`, which submit_array
-                      asks for unless given a --signal): the job requeues itself (`scontrol requeue`), and its next start resumes.
+                      asks for unless given a --signal): the job requeues itself (`scontrol
+                      requeue`), and its next start resumes.
     SIGTERM           nothing: SLURM requeues a preempted job (PreemptMode=REQUEUE) or one named by
                       `scontrol requeue` itself. SIGTERM is also what scancel and the time limit
                       send, and a requeue from inside the job would undo a scancel (SLURM accepts it).
