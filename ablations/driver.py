@@ -280,16 +280,14 @@ def print_plan(spec: Study, bench: Path | None = None) -> None:
             unestimated += spec.seeds
         name = point_name(point) if point else f"a {spec.sampler} trial"
         lines.append(f"{name:<36} {spec.seeds:>5} {cfg.total_steps:>8} {plan.format_hours(hours):>7}  "
-                     f"{f'{rate.updates_per_s:.1f} upd/s, {rate.row}' if rate else 'not benchmarked'}")
+                     f"{plan.format_rate(rate)}")
     runs = len(points) * spec.seeds
     where = (f"{spec.workers} SLURM worker jobs (one array)" if spec.launcher == "slurm"
              else f"{spec.workers} local worker processes")
     print(f"study {spec.name} on {spec.env} ({spec.scale}), {spec.sampler}: {len(points)} trials x {spec.seeds} seeds "
           f"= {runs} runs by {where}, storage {spec.storage or spec.out_dir / 'journal.log'}")
     print("\n".join(lines))
-    print(f"update time: {plan.format_hours(total) if runs > unestimated else '-'} in all"
-          f"{f' ({unestimated} runs not estimated)' if unestimated else ''}, env steps and evaluations not counted; "
-          f"{source}. Dry run: nothing launched.")
+    print(plan.format_total(total, runs > unestimated, unestimated, source))
 
 
 def run(spec: Study, args: list[str], runner: Runner = framework_runner, worker: bool = False) -> Path:
@@ -350,7 +348,7 @@ def _check_slurm(spec: Study) -> None:
 
 
 def _sbatch_options(spec: Study) -> list[str]:
-    return [*([f"--partition={spec.partition}"] if spec.partition else []), *spec.sbatch]
+    return _framework.slurm.sbatch_options(spec.partition, spec.sbatch)
 
 
 def _launch_slurm(spec: Study, args: list[str], study: optuna.Study) -> None:
@@ -364,7 +362,6 @@ def _launch_slurm(spec: Study, args: list[str], study: optuna.Study) -> None:
     try:
         states = _framework.slurm.wait(submitted)
     except KeyboardInterrupt:
-        print(f"stopped waiting; the worker jobs go on (scancel {submitted.job_id} stops them)", file=sys.stderr)
         raise Interrupted from None
     ended = {task: state for task, state in states.items() if state[0] != "COMPLETED"}
     for task, (state, code) in ended.items():

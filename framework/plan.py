@@ -67,3 +67,16 @@ def run_hours(cfg, rate: Rate | None) -> float:
 
 def format_hours(hours: float) -> str:
     return "-" if not math.isfinite(hours) else f"{hours:.1f} h" if hours >= 1 else f"{hours * 60:.0f} min"
+
+
+def format_rate(rate: Rate | None) -> str:
+    """A plan table's rate cell: the updates/s and the benchmark row it comes from."""
+    return f"{rate.updates_per_s:.1f} upd/s, {rate.row}" if rate else "not benchmarked"
+
+
+def format_total(hours: float, estimated: bool, unestimated: int, source: str, of: str = "") -> str:
+    """A plan's closing words: the update time (`of` which runs) in all (`estimated`: any run had a
+    rate), the runs left unestimated, where the rates come from."""
+    return (f"update time{of}: {format_hours(hours) if estimated else '-'} in all"
+            f"{f' ({unestimated} runs not estimated)' if unestimated else ''}, env steps and evaluations not counted; "
+            f"{source}. Dry run: nothing launched.")

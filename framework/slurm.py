@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -94,6 +95,11 @@ class Submitted:
         return [f"{self.job_id}_{task}" for task in range(self.tasks)]
 
 
+def sbatch_options(partition: str | None, more=()) -> list[str]:
+    """The sbatch options of a launch: its partition, if named, then the options given as they are."""
+    return [*([f"--partition={partition}"] if partition else []), *more]
+
+
 def check_request(sbatch_args=()) -> None:
     """`sbatch --test-only` with these options: ConfigError (one line) if SLURM would refuse them,
     before anything is submitted."""
@@ -144,7 +150,11 @@ def live(job: str) -> bool:
 
 def wait(submitted: Submitted, poll_s: float = 2.0) -> dict[str, tuple[str, str]]:
     """Until no task of the array is queued or running (requeued tasks run again first); then each
-    task's (state, exit code)."""
-    while live(submitted.job_id):
-        time.sleep(poll_s)
+    task's (state, exit code). Ctrl-C stops the waiting, not the jobs (it says how to), and re-raises."""
+    try:
+        while live(submitted.job_id):
+            time.sleep(poll_s)
+    except KeyboardInterrupt:
+        print(f"stopped waiting; the jobs go on (scancel {submitted.job_id} stops them)", file=sys.stderr)
+        raise
     return {task: job_state(task) for task in submitted.task_ids()}

@@ -184,13 +184,10 @@ def print_plan(jobs: list[Job], cfgs, bench: Path | None = None) -> None:
             unestimated += g["todo"]
         todo += g["todo"]
         lines.append(f"{task:<22} {algo:<12} {g['runs']:>5} {g['todo']:>6} {g['cfg'].total_steps:>8} "
-                     f"{api.plan.format_hours(hours):>7}  "
-                     f"{f'{rate.updates_per_s:.1f} upd/s, {rate.row}' if rate else 'not benchmarked'}")
+                     f"{api.plan.format_hours(hours):>7}  {api.plan.format_rate(rate)}")
     print("\n".join(lines))
-    print(f"{len(jobs)} runs, {todo} to launch (one job each), {len(jobs) - todo} finished; update time of "
-          f"those to launch: {api.plan.format_hours(total) if todo > unestimated else '-'} in all"
-          f"{f' ({unestimated} runs not estimated)' if unestimated else ''}, env steps and evaluations not counted; "
-          f"{source}. Dry run: nothing launched.")
+    print(f"{len(jobs)} runs, {todo} to launch (one job each), {len(jobs) - todo} finished; "
+          + api.plan.format_total(total, todo > unestimated, unestimated, source, of=" of those to launch"))
 
 
 def ensure_runs(jobs: list[Job], launcher: Launcher | None = None, dry_run: bool = False,
@@ -234,7 +231,7 @@ class Launcher:
             raise api.ConfigError("--partition and --sbatch are for --launcher slurm")
 
     def options(self) -> list[str]:
-        return [*([f"--partition={self.partition}"] if self.partition else []), *self.sbatch]
+        return api.slurm.sbatch_options(self.partition, self.sbatch)
 
 
 def _common_root(jobs: list[Job]) -> Path:
@@ -263,7 +260,6 @@ def launch_on_slurm(todo: list[tuple[Job, object]], launcher: Launcher, slurm_di
     try:
         states = api.slurm.wait(submitted)
     except KeyboardInterrupt:
-        print(f"stopped waiting; the jobs go on (scancel {submitted.job_id} stops them)", file=sys.stderr)
         raise SystemExit(130) from None
     failed = [f"job {task} ended {state or 'unknown'} (exit {code or '?'}), run {job.run_dir}, log {submitted.log(i)}"
               for i, ((job, cfg), (task, (state, code))) in enumerate(zip(todo, states.items()))
