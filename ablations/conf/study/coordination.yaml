@@ -23,6 +23,6 @@ scales:
   smoke:
     seeds: 3
     overrides: [critic.ensemble=2, critic.hidden=64, actor.hidden=64, critic.lr=1.0e-3, actor.lr=1.0e-3,
-                batch_size=128, total_steps=5000, warmup_steps=1000, eval_every=1000, eval_episodes=5]
+                batch_size=128, total_steps=10000, warmup_steps=1000, eval_every=1000, eval_episodes=5]
   paper:
     overrides: [total_steps=100000, eval_every=5000]
