@@ -22,8 +22,9 @@ only grow and a resume cannot change them. Means over bins of raw outputs are ta
 are another matter: the critics' context reads action values, correct at every level (a coarse bin's
 value is its finest-grid value), and two consumers feed the critics every finest-grid value of a
 dimension, active or not: own-consistent best responses (C_i holding i) score bin b with a_i = b, and
-read only output b, masked where b is inactive; the adaptive strategy's sensitivity varies a_j over
-every bin and takes the spread of the (masked) outputs, which is 0 at inactive outputs. Two
+read only output b, masked where b is inactive; the adaptive strategy's influence measures vary a_j
+over the active bins only and read Q_i's active outputs only (strategies.adaptive._variant_q: the
+interaction measure's mean over a_i would otherwise be swamped by the masked constant). Two
 draws over bins do not come from a network and take the active bins explicitly: epsilon-greedy
 exploration (framework.actor.with_epsilon_noise) and warm-up's uniform actions
 (FactorisedEnv.random_action), both as `active[rng.integers(0, len(active))]`, which draws what

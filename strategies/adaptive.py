@@ -137,15 +137,22 @@ class Settle:
 
 def _variant_q(critic, bin_values: torch.Tensor, obs: torch.Tensor, base_actions: torch.Tensor) -> torch.Tensor:
     """Qbar_i(s, a with a_j = b)[a_i] for every (j, b) variant of the base actions in one batched forward
-    pass: [N_j, bins_b, B, N_i, bins_i]."""
-    n_dims, bins = bin_values.shape
+    pass: [N_j, bins_b, B, N_i, bins_i]. Under a growing grid (framework/resolution.py) both b and a_i
+    range over the active bins only: an inactive a_j is an action no policy takes yet, and an inactive
+    a_i's output is the mask's constant, which would swamp the mean over a_i that `interaction` takes."""
+    n_dims = bin_values.shape[0]
     batch = obs.shape[0]
-    base = bin_values.gather(1, base_actions.T).T  # [B, N] the base actions' values
+    base = bin_values.gather(1, base_actions.T).T  # [B, N] the base actions' values (active bins)
+    active = critic.active_bins  # None: every bin
+    if active is not None:
+        bin_values = bin_values[:, active]
+    bins = bin_values.shape[1]
     variants = base.expand(n_dims, bins, batch, n_dims).clone()  # [N_j, bins_b, B, N]
     dims = torch.arange(n_dims, device=obs.device)
     variants[dims, :, :, dims] = bin_values.unsqueeze(-1).expand(-1, -1, batch)  # a_j <- bin b
     q = critic(obs.repeat(n_dims * bins, 1), variants.reshape(-1, n_dims)).mean(0)  # [N_j*bins*B, N_i, bins]
-    return q.view(n_dims, bins, batch, n_dims, -1)
+    q = q.view(n_dims, bins, batch, n_dims, -1)
+    return q if active is None else q[..., active]
 
 
 def sensitivity(critic, bin_values: torch.Tensor, obs: torch.Tensor, base_actions: torch.Tensor) -> torch.Tensor:

@@ -9,6 +9,7 @@ from torch import nn
 from framework import api
 from framework.critic import Critic
 from framework.errors import ConfigError
+from framework.resolution import mask_inactive
 from framework.train import Trainer
 from strategies.adaptive import AdaptiveConditioning, Settle, interaction, sensitivity
 from tests.helpers import make_cfg
@@ -22,7 +23,7 @@ class LinearCritic(nn.Module):
 
     def __init__(self, weight):
         super().__init__()
-        self.weight, self.ensemble = torch.tensor(weight), 1
+        self.weight, self.ensemble, self.active_bins = torch.tensor(weight), 1, None
 
     def forward(self, obs, action_values):
         per_dim = action_values @ self.weight.T  # [B, N_i]
@@ -52,7 +53,7 @@ def test_selection_keeps_the_k_most_influential_candidates_ties_by_index_distanc
 
 class FakeCritic:
     """Returns FakeCritic.influence from any measure, and records the masks it is given."""
-    influence = None
+    influence, active_bins = None, None
 
     def __init__(self):
         self.mask, self.masks_seen = OTHERS.clone(), []
@@ -166,6 +167,7 @@ class InteractionCritic(nn.Module):
     def __init__(self, interaction_weight, level_weight):
         super().__init__()
         self.w, self.l, self.ensemble = torch.tensor(interaction_weight), torch.tensor(level_weight), 1
+        self.active_bins = None
 
     def forward(self, obs, action_values):
         v = torch.tensor([-1.0, 0.0, 1.0])
@@ -189,7 +191,7 @@ def test_interaction_with_two_bins_is_half_the_mixed_second_difference():
     table = torch.tensor([[0.3, -1.2], [2.0, 0.1]])  # Q_0[a_0 = b] at a_1 = bin c: table[c, b]
 
     class TwoByTwo(nn.Module):
-        ensemble = 1
+        ensemble, active_bins = 1, None
 
         def forward(self, obs, action_values):
             c = (action_values[:, 1] > 0).long()  # a_1's bin
@@ -200,6 +202,31 @@ def test_interaction_with_two_bins_is_half_the_mixed_second_difference():
     got = interaction(TwoByTwo(), bins2, torch.zeros(1, 1), torch.tensor([[0, 0]]))
     mixed = table[1, 1] - table[1, 0] - table[0, 1] + table[0, 0]
     assert torch.isclose(got[0, 1], mixed.abs() / 2)
+
+
+class GrowingGridCritic(nn.Module):
+    """Q_i(s, a)[b] = v_b * sum_j (W[i, j] a_j + U[i, j] a_j^2), v = (-1, 0, 1), on a growing grid whose
+    middle bin is not active yet (levels [2, 3] at level 2): masked as framework.critic.Critic masks."""
+    ensemble = 1
+
+    def __init__(self, w, u):
+        super().__init__()
+        self.w, self.u, self.active_bins = torch.tensor(w), torch.tensor(u), torch.tensor([True, False, True])
+
+    def forward(self, obs, action_values):
+        per_dim = action_values @ self.w.T + action_values.square() @ self.u.T  # [B, N_i]
+        return mask_inactive((per_dim.unsqueeze(-1) * torch.tensor([-1.0, 0.0, 1.0])).unsqueeze(0), self.active_bins)
+
+
+def test_influence_under_a_growing_grid_reads_the_active_bins_only():
+    w = [[0.0, 1.5, 0.0], [0.0, 0.0, -0.5], [0.25, 0.0, 0.0]]
+    u = [[0.0, 0.0, 3.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+    obs, base = torch.zeros(3, 1), torch.tensor([[0, 2, 0]] * 3)  # the base actions are active bins
+    critic = GrowingGridCritic(w, u)
+    # a_j over the active {-1, +1}: a_j^2 = 1 throughout, so U moves nothing; Q_i's active outputs +-(W a_j + U)
+    # change by 2 |W[i, j]|, and centred over the active a_i they are the same (their mean is 0, not the mask's)
+    assert torch.allclose(interaction(critic, BIN_VALUES, obs, base), 2.0 * torch.tensor(w).abs())
+    assert torch.allclose(sensitivity(critic, BIN_VALUES, obs, base), 2.0 * torch.tensor(w).abs())
 
 
 def test_selection_records_precision_and_recall_against_the_graph():
