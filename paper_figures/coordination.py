@@ -9,8 +9,11 @@ coupling graph G. The left panel's title gives each adaptive measure's recovery 
 precision and recall.
 
     python -m paper_figures.coordination                  # smoke: the coordination study on coord_pairs
-    python -m paper_figures.coordination --scale paper    # coord_pairs, coord_chain and coord_blocks
-    python -m paper_figures.coordination --runs studies/coordination_coord_pairs_smoke
+    python -m paper_figures.coordination --tasks coord_pairs coord_chain coord_hub coord_blocks   # the suite
+    python -m paper_figures.coordination --scale paper    # the suite at 100k steps
+    python -m paper_figures.coordination --runs studies   # runs made anywhere (every study directory below)
+
+Each task's study runs at k = the task's degree (DEGREE; COORDINATION.md's structure table).
 """
 from __future__ import annotations
 
@@ -28,7 +31,9 @@ from paper_figures import common, studies
 matplotlib.use("Agg")  # files only
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend)
 
-TASKS = {"smoke": ("coord_pairs",), "paper": ("coord_pairs", "coord_chain", "coord_blocks")}
+SUITE = ("coord_pairs", "coord_chain", "coord_hub", "coord_blocks")
+TASKS = {"smoke": ("coord_pairs",), "paper": SUITE}
+DEGREE = {"coord_pairs": 1, "coord_chain": 2, "coord_hub": 1, "coord_blocks": 3}  # at the tasks' defaults (blocks of 4)
 ALGORITHMS = {"dac_ac": common.ALGORITHMS["dac_ac"]}
 NAME = "coordination"
 ORDER = ("coupling", "adaptive (interaction)", "adaptive (interaction, settled)", "adaptive (sensitivity)", "adaptive (weights)", "others", "knn",
@@ -96,7 +101,7 @@ def draw_task(axes, runs: pd.DataFrame, graph: np.ndarray, influence: dict, summ
 def main(argv=None) -> int:
     args = studies.parser(__doc__.split("\n\n")[0]).parse_args(argv)
     frame, order = studies.curves(args, "coordination", TASKS, ALGORITHMS, ["strategy.name", "strategy.measure", "strategy.select_when", "k"],
-                                  TASKS["paper"])
+                                  SUITE, {task: [f"k={k}"] for task, k in DEGREE.items()})
     runs = final_runs(frame)
     sns.set_theme(style="whitegrid", context="paper", font_scale=1.0)
     fig, axes = plt.subplots(len(order), 3, figsize=(15, 4.4 * len(order)), squeeze=False)

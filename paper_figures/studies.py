@@ -19,8 +19,9 @@ def parser(description: str):
     return p
 
 
-def study_runs(args, study: str, tasks: dict[str, tuple]) -> list[Path]:
-    """--runs as given, or each task's study directory after running what it is missing."""
+def study_runs(args, study: str, tasks: dict[str, tuple], task_args: dict[str, list[str]] | None = None) -> list[Path]:
+    """--runs as given, or each task's study directory after running what it is missing; `task_args`:
+    a task's own study overrides (before --study-arg's, which win)."""
     if args.runs is not None:
         common.check_runs_dir(args.runs)
         return [args.runs]
@@ -30,7 +31,7 @@ def study_runs(args, study: str, tasks: dict[str, tuple]) -> list[Path]:
                                  "sbatch=, storage=) instead")
     jobs = []
     for task in args.tasks or tasks[args.scale]:
-        overrides = [f"env={task}", f"scale={args.scale}", *args.study_arg,
+        overrides = [f"env={task}", f"scale={args.scale}", *(task_args or {}).get(task, []), *args.study_arg,
                      *(["dry_run=true", *([f"bench={args.bench}"] if args.bench else [])] if args.dry_run else [])]
         if args.run_root:
             overrides.append(f"out_dir={args.run_root / f'{study}_{task}_{args.scale}'}")
@@ -42,9 +43,10 @@ def study_runs(args, study: str, tasks: dict[str, tuple]) -> list[Path]:
     return paths
 
 
-def curves(args, study: str, tasks: dict[str, tuple], algorithms, keys, paper_order):
+def curves(args, study: str, tasks: dict[str, tuple], algorithms, keys, paper_order,
+           task_args: dict[str, list[str]] | None = None):
     """The tidy frame of the study runs (task labels in the paper's order) and that order."""
-    paths = study_runs(args, study, tasks)
+    paths = study_runs(args, study, tasks, task_args)
     frame = common.load_curves(paths, algorithms=algorithms, tasks=args.tasks, keys=keys)
     order = [common.task_label(t) for t in common.order_tasks(frame["task"].unique(), paper_order)]
     frame["task"] = frame["task"].map(common.task_label)

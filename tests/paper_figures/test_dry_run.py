@@ -5,7 +5,7 @@ import json
 import pytest
 
 from framework import api
-from paper_figures import common, fig2_online, fig4_context_size
+from paper_figures import common, coordination, fig2_online, fig4_context_size
 
 
 def bench_file(path, rows):
@@ -42,6 +42,16 @@ def test_figure4_at_paper_scale_prints_each_tasks_study_plan(tmp_path, capsys):
     out = dry_run(fig4_context_size.main, ["--scale", "paper", "--dry-run", "--run-root", str(tmp_path / "s")], capsys)
     assert out.count("Dry run: nothing launched.") == 3  # quadruped_walk, quadruped_run, dog_walk
     assert "16 trials x 3 seeds = 48 runs" in out and "no bench.json here" in out
+    assert not (tmp_path / "s").exists()
+
+
+def test_the_coordination_figure_runs_each_tasks_study_at_the_tasks_degree(tmp_path, capsys):
+    out = dry_run(coordination.main, ["--scale", "paper", "--dry-run", "--run-root", str(tmp_path / "s")], capsys)
+    plans = out.split("Dry run: nothing launched.")[:-1]
+    assert [plan.split()[1] for plan in plans] == [f"coordination_{task}_paper" for task in coordination.SUITE]
+    for plan, task in zip(plans, coordination.SUITE):
+        k = coordination.DEGREE[task]
+        assert f"strategy=knn k={k} " in plan and f"strategy=adaptive strategy.measure=interaction k={k} " in plan
     assert not (tmp_path / "s").exists()
 
 
