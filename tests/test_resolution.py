@@ -37,19 +37,19 @@ def bin_table(bins: int = FINEST) -> np.ndarray:
     return np.tile(np.linspace(-1, 1, bins, dtype=np.float32), (N, 1))
 
 
-def growing_agent(*overrides: str, strategy: torch.Tensor | None = None) -> Agent:
+def growing_agent(*overrides: str, strategy: torch.Tensor | None = None, device: torch.device = CPU) -> Agent:
     """An agent on a 9-bin grid at level 0 of [2, 3, 5, 9], its inactive bins' raw outputs poisoned."""
     torch.manual_seed(0)
     cfg = make_cfg("env.bins=9", LEVELS, "critic.ensemble=2", "critic.hidden=16", "actor.hidden=16",
                    "batch_size=8", *overrides)
     mask = torch.zeros(N, N, dtype=torch.bool) if strategy is None else strategy
-    agent = Agent(cfg, OBS_DIM, bin_table(), mask, CPU)
+    agent = Agent(cfg, OBS_DIM, bin_table(), mask, device)
     poison(agent)
     return agent
 
 
 def poison(agent: Agent) -> None:
-    inactive = ~agent.resolution.active_mask()
+    inactive = ~agent.resolution.active_mask().to(agent.device)
     for critic in (agent.critic, agent.critic_target):
         raw = critic.all_bins
         critic.all_bins = lambda obs, values=None, raw=raw: raw(obs, values) + POISON * inactive
@@ -58,8 +58,8 @@ def poison(agent: Agent) -> None:
             agent.actor.net[-1].bias.view(N, FINEST)[:, inactive] += POISON
 
 
-def obs_batch(b: int = 64) -> torch.Tensor:
-    return torch.randn(b, OBS_DIM, generator=torch.Generator().manual_seed(1))
+def obs_batch(b: int = 64, device: torch.device = CPU) -> torch.Tensor:
+    return torch.randn(b, OBS_DIM, generator=torch.Generator().manual_seed(1)).to(device)
 
 
 def active_batch(agent: Agent, b: int = 8) -> dict[str, torch.Tensor]:
@@ -70,6 +70,8 @@ def active_batch(agent: Agent, b: int = 8) -> dict[str, torch.Tensor]:
 
 
 def bins_of(actions) -> set[int]:
+    if isinstance(actions, torch.Tensor):
+        actions = actions.cpu()
     return set(np.asarray(actions).flatten().tolist())
 
 
@@ -122,31 +124,32 @@ def test_a_dataset_run_takes_no_growth():
 
 
 # -- the mask where outputs are formed, and every consumer ----------------------------------------
-def test_outputs_mask_inactive_bins_and_a_fixed_grid_adds_nothing():
-    agent = growing_agent("algo=decqn")
-    obs = obs_batch()
+def test_outputs_mask_inactive_bins_and_a_fixed_grid_adds_nothing(device):
+    agent = growing_agent("algo=decqn", device=device)
+    obs = obs_batch(device=device)
     q = agent.critic(obs)
     assert (q[..., [1, 2, 3, 4, 5, 6, 7]] == MASKED).all() and (q[..., [0, 8]] > MASKED).all()
     logits = torch.randn(4, 3)
     assert mask_inactive(logits, None) is logits
-    fixed = Agent(make_cfg("algo=decqn", "critic.ensemble=2"), OBS_DIM, bin_table(3), torch.zeros(N, N, dtype=bool), CPU)
+    fixed = Agent(make_cfg("algo=decqn", "critic.ensemble=2"), OBS_DIM, bin_table(3), torch.zeros(N, N, dtype=bool),
+                  device)
     assert fixed.resolution is None and fixed.critic.active_bins is None
     assert torch.equal(fixed.critic(obs), fixed.critic.all_bins(obs))
 
 
 @pytest.mark.parametrize("algo", ["decqn", "dac_ac", "dac_ddpg"])
-def test_greedy_action_never_picks_an_inactive_bin(algo):
+def test_greedy_action_never_picks_an_inactive_bin(algo, device):
     strategy = None if algo == "decqn" else (~torch.eye(N, dtype=torch.bool) if algo == "dac_ac"
                                              else torch.ones(N, N, dtype=torch.bool))
-    agent = growing_agent(f"algo={algo}", strategy=strategy)
+    agent = growing_agent(f"algo={algo}", strategy=strategy, device=device)
     picked = [agent.act(o.numpy(), evaluate=True) for o in obs_batch(32)]
     assert bins_of(picked) <= ACTIVE0
     # the critic's own greedy action: best responses (dac_ac) and own-consistent utilities (dac_ddpg's full)
-    assert bins_of(critic_greedy(agent, obs_batch(32))) <= ACTIVE0
+    assert bins_of(critic_greedy(agent, obs_batch(32, device))) <= ACTIVE0
 
 
-def test_epsilon_greedy_explores_every_active_bin_and_no_other():
-    agent = growing_agent("algo=decqn")
+def test_epsilon_greedy_explores_every_active_bin_and_no_other(device):
+    agent = growing_agent("algo=decqn", device=device)
     rng = np.random.default_rng(0)
     explored = [agent.act(o.numpy(), epsilon=1.0, rng=rng) for o in obs_batch(64)]
     assert bins_of(explored) == ACTIVE0
@@ -165,9 +168,9 @@ def test_warm_up_actions_are_active_bins_only():
     assert np.array_equal(env.random_action(a), env.random_action(b, np.arange(9)))
 
 
-def test_decqn_joint_target_maxes_over_active_bins_only():
-    agent = growing_agent("algo=decqn")
-    next_obs = obs_batch()
+def test_decqn_joint_target_maxes_over_active_bins_only(device):
+    agent = growing_agent("algo=decqn", device=device)
+    next_obs = obs_batch(device=device)
     raw = agent.critic_target.all_bins(next_obs).mean(0)  # poisoned: inactive bins ~ +100
     expected = raw[..., [0, 8]].max(-1).values
     assert torch.allclose(agent.rule.next_values(next_obs), expected)
@@ -175,35 +178,36 @@ def test_decqn_joint_target_maxes_over_active_bins_only():
 
 
 @pytest.mark.parametrize("algo", ["dac_ac", "dac_ddpg"])
-def test_per_dimension_targets_never_bootstrap_from_an_inactive_bin(algo):
+def test_per_dimension_targets_never_bootstrap_from_an_inactive_bin(algo, device):
     strategy = ~torch.eye(N, dtype=torch.bool) if algo == "dac_ac" else torch.ones(N, N, dtype=torch.bool)
     for own in ("max", "picked"):
-        agent = growing_agent(f"algo={algo}", f"actor.own_next_value={own}", strategy=strategy)
-        assert (agent.rule.next_values(obs_batch()).abs() < POISON / 2).all()
+        agent = growing_agent(f"algo={algo}", f"actor.own_next_value={own}", strategy=strategy, device=device)
+        assert (agent.rule.next_values(obs_batch(device=device)).abs() < POISON / 2).all()
 
 
-def test_dac_ac_labels_and_soft_labels_never_name_an_inactive_bin():
-    agent = growing_agent("algo=dac_ac", strategy=~torch.eye(N, dtype=torch.bool))
-    obs = obs_batch()
+def test_dac_ac_labels_and_soft_labels_never_name_an_inactive_bin(device):
+    agent = growing_agent("algo=dac_ac", strategy=~torch.eye(N, dtype=torch.bool), device=device)
+    obs = obs_batch(device=device)
     logits = agent.actor(obs)
     assert bins_of(agent.rule.labels(obs, logits)) <= ACTIVE0
     loss = agent.rule.actor_loss(obs, logits)
     assert torch.isfinite(loss) and bins_of(agent.rule.steered_bins) <= ACTIVE0
-    soft = growing_agent("algo=dac_ac", "actor.imitation_tau=0.5", strategy=~torch.eye(N, dtype=torch.bool))
+    soft = growing_agent("algo=dac_ac", "actor.imitation_tau=0.5", strategy=~torch.eye(N, dtype=torch.bool),
+                         device=device)
     labels = soft.rule.labels(obs, soft.actor(obs))
-    assert (labels[..., [1, 2, 3, 4, 5, 6, 7]] == 0).all() and torch.allclose(labels.sum(-1), torch.ones(64, N))
+    assert (labels[..., [1, 2, 3, 4, 5, 6, 7]] == 0).all() and torch.allclose(labels.sum(-1).cpu(), torch.ones(64, N))
     soft_loss = soft.rule.actor_loss(obs)
     soft_loss.backward()
     assert torch.isfinite(soft_loss) and all(torch.isfinite(p.grad).all() for p in soft.actor.parameters())
 
 
-def test_actor_gives_inactive_bins_exactly_zero_probability_and_never_samples_them():
-    agent = growing_agent("algo=dac_ac", strategy=~torch.eye(N, dtype=torch.bool))
-    logits = agent.actor(obs_batch())
+def test_actor_gives_inactive_bins_exactly_zero_probability_and_never_samples_them(device):
+    agent = growing_agent("algo=dac_ac", strategy=~torch.eye(N, dtype=torch.bool), device=device)
+    logits = agent.actor(obs_batch(device=device))
     assert (logits.softmax(-1)[..., [1, 2, 3, 4, 5, 6, 7]] == 0).all()
     torch.manual_seed(0)
-    assert bins_of(agent.actor.sample(obs_batch(512))) == ACTIVE0
-    assert bins_of(agent.actor.greedy(obs_batch())) <= ACTIVE0
+    assert bins_of(agent.actor.sample(obs_batch(512, device))) == ACTIVE0
+    assert bins_of(agent.actor.greedy(obs_batch(device=device))) <= ACTIVE0
     assert bins_of(agent.actor.sample_from_logits(logits / 0.3)) <= ACTIVE0  # actor.behaviour_temperature
     # the entropy diagnostic is that of the active bins' distribution
     active_only = logits[..., [0, 8]]
@@ -212,9 +216,10 @@ def test_actor_gives_inactive_bins_exactly_zero_probability_and_never_samples_th
 
 
 @pytest.mark.parametrize("hard", ["false", "true"])
-def test_gumbel_softmax_sample_is_zero_at_inactive_bins_and_its_loss_ignores_them(hard):
-    agent = growing_agent("algo=dac_ddpg", f"actor.gumbel_hard={hard}", strategy=torch.ones(N, N, dtype=torch.bool))
-    obs = obs_batch()
+def test_gumbel_softmax_sample_is_zero_at_inactive_bins_and_its_loss_ignores_them(hard, device):
+    agent = growing_agent("algo=dac_ddpg", f"actor.gumbel_hard={hard}", strategy=torch.ones(N, N, dtype=torch.bool),
+                          device=device)
+    obs = obs_batch(device=device)
     logits = agent.actor(obs)
     sample = F.gumbel_softmax(logits, tau=1.0, hard=hard == "true")
     assert (sample[..., [1, 2, 3, 4, 5, 6, 7]] == 0).all()
@@ -226,9 +231,9 @@ def test_gumbel_softmax_sample_is_zero_at_inactive_bins_and_its_loss_ignores_the
 
 
 @pytest.mark.parametrize("algo", ["decqn", "revalued", "dac_ac", "dac_ddpg"])
-def test_an_update_on_active_actions_reads_no_inactive_bin(algo):
+def test_an_update_on_active_actions_reads_no_inactive_bin(algo, device):
     strategy = {"dac_ac": ~torch.eye(N, dtype=torch.bool), "dac_ddpg": torch.ones(N, N, dtype=torch.bool)}.get(algo)
-    agent = growing_agent(f"algo={algo}", "actor_freq=1", strategy=strategy)
+    agent = growing_agent(f"algo={algo}", "actor_freq=1", strategy=strategy, device=device)
     out = agent.update(active_batch(agent))
     assert all(np.isfinite(v) for v in out.values())
     assert out["critic_loss"] < POISON / 2 and abs(out["q_mean"]) < POISON / 2
@@ -236,36 +241,36 @@ def test_an_update_on_active_actions_reads_no_inactive_bin(algo):
         assert 0 <= out["revalued_loss"] < 1.0  # target and online Q at the batch's (active) bins
 
 
-def test_cql_logsumexp_is_over_active_bins_only():
-    agent = growing_agent("algo=decqn")
-    obs, batch = obs_batch(8), active_batch(agent)
+def test_cql_logsumexp_is_over_active_bins_only(device):
+    agent = growing_agent("algo=decqn", device=device)
+    obs, action = obs_batch(8, device), active_batch(agent)["action"].to(device)
     q, raw = agent.critic(obs), agent.critic.all_bins(obs)
     mean = raw.mean(0)[..., [0, 8]]
-    taken = (batch["action"] == 8).long()  # the batch's bins as indices into the active pair
+    taken = (action == 8).long()  # the batch's bins as indices into the active pair
     expected = (torch.logsumexp(mean, -1) - mean.gather(-1, taken.unsqueeze(-1)).squeeze(-1)).mean()
-    assert torch.allclose(cql_penalty(q, batch["action"]), expected)
+    assert torch.allclose(cql_penalty(q, action), expected)
 
 
-def test_iql_extraction_and_bc_see_active_bins_only():
-    agent = growing_agent("algo=dac_ac", strategy=torch.zeros(N, N, dtype=torch.bool))
-    obs, batch = obs_batch(8), active_batch(agent)
+def test_iql_extraction_and_bc_see_active_bins_only(device):
+    agent = growing_agent("algo=dac_ac", strategy=torch.zeros(N, N, dtype=torch.bool), device=device)
+    obs, action = obs_batch(8, device), active_batch(agent)["action"].to(device)
     assert bins_of(extract_actions(agent.critic(obs).mean(0), agent.actor(obs), 1.0)) <= ACTIVE0
     logits = agent.actor(obs)
-    expected = F.cross_entropy(logits[..., [0, 8]].flatten(0, 1), (batch["action"] == 8).long().flatten())
-    assert torch.allclose(cross_entropy_to_actions(logits, batch["action"]), expected)
+    expected = F.cross_entropy(logits[..., [0, 8]].flatten(0, 1), (action == 8).long().flatten())
+    assert torch.allclose(cross_entropy_to_actions(logits, action), expected)
 
 
-def test_a_newly_active_bin_starts_from_the_networks_output_there():
-    agent = growing_agent("algo=dac_ac", strategy=~torch.eye(N, dtype=torch.bool))
-    obs = obs_batch(8)
-    values = torch.zeros(8, N)
+def test_a_newly_active_bin_starts_from_the_networks_output_there(device):
+    agent = growing_agent("algo=dac_ac", strategy=~torch.eye(N, dtype=torch.bool), device=device)
+    obs = obs_batch(8, device)
+    values = torch.zeros(8, N, device=device)
     before = agent.critic.all_bins(obs, values)
     agent.grow_resolution(100)
     after = agent.critic(obs, values)
     assert agent.resolution.bins == 3 and agent.resolution.changes[-1] == {"step": 100, "bins": 3}
     assert torch.equal(after[..., 4], before[..., 4]) and (after[..., [1, 2, 3, 5, 6, 7]] == MASKED).all()
     assert torch.equal(agent.actor(obs)[..., 4], agent.actor.net(obs).view(8, N, FINEST)[..., 4])
-    assert bins_of(agent.act(obs[0].numpy(), epsilon=1.0, rng=np.random.default_rng(0))) <= {0, 4, 8}
+    assert bins_of(agent.act(obs[0].cpu().numpy(), epsilon=1.0, rng=np.random.default_rng(0))) <= {0, 4, 8}
 
 
 # -- schedules ----------------------------------------------------------------------------------

@@ -74,9 +74,9 @@ def huber(x):
 
 
 # -- CQL ---------------------------------------------------------------------------------------------
-def test_cql_penalty_is_logsumexp_minus_taken_of_the_member_mean_averaged_over_dimensions():
+def test_cql_penalty_is_logsumexp_minus_taken_of_the_member_mean_averaged_over_dimensions(device):
     # dim 0: log(3) - 0; dim 1: log(1 + 2 + 5) - log 2 = log 4
-    assert cql_penalty(Q, A_D).item() == pytest.approx((math.log(3) + math.log(4)) / 2)
+    assert cql_penalty(Q.to(device), A_D.to(device)).item() == pytest.approx((math.log(3) + math.log(4)) / 2)
 
 
 def test_decqn_cql_adds_alpha_times_the_penalty_to_the_critic_loss_and_its_gradient(device):
@@ -95,14 +95,14 @@ def test_decqn_cql_adds_alpha_times_the_penalty_to_the_critic_loss_and_its_gradi
 
 
 # -- IQL ---------------------------------------------------------------------------------------------
-def test_expectile_loss_weights_positive_errors_by_tau_and_negative_by_one_minus_tau():
-    e = torch.tensor([2.0, -1.0])
+def test_expectile_loss_weights_positive_errors_by_tau_and_negative_by_one_minus_tau(device):
+    e = torch.tensor([2.0, -1.0], device=device)
     assert expectile_loss(e, 0.7).item() == pytest.approx((0.7 * 4 + 0.3 * 1) / 2)
     assert expectile_loss(e, 0.5).item() == pytest.approx(0.5 * (4 + 1) / 2)
 
 
-def test_iql_value_loss_on_target_qhat_and_critic_target_from_v_of_next_state():
-    agent = template_agent("algo=decqn_iql", "iql.expectile=0.7")
+def test_iql_value_loss_on_target_qhat_and_critic_target_from_v_of_next_state(device):
+    agent = template_agent("algo=decqn_iql", "iql.expectile=0.7", device=device)
     pin_value(agent.rule.value, 2.0)
     d = agent.update(batch())
     # Qhat(s, a_D) = mean of [1, 3, 2, 0] = 1.5; e = 1.5 - 2 = -0.5 -> weight 0.3
@@ -116,46 +116,47 @@ def test_iql_value_loss_on_target_qhat_and_critic_target_from_v_of_next_state():
     assert d["td_loss"] == pytest.approx((huber(math.log(2) - 1) + huber(-1.0)) / 2)
 
 
-def test_iql_value_network_learns_with_the_critic_and_is_checkpointed():
+def test_iql_value_network_learns_with_the_critic_and_is_checkpointed(device):
     built = Agent(make_cfg("algo=decqn_iql", "critic.hidden=8", "actor.hidden=8", "iql.hidden=8", "dataset=x"), 1,
-                  BIN_VALUES, torch.zeros(2, 2, dtype=torch.bool), torch.device("cpu"))
+                  BIN_VALUES, torch.zeros(2, 2, dtype=torch.bool), device)
     stepped = {id(p) for group in built.critic_opt.param_groups for p in group["params"]}
     critic_ids = {id(p) for p in built.critic.parameters()}
     value_ids = {id(p) for p in built.rule.value.parameters()}
     assert stepped == critic_ids | value_ids  # V is stepped by the critic's Adam
-    agent = template_agent("algo=decqn_iql")
+    agent = template_agent("algo=decqn_iql", device=device)
     value = agent.rule.value
     agent.critic_opt = torch.optim.SGD(value.parameters(), lr=0.1)  # the critic stays fixed: V -> Qhat
-    before = value(torch.zeros(1, 1)).item()
+    state_zero = torch.zeros(1, 1, device=device)
+    before = value(state_zero).item()
     for _ in range(50):
         agent.update(batch())
-    assert abs(value(torch.zeros(1, 1)).item() - 1.5) < 0.1 < abs(before - 1.5)
-    fresh = template_agent("algo=decqn_iql")
+    assert abs(value(state_zero).item() - 1.5) < 0.1 < abs(before - 1.5)
+    fresh = template_agent("algo=decqn_iql", device=device)
     state = agent.state_dict()
     fresh.load_state_dict({**state, "critic": fresh.critic.state_dict(), "critic_target": fresh.critic_target.state_dict(),
                            "critic_opt": fresh.critic_opt.state_dict()})
-    assert fresh.rule.value(torch.zeros(1, 1)).item() == value(torch.zeros(1, 1)).item()
+    assert fresh.rule.value(state_zero).item() == value(state_zero).item()
 
 
-def test_iql_extraction_trades_utilities_against_the_bc_policy_by_lambda():
-    q_mean = torch.tensor([[[1.0, 0.0, 0.0], [0.0, 0.0, 0.5]]])  # Ubar [B=1, N=2, bins]
-    logits = PI.log().unsqueeze(0)
+def test_iql_extraction_trades_utilities_against_the_bc_policy_by_lambda(device):
+    q_mean = torch.tensor([[[1.0, 0.0, 0.0], [0.0, 0.0, 0.5]]], device=device)  # Ubar [B=1, N=2, bins]
+    logits = PI.log().unsqueeze(0).to(device)
     # lambda 1: dim 0 [1 + log .1, log .6, log .3] = [-1.30, -0.51, -1.20] -> 1;
     #           dim 1 [log .7, log .2, 0.5 + log .1] = [-0.36, -1.61, -1.80] -> 0
     assert extract_actions(q_mean, logits, 1.0).tolist() == [[1, 0]]
     # lambda 0.1: utilities dominate: dim 0 [10 - 2.30, ...] -> 0, dim 1 [-0.36, -1.61, 5 - 2.30] -> 2
     assert extract_actions(q_mean, logits, 0.1).tolist() == [[0, 2]]
     # through the rule: Ubar at s is [0, 0, 0] and [0, log 2, log 5]; log 5 + log .1 = log .5 < log .7
-    agent = template_agent("algo=decqn_iql", "iql.temperature=1.0")
+    agent = template_agent("algo=decqn_iql", "iql.temperature=1.0", device=device)
     pin_actor(agent.actor, PI)
-    assert agent.rule.greedy_actions(torch.zeros(1, 1)).tolist() == [[1, 0]]
+    assert agent.rule.greedy_actions(torch.zeros(1, 1, device=device)).tolist() == [[1, 0]]
     assert agent.act(np.zeros(1, np.float32), evaluate=True).tolist() == [1, 0]
 
 
 # -- BC ----------------------------------------------------------------------------------------------
-def test_bc_cross_entropy_is_the_mean_negative_log_likelihood_of_the_dataset_bins():
+def test_bc_cross_entropy_is_the_mean_negative_log_likelihood_of_the_dataset_bins(device):
     expected = -(math.log(0.3) + math.log(0.2)) / 2  # pi_0(2), pi_1(1)
-    assert cross_entropy_to_actions(PI.log().unsqueeze(0), A_D).item() == pytest.approx(expected)
+    assert cross_entropy_to_actions(PI.log().unsqueeze(0).to(device), A_D.to(device)).item() == pytest.approx(expected)
 
 
 def test_bc_agent_has_no_critic_and_steps_the_actor_on_the_cross_entropy(device):

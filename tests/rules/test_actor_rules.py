@@ -98,23 +98,25 @@ class CoordinationCritic(nn.Module):
         self.register_buffer("mask", torch.tensor([[False, True], [False, False]]))  # C_0 = {1}, C_1 = {}
 
     def forward(self, obs, action_values):
-        B = obs.shape[0]
-        q0 = torch.zeros(B, 3).index_put((torch.arange(B), torch.full((B,), 2)), action_values[:, 1])
-        q1 = torch.tensor([0.0, 0.0, 1.0]).expand(B, 3)
+        B, device = obs.shape[0], obs.device
+        q0 = torch.zeros(B, 3, device=device).index_put(
+            (torch.arange(B, device=device), torch.full((B,), 2, device=device)), action_values[:, 1])
+        q1 = torch.tensor([0.0, 0.0, 1.0], device=device).expand(B, 3)
         return torch.stack([q0, q1], dim=1).unsqueeze(0)
 
 
 @pytest.mark.parametrize("rounds, expected", [(0, [0, 2]), (2, [2, 2])])
-def test_greedy_rule_with_conditioning_finds_the_joint_action_by_best_responses(rounds, expected):
+def test_greedy_rule_with_conditioning_finds_the_joint_action_by_best_responses(rounds, expected, device):
     cfg = make_cfg("algo=decqn", "strategy=others", "critic.ensemble=1", "critic.hidden=8",
                    f"actor.best_response_rounds={rounds}")
     agent = Agent(cfg, obs_dim=1, bin_values=BIN_VALUES, conditioning=~torch.eye(2, dtype=torch.bool),
-                  device=torch.device("cpu"))
-    agent.critic = agent.critic_target = CoordinationCritic()
+                  device=device)
+    agent.critic = agent.critic_target = CoordinationCritic().to(device)
     # With the others at zero, dimension 0 is indifferent (picks bin 0) and dimension 1 picks +1;
     # one best response later dimension 0 follows it to +1.
-    assert agent.rule.greedy_actions(torch.zeros(1, 1)).tolist() == [expected]
-    assert agent.rule.next_action_values(torch.zeros(1, 1)).tolist() == [[BIN_VALUES[0, expected[0]], 1.0]]
+    obs = torch.zeros(1, 1, device=device)
+    assert agent.rule.greedy_actions(obs).tolist() == [expected]
+    assert agent.rule.next_action_values(obs).tolist() == [[BIN_VALUES[0, expected[0]], 1.0]]
 
 
 class OwnValueCritic(nn.Module):
@@ -132,45 +134,48 @@ class OwnValueCritic(nn.Module):
         return (self.A + self.S * action_values.unsqueeze(-1)).unsqueeze(0)  # [1, B, N, bins]
 
 
-def full_agent(*overrides, algo="dac_ddpg"):
+def full_agent(*overrides, algo="dac_ddpg", device=torch.device("cpu")):
     cfg = make_cfg(f"algo={algo}", "strategy=full", "critic.ensemble=1", "critic.hidden=8", "actor.hidden=8", *overrides)
     agent = Agent(cfg, obs_dim=1, bin_values=BIN_VALUES, conditioning=torch.ones(2, 2, dtype=torch.bool),
-                  device=torch.device("cpu"))
-    agent.critic = OwnValueCritic()
+                  device=device)
+    agent.critic = OwnValueCritic().to(device)
     return agent
 
 
 @pytest.mark.parametrize("own_output", ["all", "sampled"])
-def test_gumbel_own_output_reads_every_output_or_only_the_sampled_one(own_output):
-    agent = full_agent(f"actor.gumbel_own_output={own_output}")
-    y = torch.tensor([[[0.2, 0.3, 0.5], [0.6, 0.4, 0.0]]], requires_grad=True)  # v = (0.3, -0.6); argmax (2, 0)
-    loss = agent.rule.loss_from_sample(torch.zeros(1, 1), y)
+def test_gumbel_own_output_reads_every_output_or_only_the_sampled_one(own_output, device):
+    agent = full_agent(f"actor.gumbel_own_output={own_output}", device=device)
+    # v = (0.3, -0.6); argmax (2, 0)
+    y = torch.tensor([[[0.2, 0.3, 0.5], [0.6, 0.4, 0.0]]], device=device, requires_grad=True)
+    loss = agent.rule.loss_from_sample(torch.zeros(1, 1, device=device), y)
     loss.backward()
     v = torch.tensor([0.3, -0.6])
-    q = agent.critic.A.detach() + agent.critic.S.detach() * v[:, None]  # [N, bins]
+    A, S = agent.critic.A.detach().cpu(), agent.critic.S.detach().cpu()
+    q = A + S * v[:, None]  # [N, bins]
     bins = torch.tensor([-1.0, 0.0, 1.0])
+    sample = y.detach().cpu()[0]
     if own_output == "all":  # -sum_b y_b Q[b]: the weights and the input both carry gradient
-        expected = -(y.detach()[0] * q).sum()
-        grad = -(q + (y.detach()[0] * agent.critic.S.detach()).sum(-1, keepdim=True) * bins)
+        expected = -(sample * q).sum()
+        grad = -(q + (sample * S).sum(-1, keepdim=True) * bins)
     else:  # -Q_0[2] - Q_1[0], gradient only through v_i = sum_b y_ib bin_b
         expected = -(q[0, 2] + q[1, 0])
-        grad = -torch.stack([agent.critic.S[0, 2].detach() * bins, agent.critic.S[1, 0].detach() * bins])
+        grad = -torch.stack([S[0, 2] * bins, S[1, 0] * bins])
     assert loss.item() == pytest.approx(expected.item())
-    assert torch.allclose(y.grad[0], grad)
+    assert torch.allclose(y.grad[0].cpu(), grad)
 
 
 @pytest.mark.parametrize("hard", [False, True])
-def test_gumbel_hard_feeds_the_critic_bin_values_and_still_trains_the_actor(hard):
-    agent = full_agent(f"actor.gumbel_hard={str(hard).lower()}")
+def test_gumbel_hard_feeds_the_critic_bin_values_and_still_trains_the_actor(hard, device):
+    agent = full_agent(f"actor.gumbel_hard={str(hard).lower()}", device=device)
     torch.manual_seed(0)
-    loss = agent.rule.actor_loss(torch.randn(32, 1))
+    loss = agent.rule.actor_loss(torch.randn(32, 1, device=device))
     loss.backward()
-    on_grid = torch.isin(agent.critic.seen[-1], torch.tensor([-1.0, 0.0, 1.0])).all().item()
+    on_grid = torch.isin(agent.critic.seen[-1].cpu(), torch.tensor([-1.0, 0.0, 1.0])).all().item()
     assert on_grid == hard
     assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in agent.actor.parameters())
 
 
-def test_gumbel_q_scale_mean_abs_divides_the_critics_term_by_its_detached_magnitude():
+def test_gumbel_q_scale_mean_abs_divides_the_critics_term_by_its_detached_magnitude(device):
     """Two samples with values V_b = sum_i sum_b y Q: raw -mean(V); mean_abs -mean(V) / mean|V|, whose
     gradient is the raw one over mean|V| (the divisor carries none)."""
     y = torch.tensor([[[0.2, 0.3, 0.5], [0.6, 0.4, 0.0]], [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]])
@@ -179,30 +184,31 @@ def test_gumbel_q_scale_mean_abs_divides_the_critics_term_by_its_detached_magnit
     values = (y * (A + S * v.unsqueeze(-1))).sum((-1, -2))  # [B]
     losses, grads = {}, {}
     for scale in ("raw", "mean_abs"):
-        sample = y.clone().requires_grad_(True)
-        loss = full_agent(f"actor.gumbel_q_scale={scale}").rule.loss_from_sample(torch.zeros(2, 1), sample)
+        sample = y.to(device, copy=True).requires_grad_(True)
+        agent = full_agent(f"actor.gumbel_q_scale={scale}", device=device)
+        loss = agent.rule.loss_from_sample(torch.zeros(2, 1, device=device), sample)
         loss.backward()
-        losses[scale], grads[scale] = loss.item(), sample.grad
+        losses[scale], grads[scale] = loss.item(), sample.grad.cpu()
     assert losses["raw"] == pytest.approx(-values.mean().item())
     assert losses["mean_abs"] == pytest.approx(-values.mean().item() / values.abs().mean().item())
     assert torch.allclose(grads["mean_abs"], grads["raw"] / values.abs().mean())
 
 
-def test_critic_greedy_with_the_own_action_in_c_i_scores_each_bin_with_itself_as_input():
+def test_critic_greedy_with_the_own_action_in_c_i_scores_each_bin_with_itself_as_input(device):
     """Q_i(s, v)[b] = A[i, b] + S[i, b] v_i. Consistent: dimension 0 scores 1 - 0.5, 2, 3 + 2 -> bin 2;
     dimension 1 scores 4 + 3, 5, 6 + 0.25 -> bin 0. Reading the outputs of the current input instead
     (the plain best response) gives (2, 2) from the start (2, 2) and keeps it."""
-    agent = full_agent("actor.best_response_rounds=1")
+    agent = full_agent("actor.best_response_rounds=1", device=device)
     assert agent.act_critic_greedy(np.zeros(1, np.float32)).tolist() == [2, 0]
 
 
-def test_imitation_labels_with_the_own_action_in_c_i_score_each_bin_with_itself_as_input():
+def test_imitation_labels_with_the_own_action_in_c_i_score_each_bin_with_itself_as_input(device):
     """The actor's argmax is (1, 1), the input v = (0, 0): reading that input's outputs gives labels
     argmax A = (2, 2); dimension 0's consistent scores are 1 - 0.5, 2, 3 + 2 -> 2 and dimension 1's
     4 + 3, 5, 6 + 0.25 -> 0."""
-    agent = full_agent("actor.label_others=greedy", algo="dac_ac")
+    agent = full_agent("actor.label_others=greedy", algo="dac_ac", device=device)
     pin_actor(agent, [1, 1])
-    obs = torch.zeros(3, 1)
+    obs = torch.zeros(3, 1, device=device)
     assert agent.rule.labels(obs, agent.actor(obs)).tolist() == [[2, 0]] * 3
 
 

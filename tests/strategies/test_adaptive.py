@@ -23,31 +23,32 @@ class LinearCritic(nn.Module):
 
     def __init__(self, weight):
         super().__init__()
-        self.weight, self.ensemble, self.active_bins = torch.tensor(weight), 1, None
+        self.register_buffer("weight", torch.tensor(weight))
+        self.ensemble, self.active_bins = 1, None
 
     def forward(self, obs, action_values):
         per_dim = action_values @ self.weight.T  # [B, N_i]
-        return (per_dim.unsqueeze(-1) * torch.tensor([1.0, 2.0, 3.0])).unsqueeze(0)  # [1, B, N, bins]
+        scale = torch.tensor([1.0, 2.0, 3.0], device=obs.device)
+        return (per_dim.unsqueeze(-1) * scale).unsqueeze(0)  # [1, B, N, bins]
 
 
-def test_sensitivity_is_the_largest_change_of_any_output_as_a_j_alone_varies():
+def test_sensitivity_is_the_largest_change_of_any_output_as_a_j_alone_varies(device):
     weight = [[0.0, 2.0, -0.5], [1.0, 0.0, 0.0], [0.25, 3.0, 0.0]]
-    obs, base = torch.zeros(4, 1), torch.tensor([[0, 1, 2]] * 4)
-    influence = sensitivity(LinearCritic(weight), BIN_VALUES, obs, base)
+    obs, base = torch.zeros(4, 1, device=device), torch.tensor([[0, 1, 2]] * 4, device=device)
+    influence = sensitivity(LinearCritic(weight).to(device), BIN_VALUES.to(device), obs, base)
     # a_j spans [-1, 1]: Q_i's output b moves by 2 * (b + 1) * |W[i, j]|, largest at b = 2 (factor 3)
-    assert torch.allclose(influence, 6.0 * torch.tensor(weight).abs())
+    assert torch.allclose(influence.cpu(), 6.0 * torch.tensor(weight).abs())
 
 
-def test_selection_keeps_the_k_most_influential_candidates_ties_by_index_distance():
+def test_selection_keeps_the_k_most_influential_candidates_ties_by_index_distance(device):
     conditioning = AdaptiveConditioning(OTHERS.clone(), k=1, measure="sensitivity", select_at=5, reselect_every=None)
-    agent = type("A", (), {"critic": FakeCritic(), "actor": None, "device": torch.device("cpu"),
-                           "bin_values": BIN_VALUES})()
+    agent = fake_agent(device)
     FakeCritic.influence = torch.tensor([[9.0, 1.0, 1.0], [2.0, 9.0, 3.0], [5.0, 5.0, 9.0]])
     record = conditioning.select(agent, {"obs": torch.zeros(2, 1), "action": torch.zeros(2, 3, dtype=torch.long)}, 5)
     # row 0: 1 and 2 tie, 1 is nearer by index; row 1: 2; row 2: 0 and 1 tie, 1 is nearer; never i itself
     assert record["sets"] == [[1], [2], [1]] and record["step"] == 5
     assert conditioning.mask.tolist() == [[False, True, False], [False, False, True], [False, True, False]]
-    assert agent.critic.masks_seen[0].equal(OTHERS)  # measured over the start sets
+    assert agent.critic.masks_seen[0].cpu().equal(OTHERS)  # measured over the start sets
     assert conditioning.due(5) and not conditioning.due(6) and not conditioning.due(10)
 
 
@@ -55,33 +56,39 @@ class FakeCritic:
     """Returns FakeCritic.influence from any measure, and records the masks it is given."""
     influence, active_bins = None, None
 
-    def __init__(self):
-        self.mask, self.masks_seen = OTHERS.clone(), []
+    def __init__(self, device):
+        self.mask, self.masks_seen = OTHERS.to(device, copy=True), []
 
     def set_mask(self, mask):
         self.masks_seen.append(mask.clone())
         self.mask = mask
 
     def __call__(self, obs, action_values):  # sensitivity's forward: Q_i = influence[i] . a, so spreads follow it
-        return LinearCritic((FakeCritic.influence / 6.0).tolist())(obs, action_values)
+        return LinearCritic((FakeCritic.influence / 6.0).tolist()).to(obs.device)(obs, action_values)
+
+
+def fake_agent(device):
+    """What AdaptiveConditioning.select reads of an agent, a FakeCritic on `device`."""
+    return type("A", (), {"critic": FakeCritic(device), "actor": None, "device": device,
+                          "bin_values": BIN_VALUES.to(device)})()
 
 
 @pytest.mark.parametrize("backbone", ["per_dimension", "torso_heads"])
-def test_a_revised_mask_computes_what_a_critic_built_with_it_computes(backbone):
+def test_a_revised_mask_computes_what_a_critic_built_with_it_computes(backbone, device):
     narrow = torch.tensor([[False, True, False], [True, False, False], [False, True, False]])
     torch.manual_seed(0)
-    built = Critic(4, 3, 3, narrow, ensemble=2, hidden=8, layers=2, layer_norm=True, backbone=backbone)
+    built = Critic(4, 3, 3, narrow, ensemble=2, hidden=8, layers=2, layer_norm=True, backbone=backbone).to(device)
     torch.manual_seed(0)
-    revised = Critic(4, 3, 3, OTHERS, ensemble=2, hidden=8, layers=2, layer_norm=True, backbone=backbone)
+    revised = Critic(4, 3, 3, OTHERS, ensemble=2, hidden=8, layers=2, layer_norm=True, backbone=backbone).to(device)
     revised.set_mask(narrow)
-    obs, actions = torch.randn(5, 4), torch.randn(5, 3)
+    obs, actions = torch.randn(5, 4).to(device), torch.randn(5, 3).to(device)
     assert torch.equal(revised(obs, actions), built(obs, actions))
     assert revised.state_dict().keys() == built.state_dict().keys()  # checkpoints hold the same tensors
 
 
 @pytest.mark.parametrize("backbone", ["per_dimension", "torso_heads"])
-def test_weight_norms_read_each_a_j_into_each_critic(backbone):
-    critic = Critic(4, 3, 3, OTHERS, ensemble=2, hidden=8, layers=2, layer_norm=False, backbone=backbone)
+def test_weight_norms_read_each_a_j_into_each_critic(backbone, device):
+    critic = Critic(4, 3, 3, OTHERS, ensemble=2, hidden=8, layers=2, layer_norm=False, backbone=backbone).to(device)
     with torch.no_grad():
         if backbone == "per_dimension":  # member k*N + i, rows obs_dim + j
             weight = critic.net.net[0].shared_weight
@@ -94,7 +101,7 @@ def test_weight_norms_read_each_a_j_into_each_critic(backbone):
     norms = critic.action_weight_norms()
     expected = torch.zeros(3, 3)
     expected[2, 0] = 1.5  # the mean over the two members
-    assert torch.allclose(norms, expected)
+    assert torch.allclose(norms.cpu(), expected)
 
 
 @pytest.mark.parametrize("overrides, message", [
@@ -166,42 +173,49 @@ class InteractionCritic(nn.Module):
 
     def __init__(self, interaction_weight, level_weight):
         super().__init__()
-        self.w, self.l, self.ensemble = torch.tensor(interaction_weight), torch.tensor(level_weight), 1
-        self.active_bins = None
+        self.register_buffer("w", torch.tensor(interaction_weight))
+        self.register_buffer("l", torch.tensor(level_weight))
+        self.ensemble, self.active_bins = 1, None
 
     def forward(self, obs, action_values):
-        v = torch.tensor([-1.0, 0.0, 1.0])
+        v = torch.tensor([-1.0, 0.0, 1.0], device=obs.device)
         return ((action_values @ self.w.T).unsqueeze(-1) * v + (action_values @ self.l.T).unsqueeze(-1)).unsqueeze(0)
 
 
-def test_interaction_scores_how_a_j_changes_the_best_a_i_and_a_level_shift_scores_zero():
+def test_interaction_scores_how_a_j_changes_the_best_a_i_and_a_level_shift_scores_zero(device):
     w = [[0.0, 1.5, 0.0], [0.0, 0.0, -0.5], [0.0, 0.0, 0.0]]
     level = [[0.0, 0.0, 4.0], [2.0, 0.0, 0.0], [1.0, 1.0, 0.0]]
-    obs, base = torch.zeros(3, 1), torch.tensor([[1, 1, 1]] * 3)
-    critic = InteractionCritic(w, level)
+    obs, base = torch.zeros(3, 1, device=device), torch.tensor([[1, 1, 1]] * 3, device=device)
+    critic, bin_values = InteractionCritic(w, level).to(device), BIN_VALUES.to(device)
     # centred over b, Q_i is sum_j W[i, j] a_j v_b: a_j over [-1, 1] moves output b by 2 |W[i, j]| |v_b|, at most 2 |W|
-    assert torch.allclose(interaction(critic, BIN_VALUES, obs, base), 2.0 * torch.tensor(w).abs())
+    assert torch.allclose(interaction(critic, bin_values, obs, base).cpu(), 2.0 * torch.tensor(w).abs())
     # sensitivity ranks the level shifts first: 2 |W v_b + L| at its largest, |W| + |L| here
-    assert torch.allclose(sensitivity(critic, BIN_VALUES, obs, base), 2.0 * (torch.tensor(w).abs() + torch.tensor(level).abs()))
-    pure_shift = InteractionCritic([[0.0] * 3] * 3, level)
-    assert interaction(pure_shift, BIN_VALUES, obs, base).abs().max() < 1e-6
+    assert torch.allclose(sensitivity(critic, bin_values, obs, base).cpu(),
+                          2.0 * (torch.tensor(w).abs() + torch.tensor(level).abs()))
+    pure_shift = InteractionCritic([[0.0] * 3] * 3, level).to(device)
+    assert interaction(pure_shift, bin_values, obs, base).abs().max() < 1e-6
 
 
-def test_interaction_with_two_bins_is_half_the_mixed_second_difference():
+def test_interaction_with_two_bins_is_half_the_mixed_second_difference(device):
     table = torch.tensor([[0.3, -1.2], [2.0, 0.1]])  # Q_0[a_0 = b] at a_1 = bin c: table[c, b]
 
     class TwoByTwo(nn.Module):
         ensemble, active_bins = 1, None
 
+        def __init__(self):
+            super().__init__()
+            self.register_buffer("table", table.clone())
+
         def forward(self, obs, action_values):
             c = (action_values[:, 1] > 0).long()  # a_1's bin
-            q = torch.zeros(len(obs), 2, 2)
-            q[:, 0] = table[c] + 7.0 * c.unsqueeze(-1)  # plus a level shift in a_1
+            q = torch.zeros(len(obs), 2, 2, device=obs.device)
+            q[:, 0] = self.table[c] + 7.0 * c.unsqueeze(-1)  # plus a level shift in a_1
             return q.unsqueeze(0)
-    bins2 = torch.tensor([[-1.0, 1.0]] * 2)
-    got = interaction(TwoByTwo(), bins2, torch.zeros(1, 1), torch.tensor([[0, 0]]))
+    bins2 = torch.tensor([[-1.0, 1.0]] * 2, device=device)
+    got = interaction(TwoByTwo().to(device), bins2, torch.zeros(1, 1, device=device),
+                      torch.tensor([[0, 0]], device=device))
     mixed = table[1, 1] - table[1, 0] - table[0, 1] + table[0, 0]
-    assert torch.isclose(got[0, 1], mixed.abs() / 2)
+    assert torch.isclose(got[0, 1].cpu(), mixed.abs() / 2)
 
 
 class GrowingGridCritic(nn.Module):
@@ -211,30 +225,33 @@ class GrowingGridCritic(nn.Module):
 
     def __init__(self, w, u):
         super().__init__()
-        self.w, self.u, self.active_bins = torch.tensor(w), torch.tensor(u), torch.tensor([True, False, True])
+        self.register_buffer("w", torch.tensor(w))
+        self.register_buffer("u", torch.tensor(u))
+        self.register_buffer("active_bins", torch.tensor([True, False, True]))
 
     def forward(self, obs, action_values):
         per_dim = action_values @ self.w.T + action_values.square() @ self.u.T  # [B, N_i]
-        return mask_inactive((per_dim.unsqueeze(-1) * torch.tensor([-1.0, 0.0, 1.0])).unsqueeze(0), self.active_bins)
+        v = torch.tensor([-1.0, 0.0, 1.0], device=obs.device)
+        return mask_inactive((per_dim.unsqueeze(-1) * v).unsqueeze(0), self.active_bins)
 
 
-def test_influence_under_a_growing_grid_reads_the_active_bins_only():
+def test_influence_under_a_growing_grid_reads_the_active_bins_only(device):
     w = [[0.0, 1.5, 0.0], [0.0, 0.0, -0.5], [0.25, 0.0, 0.0]]
     u = [[0.0, 0.0, 3.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
-    obs, base = torch.zeros(3, 1), torch.tensor([[0, 2, 0]] * 3)  # the base actions are active bins
-    critic = GrowingGridCritic(w, u)
+    # the base actions are active bins
+    obs, base = torch.zeros(3, 1, device=device), torch.tensor([[0, 2, 0]] * 3, device=device)
+    critic, bin_values = GrowingGridCritic(w, u).to(device), BIN_VALUES.to(device)
     # a_j over the active {-1, +1}: a_j^2 = 1 throughout, so U moves nothing; Q_i's active outputs +-(W a_j + U)
     # change by 2 |W[i, j]|, and centred over the active a_i they are the same (their mean is 0, not the mask's)
-    assert torch.allclose(interaction(critic, BIN_VALUES, obs, base), 2.0 * torch.tensor(w).abs())
-    assert torch.allclose(sensitivity(critic, BIN_VALUES, obs, base), 2.0 * torch.tensor(w).abs())
+    assert torch.allclose(interaction(critic, bin_values, obs, base).cpu(), 2.0 * torch.tensor(w).abs())
+    assert torch.allclose(sensitivity(critic, bin_values, obs, base).cpu(), 2.0 * torch.tensor(w).abs())
 
 
-def test_selection_records_precision_and_recall_against_the_graph():
+def test_selection_records_precision_and_recall_against_the_graph(device):
     graph = np.array([[0, 1, 1], [1, 0, 0], [1, 0, 0]], dtype=bool)
     conditioning = AdaptiveConditioning(OTHERS.clone(), k=1, measure="sensitivity", select_at=5,
                                         reselect_every=None, graph=graph)
-    agent = type("A", (), {"critic": FakeCritic(), "actor": None, "device": torch.device("cpu"),
-                           "bin_values": BIN_VALUES})()
+    agent = fake_agent(device)
     FakeCritic.influence = torch.tensor([[9.0, 1.0, 1.0], [2.0, 9.0, 3.0], [5.0, 5.0, 9.0]])
     record = conditioning.select(agent, {"obs": torch.zeros(2, 1), "action": torch.zeros(2, 3, dtype=torch.long)}, 5)
     assert record["sets"] == [[1], [2], [1]]  # hits: 0 -> 1 only
@@ -242,11 +259,10 @@ def test_selection_records_precision_and_recall_against_the_graph():
     assert record["precision"] == pytest.approx(1 / 3) and record["recall"] == pytest.approx(1 / 4)
 
 
-def test_settled_selects_at_the_first_check_with_the_same_sets_r_times_in_a_row():
+def test_settled_selects_at_the_first_check_with_the_same_sets_r_times_in_a_row(device):
     conditioning = AdaptiveConditioning(OTHERS.clone(), k=1, measure="sensitivity", select_at=60,
                                         reselect_every=None, settle=Settle(first=10, every=10, checks=3))
-    agent = type("A", (), {"critic": FakeCritic(), "actor": None, "device": torch.device("cpu"),
-                           "bin_values": BIN_VALUES})()
+    agent = fake_agent(device)
     batch = {"obs": torch.zeros(2, 1), "action": torch.zeros(2, 3, dtype=torch.long)}
     a = torch.tensor([[0.0, 2.0, 1.0], [2.0, 0.0, 1.0], [2.0, 1.0, 0.0]])  # sets [[1], [0], [0]]
     b = torch.tensor([[0.0, 1.0, 2.0], [2.0, 0.0, 1.0], [2.0, 1.0, 0.0]])  # sets [[2], [0], [0]]
@@ -264,11 +280,10 @@ def test_settled_selects_at_the_first_check_with_the_same_sets_r_times_in_a_row(
     assert not conditioning.due(70) and conditioning.history[0]["step"] == 60
 
 
-def test_settled_selects_at_the_latest_step_when_the_ranking_never_settles():
+def test_settled_selects_at_the_latest_step_when_the_ranking_never_settles(device):
     conditioning = AdaptiveConditioning(OTHERS.clone(), k=1, measure="sensitivity", select_at=25,
                                         reselect_every=None, settle=Settle(first=10, every=10, checks=3))
-    agent = type("A", (), {"critic": FakeCritic(), "actor": None, "device": torch.device("cpu"),
-                           "bin_values": BIN_VALUES})()
+    agent = fake_agent(device)
     batch = {"obs": torch.zeros(2, 1), "action": torch.zeros(2, 3, dtype=torch.long)}
     FakeCritic.influence = torch.tensor([[0.0, 2.0, 1.0], [2.0, 0.0, 1.0], [2.0, 1.0, 0.0]])
     assert conditioning.select(agent, batch, 10) is None and conditioning.select(agent, batch, 20) is None
