@@ -6,7 +6,9 @@ on dimension i's critic at the selection (the first selection's matrix, mean ove
 measure: the settled interaction runs where there are such, else the interaction runs); right: the
 coupling graph G. The left panel's title gives each adaptive measure's recovery at the selection step: the share of chosen members in G_i
 (precision), mean over seeds. The table holds every run's final return and its selection's
-precision and recall.
+precision and recall. A second table, coordination_checks.csv (also printed), holds the recovery of
+the sets each check of a settled run would have chosen, by step: what a fixed selection at that
+step would have found on the same critic (up to the replay batch the measure drew).
 
     python -m paper_figures.coordination                  # smoke: the coordination study on coord_pairs
     python -m paper_figures.coordination --tasks coord_pairs coord_chain coord_hub coord_blocks   # the suite
@@ -66,6 +68,24 @@ def final_runs(frame: pd.DataFrame) -> pd.DataFrame:
                  "selection_recall", "run"]]
 
 
+def precision(sets: list[list[int]], graph: np.ndarray) -> float:
+    """The share of chosen members j of every C_i that are in G_i."""
+    chosen = [(i, j) for i, members in enumerate(sets) for j in members]
+    return float(np.mean([graph[i, j] for i, j in chosen])) if chosen else np.nan
+
+
+def check_recovery(runs: pd.DataFrame, graph: np.ndarray) -> pd.DataFrame:
+    """One row per check of each settled run: task, seed, step, the precision of the sets it noted,
+    and whether the selection was made there."""
+    rows = []
+    for _, run in runs[runs["strategy"].str.endswith("settled)")].iterrows():
+        record = first_selection(run["run"]) or {}
+        for check in record.get("checks", []):
+            rows.append({"task": run["task"], "seed": run["seed"], "step": check["step"],
+                         "precision": precision(check["sets"], graph), "selected": check["step"] == record["step"]})
+    return pd.DataFrame(rows, columns=["task", "seed", "step", "precision", "selected"])
+
+
 def mean_influence(runs: pd.DataFrame) -> dict[str, np.ndarray]:
     """Per adaptive measure, the mean over its runs of the first selection's influence matrix."""
     out = {}
@@ -105,6 +125,7 @@ def main(argv=None) -> int:
     runs = final_runs(frame)
     sns.set_theme(style="whitegrid", context="paper", font_scale=1.0)
     fig, axes = plt.subplots(len(order), 3, figsize=(15, 4.4 * len(order)), squeeze=False)
+    checks = []
     for row, task_label in enumerate(order):
         task_runs = runs[runs["task"] == task_label]
         task = next(t for t in ENV_NAMES if common.task_label(t) == task_label)
@@ -119,10 +140,17 @@ def main(argv=None) -> int:
         title = f"{task_label} (additive share {summary['additive_share']:.2f})" + (
             f"\nchosen members in G_i at the selection: {lines}" if lines else "")
         draw_task(axes[row], task_runs, np.array(spec.coupling), mean_influence(task_runs), summary, title)
+        checks.append(check_recovery(task_runs, np.array(spec.coupling)))
     fig.tight_layout()
     table = runs.drop(columns=["run"]).sort_values(["task", "strategy", "seed"]).reset_index(drop=True)
     common.write_figure(fig, table, args.out, NAME)
     plt.close(fig)
+    checks = pd.concat(checks, ignore_index=True)
+    api.atomic_write_text(args.out / f"{NAME}_checks.csv", checks.to_csv(index=False))
+    if len(checks):
+        by_step = checks.pivot_table(index=["task", "seed"], columns="step", values="precision")
+        print("chosen members in G_i at each check of the settled runs, by step (blank: selected earlier)")
+        print(by_step.round(2).to_string(na_rep=""))
     return 0
 
 

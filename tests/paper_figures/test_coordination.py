@@ -13,13 +13,21 @@ TINY = ["algo=dac_ac", "env=coord_pairs", "env.dims=6", "env.horizon=20", "criti
 def test_the_figure_draws_returns_influence_and_the_graph_from_the_runs(tmp_path):
     for name, overrides in [("interaction", ["strategy=adaptive", "strategy.measure=interaction", "k=1",
                                              "strategy.select_at=100"]),
+                            ("settled", ["strategy=adaptive", "strategy.measure=interaction", "k=1",
+                                         "strategy.select_when=settled", "strategy.check_every=20",
+                                         "strategy.select_by=140"]),
                             ("coupling", ["strategy=coupling"]), ("empty", ["strategy=empty"])]:
         api.run(api.compose([*TINY, *overrides]), out_dir=tmp_path / "runs" / name)
     assert coordination.main(["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]) == 0
     table = pd.read_csv(tmp_path / "out" / "coordination.csv")
-    assert set(table["strategy"]) == {"adaptive (interaction)", "coupling", "empty"}
+    assert set(table["strategy"]) == {"adaptive (interaction)", "adaptive (interaction, settled)", "coupling", "empty"}
     chosen = table[table["strategy"] == "adaptive (interaction)"].iloc[0]
     assert chosen["selection_step"] == 100 and 0 <= chosen["selection_precision"] <= 1
     assert chosen["selection_precision"] == chosen["selection_recall"]  # k = the degree (1): as many chosen as true
     assert table[table["strategy"] == "coupling"]["selection_precision"].isna().all()
     assert (tmp_path / "out" / "coordination.png").stat().st_size > 10_000
+    checks = pd.read_csv(tmp_path / "out" / "coordination_checks.csv")
+    settled = table[table["strategy"] == "adaptive (interaction, settled)"].iloc[0]
+    assert list(checks["step"]) == list(range(60, int(settled["selection_step"]) + 1, 20))  # from warm-up, every 20
+    assert checks["selected"].tolist() == [False] * (len(checks) - 1) + [True]
+    assert checks["precision"].iloc[-1] == settled["selection_precision"]  # the selected check is the selection
