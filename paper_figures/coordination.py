@@ -103,7 +103,8 @@ def draw_task(axes, runs: pd.DataFrame, graph: np.ndarray, influence: dict, summ
     sns.stripplot(data=runs, y="strategy", x="final_return", order=order, color="black", size=3, ax=left)
     left.axvline(summary["optimum"], color="green", linestyle="--", linewidth=1, label="optimum")
     left.axvline(summary["random"], color="grey", linestyle=":", linewidth=1, label="uniform random")
-    left.set(title=title, xlabel="final evaluation return", ylabel="")
+    left.set_title(title, fontsize=9)
+    left.set(xlabel="final evaluation return", ylabel="")
     left.legend(fontsize=7, frameon=False, loc="lower right")
     preferred = ("adaptive (interaction, settled)", "adaptive (interaction)")
     measure = next((m for m in preferred if m in influence), next(iter(influence), None))
@@ -138,7 +139,7 @@ def main(argv=None) -> int:
         recovery = task_runs.dropna(subset=["selection_precision"]).groupby("strategy")["selection_precision"].mean()
         lines = ", ".join(f"{s.split('(')[1].rstrip(')')} {v:.0%}" for s, v in recovery.items())
         title = f"{task_label} (additive share {summary['additive_share']:.2f})" + (
-            f"\nchosen members in G_i at the selection: {lines}" if lines else "")
+            f"\nchosen members in G_i at the selection:\n{lines}" if lines else "")
         draw_task(axes[row], task_runs, np.array(spec.coupling), mean_influence(task_runs), summary, title)
         checks.append(check_recovery(task_runs, np.array(spec.coupling)))
     fig.tight_layout()
