@@ -39,15 +39,18 @@ DEGREE = {"coord_pairs": 1, "coord_chain": 2, "coord_hub": 1, "coord_blocks": 3}
 ALGORITHMS = {"dac_ac": common.ALGORITHMS["dac_ac"]}
 NAME = "coordination"
 ORDER = ("coupling", "adaptive (interaction)", "adaptive (interaction, settled)", "adaptive (sensitivity)", "adaptive (weights)", "others", "knn",
-         "random", "empty")
+         "random", "empty")  # labels not named here (adaptive at another fixed step) follow in name order
+KEYS = ["strategy.name", "strategy.measure", "strategy.select_when", "strategy.select_at", "k"]  # what a label reads
 ENV_NAMES = sorted(p.stem for p in (api.CONF_DIR / "env").glob("coord_*.yaml"))
 
 
 def label(row) -> str:
     if row["strategy.name"] != "adaptive":
         return row["strategy.name"]
-    settled = ", settled" if row.get("strategy.select_when") == "settled" else ""
-    return f"adaptive ({row['strategy.measure']}{settled})"
+    when = ", settled" if row.get("strategy.select_when") == "settled" else ""
+    if not when and pd.notna(row.get("strategy.select_at")):  # a fixed step other than the default
+        when = f", at {int(row['strategy.select_at'])}"
+    return f"adaptive ({row['strategy.measure']}{when})"
 
 
 def first_selection(run: str) -> dict | None:
@@ -99,6 +102,7 @@ def mean_influence(runs: pd.DataFrame) -> dict[str, np.ndarray]:
 def draw_task(axes, runs: pd.DataFrame, graph: np.ndarray, influence: dict, summary: dict, title: str) -> None:
     left, middle, right = axes
     order = [s for s in ORDER if s in set(runs["strategy"])]
+    order[1:1] = sorted(set(runs["strategy"]) - set(ORDER))
     sns.barplot(data=runs, y="strategy", x="final_return", order=order, errorbar="sd", color="#9ecae1", ax=left)
     sns.stripplot(data=runs, y="strategy", x="final_return", order=order, color="black", size=3, ax=left)
     left.axvline(summary["optimum"], color="green", linestyle="--", linewidth=1, label="optimum")
@@ -121,8 +125,8 @@ def draw_task(axes, runs: pd.DataFrame, graph: np.ndarray, influence: dict, summ
 
 def main(argv=None) -> int:
     args = studies.parser(__doc__.split("\n\n")[0]).parse_args(argv)
-    frame, order = studies.curves(args, "coordination", TASKS, ALGORITHMS, ["strategy.name", "strategy.measure", "strategy.select_when", "k"],
-                                  SUITE, {task: [f"k={k}"] for task, k in DEGREE.items()})
+    frame, order = studies.curves(args, "coordination", TASKS, ALGORITHMS, KEYS, SUITE,
+                                  {task: [f"k={k}"] for task, k in DEGREE.items()})
     runs = final_runs(frame)
     sns.set_theme(style="whitegrid", context="paper", font_scale=1.0)
     fig, axes = plt.subplots(len(order), 3, figsize=(15, 4.4 * len(order)), squeeze=False)
