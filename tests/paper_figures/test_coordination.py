@@ -20,8 +20,8 @@ def test_the_figure_draws_returns_influence_and_the_graph_from_the_runs(tmp_path
         api.run(api.compose([*TINY, *overrides]), out_dir=tmp_path / "runs" / name)
     assert coordination.main(["--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]) == 0
     table = pd.read_csv(tmp_path / "out" / "coordination.csv")
-    assert set(table["strategy"]) == {"adaptive (interaction)", "adaptive (interaction, settled)", "coupling", "empty"}
-    chosen = table[table["strategy"] == "adaptive (interaction)"].iloc[0]
+    assert set(table["strategy"]) == {"adaptive (interaction, at 100)", "adaptive (interaction, settled)", "coupling", "empty"}
+    chosen = table[table["strategy"] == "adaptive (interaction, at 100)"].iloc[0]
     assert chosen["selection_step"] == 100 and 0 <= chosen["selection_precision"] <= 1
     assert chosen["selection_precision"] == chosen["selection_recall"]  # k = the degree (1): as many chosen as true
     assert table[table["strategy"] == "coupling"]["selection_precision"].isna().all()
