@@ -350,6 +350,14 @@ def curve_grid(frame, y: str, hue: str, hue_order, palette, col: str = "task", c
     return grid
 
 
+def markdown(table) -> str:
+    """A pandas DataFrame as a Markdown table, for a results page."""
+    if table.empty:
+        return "(no runs)"
+    lines = ["| " + " | ".join(map(str, table.columns)) + " |", "|" + "---|" * len(table.columns)]
+    return "\n".join(lines + ["| " + " | ".join(map(str, row)) + " |" for row in table.itertuples(index=False)])
+
+
 def write_figure(fig, frame, out: Path, name: str) -> list[Path]:
     """<out>/<name>.png, .pdf and .csv (the frame: exactly the numbers plotted), each written atomically."""
     out.mkdir(parents=True, exist_ok=True)

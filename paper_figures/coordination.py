@@ -89,6 +89,39 @@ def check_recovery(runs: pd.DataFrame, graph: np.ndarray) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["task", "seed", "step", "precision", "selected"])
 
 
+def spread(values: pd.Series, digits: int = 1) -> str:
+    """mean +- std (each seed's value), as the results pages print a cell."""
+    seeds = ", ".join(f"{v:.{digits}f}" for v in values)
+    return f"{values.mean():.{digits}f} +- {values.std():.{digits}f} ({seeds})" if len(values) > 1 else seeds
+
+
+def recovered(group: pd.DataFrame) -> str:
+    """An adaptive arm's precision at its selection over seeds, in percent, with the selection steps."""
+    steps = ", ".join(str(int(v)) for v in group["selection_step"])
+    return f"{spread(group['selection_precision'] * 100, 0)} % at steps {steps}"
+
+
+def chance(graph: np.ndarray) -> float:
+    """The precision of sets drawn uniformly from the other dimensions: mean_i |G_i| / (N - 1)."""
+    return float(graph.sum(1).mean() / (len(graph) - 1))
+
+
+def summary_tables(runs: pd.DataFrame, order: list[str], graphs: dict[str, np.ndarray]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The returns (strategy by task) and the adaptive arms' recovery at their selection (by task;
+    the last row what uniformly drawn sets score), for the results page."""
+    runs = runs.sort_values("seed")
+    strategies = [s for s in ORDER if s in set(runs["strategy"])]
+    strategies[1:1] = sorted(set(runs["strategy"]) - set(ORDER))
+    returns = pd.DataFrame({"strategy": strategies})
+    recovery = pd.DataFrame({"strategy": [s for s in strategies if s.startswith("adaptive")]})
+    for task in order:
+        groups = dict(tuple(runs[runs["task"] == task].groupby("strategy")))
+        returns[task] = [spread(groups[s]["final_return"]) if s in groups else "-" for s in returns["strategy"]]
+        recovery[task] = [recovered(groups[s]) if s in groups else "-" for s in recovery["strategy"]]
+    recovery.loc[len(recovery)] = ["uniformly drawn sets"] + [f"{chance(graphs[task]):.0%}" for task in order]
+    return returns, recovery
+
+
 def mean_influence(runs: pd.DataFrame) -> dict[str, np.ndarray]:
     """Per adaptive measure, the mean over its runs of the first selection's influence matrix."""
     out = {}
@@ -130,7 +163,7 @@ def main(argv=None) -> int:
     runs = final_runs(frame)
     sns.set_theme(style="whitegrid", context="paper", font_scale=1.0)
     fig, axes = plt.subplots(len(order), 3, figsize=(15, 4.4 * len(order)), squeeze=False)
-    checks = []
+    checks, graphs = [], {}
     for row, task_label in enumerate(order):
         task_runs = runs[runs["task"] == task_label]
         task = next(t for t in ENV_NAMES if common.task_label(t) == task_label)
@@ -145,17 +178,21 @@ def main(argv=None) -> int:
         title = f"{task_label} (additive share {summary['additive_share']:.2f})" + (
             f"\nchosen members in G_i at the selection:\n{lines}" if lines else "")
         draw_task(axes[row], task_runs, np.array(spec.coupling), mean_influence(task_runs), summary, title)
-        checks.append(check_recovery(task_runs, np.array(spec.coupling)))
+        graphs[task_label] = np.array(spec.coupling)
+        checks.append(check_recovery(task_runs, graphs[task_label]))
     fig.tight_layout()
     table = runs.drop(columns=["run"]).sort_values(["task", "strategy", "seed"]).reset_index(drop=True)
     common.write_figure(fig, table, args.out, NAME)
     plt.close(fig)
+    returns, recovery = summary_tables(runs, order, graphs)
+    print(f"### final return\n\n{common.markdown(returns)}\n\n### chosen members in G_i at the selection\n\n"
+          f"{common.markdown(recovery)}\n")
     checks = pd.concat(checks, ignore_index=True)
     api.atomic_write_text(args.out / f"{NAME}_checks.csv", checks.to_csv(index=False))
     if len(checks):
         by_step = checks.pivot_table(index=["task", "seed"], columns="step", values="precision")
         print("chosen members in G_i at each check of the settled runs, by step (blank: selected earlier)")
-        print(by_step.round(2).to_string(na_rep=""))
+        print(by_step.map(lambda v: f"{v:.2f}" if pd.notna(v) else "").to_string())
     return 0
 
 

@@ -127,13 +127,6 @@ def lag_table(frame: pd.DataFrame) -> pd.DataFrame:
     return table[["task", "algorithm", "ratio", *by_count]] if rows else table
 
 
-def markdown(table: pd.DataFrame) -> str:
-    if table.empty:
-        return "(no runs)"
-    lines = ["| " + " | ".join(table.columns) + " |", "|" + "---|" * len(table.columns)]
-    return "\n".join(lines + ["| " + " | ".join(map(str, row)) + " |" for row in table.itertuples(index=False)])
-
-
 def main(argv=None) -> int:
     args = common.parser(__doc__.split("\n\n")[0]).parse_args(argv)
     frame = load(args)
@@ -143,7 +136,7 @@ def main(argv=None) -> int:
     for title, table in (("at equal env steps", at_steps(frame, AT_STEPS[scale])),
                          (f"at equal updates ({AT_UPDATES[scale]})", at_updates(frame, AT_UPDATES[scale])),
                          ("the actor's lag (critic greedy - return) by updates", lag_table(frame))):
-        print(f"\n### {title}\n\n{markdown(table)}")
+        print(f"\n### {title}\n\n{common.markdown(table)}")
     ratios = list(frame.sort_values("updates_per_step", ascending=False)["ratio"].unique())  # 1 first, then 1/8
     shown = frame.assign(ratio=frame["ratio"].map(ratio_legend))
     legends = [ratio_legend(r) for r in ratios]

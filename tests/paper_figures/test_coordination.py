@@ -1,5 +1,6 @@
 """paper_figures/coordination.py: the figure and its table (returns, the selection's precision and
 recall) from tiny runs on a coordination task."""
+import numpy as np
 import pandas as pd
 
 from framework import api
@@ -31,3 +32,14 @@ def test_the_figure_draws_returns_influence_and_the_graph_from_the_runs(tmp_path
     assert list(checks["step"]) == list(range(60, int(settled["selection_step"]) + 1, 20))  # from warm-up, every 20
     assert checks["selected"].tolist() == [False] * (len(checks) - 1) + [True]
     assert checks["precision"].iloc[-1] == settled["selection_precision"]  # the selected check is the selection
+
+
+def test_chance_is_the_mean_share_of_g_i_among_the_other_dimensions():
+    pairs = np.zeros((6, 6), dtype=bool)
+    for i, j in [(0, 3), (1, 4), (2, 5)]:
+        pairs[i, j] = pairs[j, i] = True
+    assert coordination.chance(pairs) == 1 / 5  # one partner among five others
+    hub = np.zeros((4, 4), dtype=bool)
+    hub[0, 1:] = hub[1:, 0] = True
+    assert np.isclose(coordination.chance(hub), (3 / 3 + 3 * (1 / 3)) / 4)
+    assert coordination.precision([[3], [4], [0], [], [], []], pairs) == 2 / 3  # 0-3 and 1-4 are in G, 2-0 is not
