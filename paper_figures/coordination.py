@@ -174,7 +174,8 @@ def main(argv=None) -> int:
             raise common.FigureError(f"{task}: the runs' env declares no coupling graph")
         summary = api.coordination_summary(cfg)
         recovery = task_runs.dropna(subset=["selection_precision"]).groupby("strategy")["selection_precision"].mean()
-        lines = ", ".join(f"{s.split('(')[1].rstrip(')')} {v:.0%}" for s, v in recovery.items())
+        items = [f"{s.split('(')[1].rstrip(')')} {v:.0%}" for s, v in recovery.items()]
+        lines = ",\n".join(", ".join(items[i:i + 3]) for i in range(0, len(items), 3))  # three to a line
         title = f"{task_label} (additive share {summary['additive_share']:.2f})" + (
             f"\nchosen members in G_i at the selection:\n{lines}" if lines else "")
         draw_task(axes[row], task_runs, np.array(spec.coupling), mean_influence(task_runs), summary, title)
