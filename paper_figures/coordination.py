@@ -39,9 +39,16 @@ DEGREE = {"coord_pairs": 1, "coord_chain": 2, "coord_hub": 1, "coord_blocks": 3}
 ALGORITHMS = {"dac_ac": common.ALGORITHMS["dac_ac"]}
 NAME = "coordination"
 ORDER = ("coupling", "adaptive (interaction)", "adaptive (interaction, settled)", "adaptive (sensitivity)", "adaptive (weights)", "others", "knn",
-         "random", "empty")  # labels not named here (adaptive at another fixed step) follow in name order
+         "random", "empty")
 KEYS = ["strategy.name", "strategy.measure", "strategy.select_when", "strategy.select_at", "k"]  # what a label reads
 ENV_NAMES = sorted(p.stem for p in (api.CONF_DIR / "env").glob("coord_*.yaml"))
+
+
+def strategy_order(labels) -> list[str]:
+    """ORDER's labels present, with any other (adaptive at another fixed step) after the first, by name."""
+    order = [s for s in ORDER if s in set(labels)]
+    order[1:1] = sorted(set(labels) - set(ORDER))
+    return order
 
 
 def label(row) -> str:
@@ -110,8 +117,7 @@ def summary_tables(runs: pd.DataFrame, order: list[str], graphs: dict[str, np.nd
     """The returns (strategy by task) and the adaptive arms' recovery at their selection (by task;
     the last row what uniformly drawn sets score), for the results page."""
     runs = runs.sort_values("seed")
-    strategies = [s for s in ORDER if s in set(runs["strategy"])]
-    strategies[1:1] = sorted(set(runs["strategy"]) - set(ORDER))
+    strategies = strategy_order(runs["strategy"])
     returns = pd.DataFrame({"strategy": strategies})
     recovery = pd.DataFrame({"strategy": [s for s in strategies if s.startswith("adaptive")]})
     for task in order:
@@ -134,8 +140,7 @@ def mean_influence(runs: pd.DataFrame) -> dict[str, np.ndarray]:
 
 def draw_task(axes, runs: pd.DataFrame, graph: np.ndarray, influence: dict, summary: dict, title: str) -> None:
     left, middle, right = axes
-    order = [s for s in ORDER if s in set(runs["strategy"])]
-    order[1:1] = sorted(set(runs["strategy"]) - set(ORDER))
+    order = strategy_order(runs["strategy"])
     sns.barplot(data=runs, y="strategy", x="final_return", order=order, errorbar="sd", color="#9ecae1", ax=left)
     sns.stripplot(data=runs, y="strategy", x="final_return", order=order, color="black", size=3, ax=left)
     left.axvline(summary["optimum"], color="green", linestyle="--", linewidth=1, label="optimum")
