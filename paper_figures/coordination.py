@@ -79,9 +79,12 @@ def final_runs(frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def precision(sets: list[list[int]], graph: np.ndarray) -> float:
-    """The share of chosen members j of every C_i that are in G_i."""
-    chosen = [(i, j) for i, members in enumerate(sets) for j in members]
-    return float(np.mean([graph[i, j] for i, j in chosen])) if chosen else np.nan
+    """The share of chosen members j of every C_i that are in G_i (api.recovery's; NaN for no members)."""
+    mask = np.zeros(graph.shape, dtype=bool)
+    for i, members in enumerate(sets):
+        mask[i, members] = True
+    value = api.recovery(mask, graph)["precision"]
+    return np.nan if value is None else value
 
 
 def check_recovery(runs: pd.DataFrame, graph: np.ndarray) -> pd.DataFrame:
