@@ -267,9 +267,11 @@ def print_plan(spec: Study, bench: Path | None = None) -> None:
     rows, source = plan.load_bench(bench)
     points = spec.points if spec.sampler == "grid" else [{}] * spec.trials
     shape = None
-    header = f"{'point':<36} {'seeds':>5} {'steps':>8} {'h/run':>7}  rate"
+    names = [point_label(point) if point else f"a {spec.sampler} trial" for point in points]
+    width = max([36, *map(len, names)])  # a long point keeps its columns under the header's
+    header = f"{'point':<{width}} {'seeds':>5} {'steps':>8} {'h/run':>7}  rate"
     lines, total, unestimated = [header, "-" * len(header)], 0.0, 0
-    for point in points:
+    for point, name in zip(points, names):
         cfg = _framework.compose(spec.run_overrides(point, 0, 1))
         shape = shape or _framework.env_spec(cfg)
         rate = plan.update_rate(cfg, shape.obs_dim, shape.n_dims, rows)
@@ -278,8 +280,7 @@ def print_plan(spec: Study, bench: Path | None = None) -> None:
             total += hours * spec.seeds
         else:
             unestimated += spec.seeds
-        name = point_label(point) if point else f"a {spec.sampler} trial"
-        lines.append(f"{name:<36} {spec.seeds:>5} {cfg.total_steps:>8} {plan.format_hours(hours):>7}  "
+        lines.append(f"{name:<{width}} {spec.seeds:>5} {cfg.total_steps:>8} {plan.format_hours(hours):>7}  "
                      f"{plan.format_rate(rate)}")
     runs = len(points) * spec.seeds
     where = (f"{spec.workers} SLURM worker jobs (one array)" if spec.launcher == "slurm"

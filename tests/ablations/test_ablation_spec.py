@@ -110,3 +110,12 @@ def test_a_dry_run_labels_each_point_by_its_overrides(capsys, tmp_path):
     points = [line.split("  ")[0].strip() for line in capsys.readouterr().out.splitlines() if line.startswith("strategy=")]
     assert points == ["strategy=knn k=0", "strategy=knn k=2"]
     assert not (tmp_path / "study").exists()
+
+
+def test_a_dry_run_keeps_long_points_in_their_columns(capsys, tmp_path):
+    assert main(["study=resolution", "scale=smoke", "dry_run=true", f"out_dir={tmp_path / 'study'}"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    header = next(line for line in lines if line.startswith("point"))
+    rows = [line for line in lines if line.startswith("algo=")]
+    assert max(map(len, (row.split("  ")[0] for row in rows))) > 36  # the long labels this guards
+    assert {row.index("  not benchmarked") for row in rows} == {header.index("  rate")}
