@@ -350,6 +350,18 @@ def curve_grid(frame, y: str, hue: str, hue_order, palette, col: str = "task", c
     return grid
 
 
+def spread(values: pd.Series, digits: int = 1, seeds: bool = True) -> str:
+    """A results page's cell: mean +- sample std over seeds, then each seed's value in the order given
+    (`seeds=False`: without them); a lone seed's value as it is; '-' where no run reached the point."""
+    values = values.dropna()
+    if values.empty:
+        return "-"
+    each = ", ".join(f"{v:.{digits}f}" for v in values)
+    if len(values) == 1:
+        return each
+    return f"{values.mean():.{digits}f} +- {values.std():.{digits}f}" + (f" ({each})" if seeds else "")
+
+
 def markdown(table) -> str:
     """A pandas DataFrame as a Markdown table, for a results page."""
     if table.empty:

@@ -99,16 +99,10 @@ def check_recovery(runs: pd.DataFrame, graph: np.ndarray) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["task", "seed", "step", "precision", "selected"])
 
 
-def spread(values: pd.Series, digits: int = 1) -> str:
-    """mean +- std (each seed's value), as the results pages print a cell."""
-    seeds = ", ".join(f"{v:.{digits}f}" for v in values)
-    return f"{values.mean():.{digits}f} +- {values.std():.{digits}f} ({seeds})" if len(values) > 1 else seeds
-
-
 def recovered(group: pd.DataFrame) -> str:
     """An adaptive arm's precision at its selection over seeds, in percent, with the selection steps."""
     steps = ", ".join(str(int(v)) for v in group["selection_step"])
-    return f"{spread(group['selection_precision'] * 100, 0)} % at steps {steps}"
+    return f"{common.spread(group['selection_precision'] * 100, 0)} % at steps {steps}"
 
 
 def chance(graph: np.ndarray) -> float:
@@ -125,7 +119,7 @@ def summary_tables(runs: pd.DataFrame, order: list[str], graphs: dict[str, np.nd
     recovery = pd.DataFrame({"strategy": [s for s in strategies if s.startswith("adaptive")]})
     for task in order:
         groups = dict(tuple(runs[runs["task"] == task].groupby("strategy")))
-        returns[task] = [spread(groups[s]["final_return"]) if s in groups else "-" for s in returns["strategy"]]
+        returns[task] = [common.spread(groups[s]["final_return"]) if s in groups else "-" for s in returns["strategy"]]
         recovery[task] = [recovered(groups[s]) if s in groups else "-" for s in recovery["strategy"]]
     recovery.loc[len(recovery)] = ["uniformly drawn sets"] + [f"{chance(graphs[task]):.0%}" for task in order]
     return returns, recovery

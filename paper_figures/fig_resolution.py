@@ -3,6 +3,8 @@ for DecQN_N and DAC-AC at a fixed 3-bin grid, a fixed 9-bin grid and grown 2 -> 
 `resolution` study, with an action cost); mean +- 1 std over seeds. Rows: the return, the greedy
 episodes' mean |a_t - a_(t-1)| (smoothness) and mean |a| (effort), in [-1, 1] action units. Dotted
 lines mark the first evaluation at each level after the first of the grown runs, labelled with its bins.
+It prints the results page's table: each arm's score (the mean of a run's last four evaluations) and
+its action measures over the same evaluations.
 
     python -m paper_figures.fig_resolution                   # smoke: the resolution study on cheetah-run
     python -m paper_figures.fig_resolution --scale paper     # cheetah-run and walker-walk, 3 seeds, 1M steps
@@ -59,6 +61,20 @@ def level_changes(table: pd.DataFrame) -> dict[str, list[tuple[int, int]]]:
     return changes
 
 
+def scores(table: pd.DataFrame, last: int = 4) -> pd.DataFrame:
+    """The results page's table: per task, algorithm and arm, each run's mean over its `last`
+    evaluations (the pages' score) of the return and of the two action measures, over seeds."""
+    tail = table.groupby("run", group_keys=False).apply(lambda run: run.nlargest(last, "env_steps"))
+    per_run = tail.groupby(["task", "algorithm", "arm", "seed"], as_index=False)[list(METRICS)].mean()
+    rows = []
+    for (task, algorithm, arm), runs in per_run.groupby(["task", "algorithm", "arm"], sort=False):
+        runs = runs.sort_values("seed")
+        rows.append({"task": task, "algorithm": algorithm, "arm": arm, "score": common.spread(runs["return"]),
+                     **{METRICS[m]: common.spread(runs[m], 3, seeds=False) for m in ("eval_action_change",
+                                                                                     "eval_action_abs")}})
+    return pd.DataFrame(rows)
+
+
 def main(argv=None) -> int:
     args = studies.parser(__doc__.split("\n\n")[0]).parse_args(argv)
     table = tidy(studies.study_runs(args, "resolution", TASKS))
@@ -80,6 +96,7 @@ def main(argv=None) -> int:
                             fontsize=8, color="grey")
     grid.set_ylabels("")
     common.write_figure(grid.figure, table.drop(columns=["run"]), args.out, NAME)
+    print(common.markdown(scores(table)))
     return 0
 
 

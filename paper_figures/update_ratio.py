@@ -74,27 +74,13 @@ def load(args) -> pd.DataFrame:
                         lag=frame["eval_return_critic_greedy"] - frame["return"])
 
 
-def cell(values: pd.Series) -> str:
-    """mean +- std (per-seed values in seed order), or '-' where no run reached the point."""
-    values = values.dropna()
-    if values.empty:
-        return "-"
-    seeds = ", ".join(f"{v:.1f}" for v in values)
-    return f"{values.mean():.1f} +- {values.std(ddof=0):.1f} ({seeds})" if len(values) > 1 else f"{values.iloc[0]:.1f}"
-
-
-def mean_std(values: pd.Series) -> str:
-    """mean +- std over seeds; a lone seed's value as it is."""
-    return f"{values.mean():.1f} +- {values.std(ddof=0):.1f}" if len(values) > 1 else f"{values.iloc[0]:.1f}"
-
-
 def at_steps(frame: pd.DataFrame, steps) -> pd.DataFrame:
     """Table 1: the return at each of `steps`, per task, algorithm and ratio."""
     rows = []
     for (task, algo, ratio), g in frame.groupby(["task", "algorithm", "ratio"], sort=True):
         rows.append({"task": task, "algorithm": algo, "ratio": ratio,
                      **{f"{s // 1000}k" if s >= 1000 else str(s):
-                        cell(g[g["env_steps"] == s].sort_values("seed")["return"]) for s in steps}})
+                        common.spread(g[g["env_steps"] == s].sort_values("seed")["return"]) for s in steps}})
     return pd.DataFrame(rows)
 
 
@@ -109,7 +95,7 @@ def at_updates(frame: pd.DataFrame, updates: int) -> pd.DataFrame:
         rows.append({"task": task, "algorithm": algo, "ratio": ratio,
                      "env steps": ", ".join(sorted({f"{s // 1000}k" for s in g["env_steps"]})),
                      "updates": ", ".join(sorted({str(u) for u in g["updates"]})),
-                     "return": cell(g["return"]), "critic greedy": cell(g["eval_return_critic_greedy"])})
+                     "return": common.spread(g["return"]), "critic greedy": common.spread(g["eval_return_critic_greedy"])})
     return pd.DataFrame(rows)
 
 
@@ -121,7 +107,7 @@ def lag_table(frame: pd.DataFrame) -> pd.DataFrame:
     for (task, algo, ratio), g in with_actor.groupby(["task", "algorithm", "ratio"], sort=True):
         by_updates = g.groupby((g["updates"] / 1000).round().astype(int))["lag"]
         rows.append({"task": task, "algorithm": algo, "ratio": ratio,
-                     **{f"{k}k upd": mean_std(v) for k, v in by_updates if k > 0}})
+                     **{f"{k}k upd": common.spread(v, seeds=False) for k, v in by_updates if k > 0}})
     table = pd.DataFrame(rows).fillna("-")
     by_count = sorted((c for c in table.columns if c.endswith("k upd")), key=lambda c: int(c.split("k")[0]))
     return table[["task", "algorithm", "ratio", *by_count]] if rows else table

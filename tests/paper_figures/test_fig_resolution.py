@@ -34,3 +34,18 @@ def test_figure_names_the_arms_and_marks_the_level_changes(tmp_path):
     assert sorted(table["arm"].unique()) == ["fixed 3 bins", "fixed 9 bins", "grown 2-3-5-9"]
     assert len(table) == 2 * 3 * 2 * 4 and (tmp_path / "out" / "fig_resolution.png").stat().st_size > 0
     assert fig_resolution.level_changes(table) == {"cheetah_run": [(1000, 3), (1500, 5), (2000, 9)]}
+
+
+def test_scores_average_each_runs_last_evaluations_then_the_seeds(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    for seed in (0, 1):
+        fake_run(runs / f"grown_{seed}", "dac_ac", 9, [2, 3, 5, 9], seed)
+        fake_run(runs / f"fixed_{seed}", "decqn", 3, None, seed)
+    table = fig_resolution.tidy([runs])
+    last_two = fig_resolution.scores(table, last=2).set_index("arm")
+    # returns step / 100 + seed at 1500 and 2000: 17.5 and 18.5 over the last two, seeds in order
+    assert last_two.loc["grown 2-3-5-9", "score"] == "18.0 +- 0.7 (17.5, 18.5)"
+    assert last_two.loc["fixed 3 bins", ["algorithm", "mean |a|", "mean |a_t - a_(t-1)|"]].tolist() == [
+        "DecQN_N", "0.500 +- 0.000", "0.200 +- 0.000"]
+    assert fig_resolution.main(["--runs", str(runs), "--out", str(tmp_path / "out")]) == 0
+    assert "| cheetah_run | DAC-AC | grown 2-3-5-9 | 13.0 +- 0.7 (12.5, 13.5) |" in capsys.readouterr().out

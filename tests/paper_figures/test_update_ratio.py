@@ -31,7 +31,7 @@ def test_ratio_labels_read_as_the_tables_print_them():
 
 def test_at_equal_steps_takes_each_seed_at_that_step_and_dashes_a_step_no_run_reached():
     table = update_ratio.at_steps(FRAME, (20000, 50000)).set_index(["algorithm", "ratio"])
-    assert table.loc[("DAC-AC", "1"), "20k"] == "20.0 +- 10.0 (10.0, 30.0)"
+    assert table.loc[("DAC-AC", "1"), "20k"] == "20.0 +- 14.1 (10.0, 30.0)"  # the sample std, as the results pages print
     assert table.loc[("DAC-AC", "1"), "50k"] == "-"
     assert table.loc[("DecQN_N", "1"), "20k"] == "50.0"
 
@@ -40,7 +40,7 @@ def test_at_equal_updates_takes_the_evaluation_nearest_the_count():
     # Ratio 1 reaches 25001 updates at 30k steps; ratio 1/8 makes 24375 by 200k, its nearest evaluation.
     table = update_ratio.at_updates(FRAME, 25000).set_index(["algorithm", "ratio"])
     assert table.loc[("DAC-AC", "1"), ["env steps", "updates", "return"]].tolist() == \
-        ["30k", "25001", "30.0 +- 10.0 (20.0, 40.0)"]
+        ["30k", "25001", "30.0 +- 14.1 (20.0, 40.0)"]
     assert table.loc[("DAC-AC", "1/8"), ["env steps", "updates", "return", "critic greedy"]].tolist() == \
         ["200k", "24375", "7.0", "60.0"]
     assert table.loc[("DecQN_N", "1"), "critic greedy"] == "-"
@@ -49,8 +49,8 @@ def test_at_equal_updates_takes_the_evaluation_nearest_the_count():
 def test_the_lag_table_is_critic_greedy_minus_return_for_runs_with_an_actor_only():
     table = update_ratio.lag_table(FRAME).set_index(["algorithm", "ratio"])
     assert "DecQN_N" not in table.index.get_level_values(0)
-    assert table.loc[("DAC-AC", "1"), "15k upd"] == "15.0 +- 5.0"   # lags 20 and 10 at 15001 updates
-    assert table.loc[("DAC-AC", "1"), "25k upd"] == "2.5 +- 2.5"
+    assert table.loc[("DAC-AC", "1"), "15k upd"] == "15.0 +- 7.1"   # lags 20 and 10 at 15001 updates
+    assert table.loc[("DAC-AC", "1"), "25k upd"] == "2.5 +- 3.5"
     assert table.loc[("DAC-AC", "1/8"), "24k upd"] == "53.0"  # 60 - 7 at 24375 updates, one seed
     assert table.loc[("DAC-AC", "1"), "24k upd"] == "-"
     assert list(table.columns) == ["task", "15k upd", "22k upd", "24k upd", "25k upd"]  # in update order, whichever ratio has them
