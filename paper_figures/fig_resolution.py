@@ -64,7 +64,7 @@ def level_changes(table: pd.DataFrame) -> dict[str, list[tuple[int, int]]]:
 def scores(table: pd.DataFrame, last: int = 4) -> pd.DataFrame:
     """The results page's table: per task, algorithm and arm, each run's mean over its `last`
     evaluations (the pages' score) of the return and of the two action measures, over seeds."""
-    tail = table.groupby("run", group_keys=False).apply(lambda run: run.nlargest(last, "env_steps"))
+    tail = table.sort_values("env_steps").groupby("run").tail(last)
     per_run = tail.groupby(["task", "algorithm", "arm", "seed"], as_index=False)[list(METRICS)].mean()
     rows = []
     for (task, algorithm, arm), runs in per_run.groupby(["task", "algorithm", "arm"], sort=False):
