@@ -31,5 +31,10 @@ scales:
     seeds: 3
     overrides: [critic.ensemble=4, total_steps=200000, updates_per_step=0.125, warmup_steps=5000,
                 eval_every=20000, eval_episodes=5]
+  # half of it, both tasks in an afternoon on 2 CPU cores
+  100k:
+    seeds: 3
+    overrides: [critic.ensemble=4, total_steps=100000, updates_per_step=0.125, warmup_steps=5000,
+                eval_every=10000, eval_episodes=3]
   paper:
     overrides: [total_steps=1000000]
