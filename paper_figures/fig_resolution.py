@@ -8,7 +8,7 @@ its action measures over the same evaluations.
 
     python -m paper_figures.fig_resolution                   # smoke: the resolution study on cheetah-run
     python -m paper_figures.fig_resolution --scale paper     # cheetah-run and walker-walk, 3 seeds, 1M steps
-    python -m paper_figures.fig_resolution --study-arg scale=200k   # the 200k setting of RESULTS.md
+    python -m paper_figures.fig_resolution --study-arg scale=100k --tasks cheetah_run walker_walk   # RESULTS.md's
     python -m paper_figures.fig_resolution --runs studies/resolution_cheetah_run_smoke
 """
 from __future__ import annotations
