@@ -363,11 +363,16 @@ def spread(values: pd.Series, digits: int = 1, seeds: bool = True) -> str:
 
 
 def markdown(table) -> str:
-    """A pandas DataFrame as a Markdown table, for a results page."""
+    """A pandas DataFrame as a Markdown table, for a results page. A `|` inside a cell (mean |a|) is
+    escaped, or it would split the cell."""
     if table.empty:
         return "(no runs)"
-    lines = ["| " + " | ".join(map(str, table.columns)) + " |", "|" + "---|" * len(table.columns)]
-    return "\n".join(lines + ["| " + " | ".join(map(str, row)) + " |" for row in table.itertuples(index=False)])
+
+    def row(cells) -> str:
+        return "| " + " | ".join(str(cell).replace("|", "\\|") for cell in cells) + " |"
+
+    lines = [row(table.columns), "|" + "---|" * len(table.columns)]
+    return "\n".join(lines + [row(cells) for cells in table.itertuples(index=False)])
 
 
 def write_figure(fig, frame, out: Path, name: str) -> list[Path]:

@@ -110,3 +110,11 @@ def run_cli_module(module, *args):
 
     return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=ROOT,
                           env={**os.environ, "PYTHONPATH": ROOT}, timeout=120)
+
+
+def test_markdown_escapes_a_pipe_inside_a_cell():
+    table = pd.DataFrame({"mean |a|": ["0.1 +- 0.0"], "arm": ["fixed 3 bins"]})
+    lines = common.markdown(table).splitlines()
+    assert lines[0] == "| mean \\|a\\| | arm |"
+    assert lines[2] == "| 0.1 +- 0.0 | fixed 3 bins |"
+    assert all(line.replace("\\|", "").count("|") == 3 for line in lines)  # two columns on every line
