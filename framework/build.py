@@ -19,6 +19,7 @@ from framework.naming import strategy_label
 from framework.registry import AGENTS, STRATEGIES
 from framework.results import RunDir, read_jsonl
 from framework.sources import OnlineSource
+from framework.rules.greedy import check_greedy
 from strategies.show import format_mask
 
 
@@ -101,4 +102,6 @@ def check_buildable(cfg) -> None:
     env = built_env(cfg)
     if cfg.action_space == "discrete":
         with strategies.checking_only():
-            build_conditioning(cfg, env)
+            built = build_conditioning(cfg, env)
+        if cfg.agent == "template":  # the critic's greedy joint action can afford the mask's shapes
+            check_greedy(cfg, built if isinstance(built, torch.Tensor) else built.mask, env.bin_values.shape[1])

@@ -26,7 +26,7 @@ from framework.keys import key, one_of, piece_keys
 from framework.nets import adam, autocast, compile_modules
 from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
 from framework.resolution import growing_resolution
-from framework.rules.greedy import critic_greedy
+from framework.rules.greedy import CriticGreedy, critic_greedy
 
 LOSS_MODES = ("joint", "per_dimension")
 
@@ -82,6 +82,7 @@ class Agent:
                 self.critic_params += list(self.term_modules[t.name].parameters())
         self.critic_opt = adam(self.critic_params, c.lr)
         self.rule = rule_class(cfg, self)
+        self.greedy = CriticGreedy(cfg, self, self.critic)  # the critic's greedy joint action (rules/greedy.py)
         self.loss_mode = c.loss_mode
         if cfg.compile:
             compile_modules(self.critic, self.critic_target, self.actor)
@@ -115,8 +116,8 @@ class Agent:
 
     @torch.inference_mode()
     def act_critic_greedy(self, obs: np.ndarray) -> np.ndarray:
-        """Greedy on the critic alone (best responses, as actor.rule=none acts), for an agent with an
-        actor: evaluating both shows how far the actor lags its critic."""
+        """Greedy on the critic alone (its greedy joint action, as actor.rule=none acts), for an agent with
+        an actor: evaluating both shows how far the actor lags its critic."""
         obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
         return critic_greedy(self, obs_t)[0].cpu().numpy()
 

@@ -5,7 +5,10 @@
 `actor.label_others`: the others' actions sampled from the actor (`sample`, default: best responses
 to teammates as random as the actor) or its argmax (`greedy`: best responses to the joint action the
 agent is evaluated with; why `sample` is the default: paper_figures/RESULTS.md). With
-`actor.imitation_tau > 0` the labels are soft: softmax(Qbar_i / tau). Where C_i holds i (`full`),
+`actor.imitation_tau > 0` the labels are soft: softmax(Qbar_i / tau). `actor.labels=joint_greedy`
+imitates the critic's greedy joint action a* instead (label_i = a*_i, framework/rules/greedy.py): under
+the joint loss, where a best response of one Q_i is not one of the trained mean, this executes the
+coordination graph's greedy decentralised (hard labels only). Where C_i holds i (`full`),
 Qbar_i(s, a)[b] is trained only for a_i = b, so dimension i's label scores bin b with a_i set to b
 (framework/rules/greedy.py; N x bins critic passes, paid only by such strategies).
 The labels' bins (the argmax of soft labels) are left in `steered_bins` for the agreement diagnostic.
@@ -17,10 +20,13 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
+from framework.errors import ConfigError
 from framework.keys import INF, key, number_in, one_of, piece_keys
 from framework.registry import ACTOR_RULES
 from framework.rules.actor_rule import ACTOR_CHOICES, ActorRule
-from framework.rules.greedy import utilities_given
+from framework.rules.greedy import critic_greedy, utilities_given
+
+LABELS = ("best_response", "joint_greedy")
 
 
 @piece_keys("actor")
@@ -28,6 +34,13 @@ from framework.rules.greedy import utilities_given
 class ImitationKeys:
     imitation_tau: float = key(0.0, number_in(0.0, INF, low_open=False))  # 0: hard argmax labels; > 0: softmax(Q / tau)
     label_others: str = key("sample", one_of(*ACTOR_CHOICES))  # the others' actions the labels best-respond to
+    labels: str = key("best_response", one_of(*LABELS))  # each dimension's best response | the critic's greedy a*
+
+    @staticmethod
+    def check_together(actor) -> None:
+        if actor.labels == "joint_greedy" and actor.imitation_tau != 0:
+            raise ConfigError("actor.labels=joint_greedy gives hard labels: it needs actor.imitation_tau=0, "
+                              f"got {actor.imitation_tau}")
 
 
 @ACTOR_RULES.register("imitation")
@@ -36,11 +49,14 @@ class ImitationRule(ActorRule):
         super().__init__(cfg, agent)
         self.tau = float(cfg.actor.imitation_tau)
         self.label_others = cfg.actor.label_others
+        self.joint_labels = cfg.actor.labels == "joint_greedy"
 
     def labels(self, obs: torch.Tensor, logits: torch.Tensor) -> torch.Tensor:
         """[B, N] greedy bins (or [B, N, bins] soft labels) under the others' actions sampled from
-        the actor's `logits` at `obs` (or its argmax)."""
+        the actor's `logits` at `obs` (or its argmax); or the critic's greedy joint action."""
         with torch.no_grad():
+            if self.joint_labels:
+                return critic_greedy(self.agent, obs)
             logits = logits.detach()
             others = self.agent.actor.sample_from_logits(logits) if self.label_others == "sample" else logits.argmax(-1)
             q_mean = utilities_given(self.agent, self.agent.critic, obs, others)  # [B, N, bins]
