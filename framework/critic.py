@@ -158,6 +158,20 @@ class Critic(nn.Module):
         for every consumer of the critics (framework/resolution.py says why that suffices)."""
         return mask_inactive(self.all_bins(obs, action_values), self.active_bins)
 
+    def at_actions(self, obs: torch.Tensor, action_values: torch.Tensor) -> torch.Tensor:
+        """obs [B, obs_dim], action_values [B, J, N] (J joint actions a state) -> Q [K, B, J, N, bins],
+        masked as `forward` masks it. torso_heads computes its state torso once a state, not once a row
+        (what the joint greedy's tables and enumeration ask for); the others evaluate every row."""
+        B, J, N = action_values.shape
+        flat = action_values.reshape(B * J, N)
+        if self.backbone != "torso_heads" or self.context is not None:
+            q = self(obs.repeat_interleave(J, 0), flat)
+        else:
+            torso = self.torso(obs).repeat_interleave(J, 1)  # [K, B*J, N*head_hidden]
+            q = mask_inactive(self.heads(torso + self.head_context(shared=flat)).view(
+                self.ensemble, B * J, N, self.bins).float(), self.active_bins)
+        return q.view(self.ensemble, B, J, N, self.bins)
+
     def set_active_bins(self, active: torch.Tensor | None) -> None:
         self.active_bins = None if active is None else active.to(self.mask.device)
 

@@ -52,7 +52,8 @@ class GreedyKeys:
     greedy: str = key("auto", one_of(*GREEDY_METHODS))
     enumerate_limit: int = key(729, positive_int)  # joint actions a state greedy=enumerate may score (bins^N)
     table_limit: int = key(27, positive_int)  # critic rows a state greedy=max_sum may evaluate for its tables
-    max_sum_iterations: int | str = key("auto", check_iterations)  # auto: max(8, N), enough for any forest
+    # greedy=max_sum: message-passing iterations; auto: the forest's depth (exact there), 8 with loops (DCG's)
+    max_sum_iterations: int | str = key("auto", check_iterations)
     ascent_rounds: int = key(3, non_negative_int)  # greedy=ascent: rounds of coordinate ascent
     target_greedy: str = key("target", one_of(*TARGET_GREEDY))  # a* in the targets: the target critic's | online's
 
@@ -64,9 +65,9 @@ def greedy_method(cfg) -> str:
     return "best_responses" if method == "auto" and cfg.critic.loss_mode == "per_dimension" else method
 
 
-def greedy_limits(cfg, n_dims: int) -> JointGreedyLimits:
+def greedy_limits(cfg) -> JointGreedyLimits:
     a = cfg.actor
-    iterations = max(8, n_dims) if a.max_sum_iterations == "auto" else int(a.max_sum_iterations)
+    iterations = None if a.max_sum_iterations == "auto" else int(a.max_sum_iterations)
     return JointGreedyLimits(int(a.enumerate_limit), int(a.table_limit), iterations, int(a.ascent_rounds))
 
 
@@ -74,7 +75,7 @@ def check_greedy(cfg, mask: torch.Tensor, bins: int) -> None:
     """ConfigError where the configured joint greedy cannot afford the shapes of `mask` (checks only)."""
     method = greedy_method(cfg)
     if method != "best_responses" and bool(mask.any()):
-        plan(mask, bins, method, greedy_limits(cfg, mask.shape[0]))
+        plan(mask, bins, method, greedy_limits(cfg))
 
 
 class CriticGreedy:
@@ -85,7 +86,7 @@ class CriticGreedy:
     def __init__(self, cfg, agent, critic):
         self.agent = agent
         self.method = greedy_method(cfg)
-        self.limits = greedy_limits(cfg, agent.n_dims)
+        self.limits = greedy_limits(cfg)
         self.rounds = int(cfg.actor.best_response_rounds)
         self._plans: dict[int, tuple] = {}
         if self.method != "best_responses" and critic.needs_actions:

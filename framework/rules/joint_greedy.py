@@ -7,7 +7,8 @@ as in coordination-graph methods (DCG: Boehmer, Kurin & Whiteson 2020). Three me
 - `enumerate`: every joint action, bins^N of them a state (exact);
 - `max_sum`: each factor tabulated by evaluating the critic at every configuration of a_{C_i}, then
   max-plus message passing (synchronous, messages shifted by their max, a fixed iteration count)
-  keeping the best joint action seen ("anytime", the start included). Factors over the same set
+  keeping the best joint action seen ("anytime", the start included); by default as many
+  iterations as the forest is deep (exact), 8 on a graph with loops (DCG's). Factors over the same set
   of dimensions are summed into one, so a mutual pair (j in C_i and i in C_j) is one factor and
   the k=1 graphs of knn and kinematic are forests, where enough iterations make it exact. The
   tables need the critic at bins^colours configurations a state: dimensions that share some C_i
@@ -52,6 +53,8 @@ class FactorGraph:
     rows: torch.Tensor
     groups: tuple[FactorGroup, ...]
     forest: bool              # acyclic after merging: max-sum is exact with enough iterations
+    depth: int                # factors on the longest shortest path from a dimension: the iterations that suffice
+                              # on a forest (after t synchronous iterations a belief has heard factors t hops away)
 
 
 def colours(mask: torch.Tensor) -> list[int]:
@@ -92,7 +95,28 @@ def _is_forest(scopes: list[tuple[int, ...]], n_dims: int) -> bool:
     return True
 
 
+def _depth(scopes: list[tuple[int, ...]], n_dims: int) -> int:
+    """max over dimensions v of the number of factors on the shortest path from v to its farthest factor."""
+    factors_of = [[f for f, s in enumerate(scopes) if v in s] for v in range(n_dims)]
+    depth = 1
+    for start in range(n_dims):
+        seen, frontier, hops = {start}, [start], 0
+        reached = set()
+        while frontier:
+            hops += 1
+            factors = {f for v in frontier for f in factors_of[v]} - reached
+            if not factors:
+                break
+            reached |= factors
+            depth = max(depth, hops)
+            frontier = [v for f in factors for v in scopes[f] if v not in seen]
+            seen.update(frontier)
+    return depth
+
+
 def factor_graph(mask: torch.Tensor, bins: int) -> FactorGraph:
+    """The factor graph of `mask` with `bins` bins a dimension: factor i over {i} and C_i, factors
+    over the same dimensions merged, tabulation rows from a colouring of the dimensions."""
     mask = mask.detach().cpu().bool()
     n = mask.shape[0]
     colour = colours(mask)
@@ -125,22 +149,22 @@ def factor_graph(mask: torch.Tensor, bins: int) -> FactorGraph:
             dims=torch.tensor(factors, dtype=torch.long), bins=torch.tensor(f_bins, dtype=torch.long),
             merged=torch.tensor([group_scopes.index(scopes[i]) for i in factors], dtype=torch.long)))
     dim_rows = rows[:, torch.tensor(colour)]  # [R, N]: each dimension's bin in each row
-    return FactorGraph(dim_rows, tuple(groups), _is_forest(merged_scopes, n))
+    return FactorGraph(dim_rows, tuple(groups), _is_forest(merged_scopes, n), _depth(merged_scopes, n))
 
 
-def mean_utilities(agent, critic, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-    """[M, N, bins]: Qbar_i(s, a_{C_i}) at M rows of (obs, action), in passes of ROWS_PER_PASS rows."""
-    parts = [critic(o, agent.action_values(a)).mean(0)
-             for o, a in zip(obs.split(ROWS_PER_PASS), action.split(ROWS_PER_PASS))]
+def mean_utilities(agent, critic, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """obs [B, obs_dim], actions [B, J, N] -> Qbar_i(s, a_{C_i}) [B, J, N, bins] (Critic.at_actions),
+    in passes of at most ROWS_PER_PASS rows."""
+    per_pass = max(1, ROWS_PER_PASS // actions.shape[1])
+    parts = [critic.at_actions(o, agent.action_values(a.flatten(0, 1)).view(a.shape)).mean(0)
+             for o, a in zip(obs.split(per_pass), actions.split(per_pass))]
     return torch.cat(parts) if len(parts) > 1 else parts[0]
 
 
 def joint_values(agent, critic, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
     """obs [B, obs_dim], actions [B, J, N] -> Q(s, a) [B, J] = mean_i Qbar_i(s, a_{C_i})[a_i]."""
-    B, J, N = actions.shape
-    flat = actions.reshape(B * J, N)
-    q = mean_utilities(agent, critic, obs.repeat_interleave(J, 0), flat)  # [B*J, N, bins]
-    return q.gather(-1, flat.unsqueeze(-1)).squeeze(-1).mean(-1).view(B, J)
+    q = mean_utilities(agent, critic, obs, actions)  # [B, J, N, bins]
+    return q.gather(-1, actions.unsqueeze(-1)).squeeze(-1).mean(-1)
 
 
 def independent_argmax(agent, critic, obs: torch.Tensor) -> torch.Tensor:
@@ -158,9 +182,8 @@ def enumerate_greedy(agent, critic, obs: torch.Tensor) -> torch.Tensor:
 
 def factor_tables(agent, critic, obs: torch.Tensor, graph: FactorGraph) -> list[torch.Tensor]:
     """Per arity group, the merged factors' tables [B, G, bins^r] (sums of Qbar_i at each configuration)."""
-    B, R = obs.shape[0], graph.rows.shape[0]
-    q = mean_utilities(agent, critic, obs.repeat_interleave(R, 0), graph.rows.repeat(B, 1)).view(
-        B, R, agent.n_dims, agent.bins)
+    q = mean_utilities(agent, critic, obs, graph.rows.expand(obs.shape[0], -1, -1))  # [B, R, N, bins]
+    B = obs.shape[0]
     tables = []
     for g in graph.groups:
         values = q[:, g.rows, g.dims.unsqueeze(-1), g.bins]  # [B, F, C]
@@ -230,13 +253,14 @@ def ascent_greedy(agent, critic, obs: torch.Tensor, rounds: int) -> torch.Tensor
 
 
 JOINT_METHODS = ("enumerate", "max_sum", "ascent")
+LOOPY_ITERATIONS = 8  # max_sum's iterations on a graph with loops, unless set: DCG's
 
 
 @dataclass(frozen=True)
 class JointGreedyLimits:
     enumerate_limit: int   # joint actions a state `enumerate` may score
     table_limit: int       # critic rows a state `max_sum` may evaluate to tabulate the factors
-    iterations: int        # max_sum's message-passing iterations
+    iterations: int | None  # max_sum's message-passing iterations; None: the forest's depth, else 8 (DCG's)
     rounds: int            # ascent's rounds
 
 
@@ -260,7 +284,7 @@ def plan(mask: torch.Tensor, bins: int, method: str, limits: JointGreedyLimits) 
         device = mask.device
         graph = FactorGraph(graph.rows.to(device), tuple(
             FactorGroup(*(t.to(device) for t in (g.scope, g.rows, g.dims, g.bins, g.merged))) for g in graph.groups),
-            graph.forest)
+            graph.forest, graph.depth)
     return method, graph
 
 
@@ -270,5 +294,6 @@ def joint_greedy(agent, critic, obs: torch.Tensor, method: str, graph: FactorGra
     if method == "enumerate":
         return enumerate_greedy(agent, critic, obs)
     if method == "max_sum":
-        return max_sum_greedy(agent, critic, obs, graph, limits.iterations)
+        iterations = limits.iterations or (graph.depth if graph.forest else LOOPY_ITERATIONS)
+        return max_sum_greedy(agent, critic, obs, graph, iterations)
     return ascent_greedy(agent, critic, obs, limits.rounds)

@@ -43,6 +43,10 @@ class TableCritic(nn.Module):
         noise = torch.linspace(-1, 1, B * N * self.bins).view(B, N, self.bins)
         return torch.stack([mean + noise, mean - noise])
 
+    def at_actions(self, obs, action_values):  # Critic.at_actions' contract
+        B, J, N = action_values.shape
+        return self(obs.repeat_interleave(J, 0), action_values.reshape(B * J, N)).view(2, B, J, N, self.bins)
+
 
 def fake_agent(n_dims: int, bins: int):
     values = torch.linspace(-1, 1, bins)
@@ -84,7 +88,6 @@ def cycle(n):  # C_i = {i + 1 mod n}: a loop
     return mask
 
 
-LIMITS = jg.JointGreedyLimits(enumerate_limit=10 ** 6, table_limit=10 ** 6, iterations=8, rounds=6)
 OBS = torch.zeros(12, 1)
 
 
@@ -104,6 +107,12 @@ def test_max_sum_is_exact_on_a_chain_and_a_tree(mask, seed):
     assert graph.forest and graph.rows.shape[0] == 3  # |C_i| = 1: one colour, one row a bin
     expected, _ = brute_force(agent, critic, OBS)
     assert torch.equal(jg.max_sum_greedy(agent, critic, OBS, graph, iterations=8), expected)
+    # the default iterations, the forest's depth: from dimension 4 of the chain, {3,4}, {2,3}, {1,2}, {0,1}
+    # and dimension 0's own {0} (C_0 is empty); the tree's merged factors {0,1}, {0,2}, {1,3}, {1,4}, {2,5}
+    # put 4 factors between dimensions 5 and 3
+    assert graph.depth == (5 if mask.shape[0] == 5 else 4)
+    limits = jg.JointGreedyLimits(10 ** 6, 10 ** 6, None, 3)
+    assert torch.equal(jg.joint_greedy(agent, critic, OBS, "max_sum", graph, limits), expected)
 
 
 def test_the_tables_read_the_critic_at_every_configuration_of_a_larger_context():
