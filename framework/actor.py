@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from framework.resolution import mask_inactive
+from framework.resolution import Resolution, mask_inactive, uniform_bins
 
 
 def mlp(in_features: int, out_features: int, hidden: int, layers: int) -> nn.Sequential:
@@ -59,12 +59,10 @@ class FactorisedActor(nn.Module):
 
 
 def with_epsilon_noise(action: np.ndarray, epsilon: float, rng: np.random.Generator | None, bins: int,
-                       active: np.ndarray | None = None) -> np.ndarray:
+                       resolution: Resolution | None = None) -> np.ndarray:
     """Each dimension of `action` independently replaced by a uniformly random bin with probability
-    epsilon: any of `bins`, or of the `active` bin indices of a growing grid (the same draws)."""
+    epsilon: any of `bins`, or an active one of a growing grid (framework.resolution.uniform_bins)."""
     if epsilon == 0:
         return action
     explore = rng.random(action.shape[0]) < epsilon
-    if active is None:
-        return np.where(explore, rng.integers(0, bins, action.shape[0]), action)
-    return np.where(explore, active[rng.integers(0, len(active), action.shape[0])], action)
+    return np.where(explore, uniform_bins(rng, action.shape[0], bins, resolution), action)

@@ -27,7 +27,7 @@ import strategies  # noqa: F401  (the strategies)
 from framework import keys, naming
 from framework.agents import needed_action_space
 from framework.datasets.load import recorded_env
-from framework.envs import ACTION_SPACES
+from framework.envs import ACTION_SPACES, env_bins
 from framework.errors import ConfigError
 from framework.hardware import resolve_device
 from framework.loggers import check_logger
@@ -296,5 +296,5 @@ def validate(cfg: DictConfig) -> None:
         EXTRA_LOSSES.get(name)
     _check_offline(cfg)
     _check_action_space(cfg)
-    check_resolution(cfg)
+    check_resolution(cfg, env_bins(cfg.env))
     resolve_device(cfg.device)

@@ -156,13 +156,14 @@ class Critic(nn.Module):
         """obs [B, obs_dim], action_values [B, N] (None when no C_i is used) -> Q [K, B, N, bins], the
         inactive bins of a growing grid at framework.resolution.MASKED: the one place the mask is applied
         for every consumer of the critics (framework/resolution.py says why that suffices)."""
-        return mask_inactive(self.all_bins(obs, action_values), self.active_bins)
+        return mask_inactive(self._all_bins(obs, action_values), self.active_bins)
 
     def set_active_bins(self, active: torch.Tensor | None) -> None:
         self.active_bins = None if active is None else active.to(self.mask.device)
 
-    def all_bins(self, obs: torch.Tensor, action_values: torch.Tensor | None = None) -> torch.Tensor:
-        """Q [K, B, N, bins] at every bin of the finest grid, active or not (`forward` masks it)."""
+    def _all_bins(self, obs: torch.Tensor, action_values: torch.Tensor | None = None) -> torch.Tensor:
+        """Q [K, B, N, bins] at every bin of the finest grid, active or not: `forward` masks it, and
+        nothing else reads it."""
         K, N, B = self.ensemble, self.n_dims, obs.shape[0]
         if self.backbone == "shared":
             x = obs

@@ -16,15 +16,23 @@ import torch
 @dataclass
 class UpdateContext:
     """What a loss term sees of one update (the template builds one per update). `q` and `logits` come
-    masked: a growing grid's inactive bins hold framework.resolution.MASKED, so a max, softmax or
-    logsumexp over bins sees the active bins only and a weighted sum with softmax weights adds 0 for
-    them; the batch's actions are active bins (framework/resolution.py)."""
+    masked: a growing grid's inactive bins hold framework.resolution.MASKED, so a max, argmax, softmax
+    or logsumexp over bins sees the active bins only, a weighted sum with softmax weights adds 0 for
+    them, and a value read at the batch's actions reads an active bin. A mean, sum, square or norm over
+    bins does not: take it over `ctx.active(ctx.q)` (the active bins alone; on a fixed grid every bin).
+    framework/resolution.py says why."""
     batch: dict[str, torch.Tensor]  # obs, action (the batch's, i.e. the dataset's offline), reward, discount, next_obs
     action_values: torch.Tensor     # [B, N] the continuous values of batch["action"] (the critics' context)
     q: torch.Tensor | None          # [K, B, N, bins] Q_i(s, a_{C_i}) of every member, with grad; None without a critic
     q_taken: torch.Tensor | None    # [K, B, N] q at the batch's bins
     per_dimension_targets: torch.Tensor | None  # [B, N] y_i (the joint target broadcast in joint mode)
     logits: torch.Tensor | None = None  # [B, N, bins] the actor's logits at obs, with grad: set at the actor update
+    active_bins: torch.Tensor | None = None  # bool [bins]: a growing grid's active bins; None: every bin
+
+    def active(self, values: torch.Tensor) -> torch.Tensor:
+        """values [..., bins] (q, logits, or anything over bins) at the active bins only, [..., active]: safe
+        to average, sum or square over bins. On a fixed grid `values` itself."""
+        return values if self.active_bins is None else values[..., self.active_bins]
 
     @property
     def obs(self) -> torch.Tensor:

@@ -15,20 +15,30 @@ finite value so far below any return that it never wins a max or argmax, and who
 exp(MASKED - max), is exactly 0 in float32. Finite, not -inf, so that a weight of 0 times a masked
 value stays 0 (Gumbel-softmax expectations, soft cross-entropy labels) instead of NaN; the gradient
 of torch.where is 0 at masked entries. So every max, argmax, softmax, sample, logsumexp and
-expectation over bins of a critic or actor output sees only the active bins, and a new loss term
-cannot forget the mask. What reads a masked output at a bin index instead (Q at the batch's action:
-the TD loss, REValueD's regulariser) reads an active bin, as every stored action is active: levels
-only grow and a resume cannot change them. Means over bins of raw outputs are taken nowhere. Inputs
-are another matter: the critics' context reads action values, correct at every level (a coarse bin's
-value is its finest-grid value), and two consumers feed the critics every finest-grid value of a
-dimension, active or not: own-consistent best responses (C_i holding i) score bin b with a_i = b, and
-read only output b, masked where b is inactive; the adaptive strategy's influence measures vary a_j
-over the active bins only and read Q_i's active outputs only (strategies.adaptive._variant_q: the
-interaction measure's mean over a_i would otherwise be swamped by the masked constant). Two
-draws over bins do not come from a network and take the active bins explicitly: epsilon-greedy
-exploration (framework.actor.with_epsilon_noise) and warm-up's uniform actions
-(FactorisedEnv.random_action), both as `active[rng.integers(0, len(active))]`, which draws what
-`rng.integers(0, bins)` draws when every bin is active.
+softmax-weighted sum over bins of a critic or actor output sees only the active bins, and a loss
+term built from those cannot forget the mask. What reads a masked output at a bin index instead (Q
+at the batch's action: the TD loss, REValueD's regulariser) reads an active bin, as every stored
+action is active: levels only grow and a resume cannot change them. A plain mean, sum, square or
+norm over bins of a masked output is NOT safe: it adds the masked constant once per inactive bin (a
+mean of Q^2 adds (1e9)^2 for each). A loss term takes those over `UpdateContext.active(values)`, the
+active bins alone (framework/interfaces.py; framework/EXTENDING.md), and nothing in the framework
+takes them over raw outputs. Inputs are another matter: the critics' context reads action values,
+correct at every level (a coarse bin's value is its finest-grid value), and two consumers feed the
+critics every finest-grid value of a dimension, active or not: own-consistent best responses (C_i
+holding i) score bin b with a_i = b, and read only output b, masked where b is inactive; the
+adaptive strategy's influence measures vary a_j over the active bins only (`active_bins(agent)`)
+and read Q_i's active outputs only (strategies.adaptive._variant_q: the interaction measure's mean
+over a_i would otherwise be swamped by the masked constant).
+
+Draws over bins that do not come from a network come from one function, `uniform_bins`: epsilon-greedy
+exploration (framework.actor.with_epsilon_noise), warm-up's uniform actions (framework.sources) and
+an env's own random action (FactorisedEnv.random_action, its full grid). On a growing grid it draws
+`active[rng.integers(0, len(active))]`, which draws what `rng.integers(0, bins)` draws when every
+bin is active.
+
+Names: `active_bins` is a bool tensor [bins] wherever it appears (the networks', the agent's, the
+update context's); `active_indices` the same bins as finest-grid indices; the metrics column
+`bins_active` their count (`active_bin_count`).
 
 A newly activated bin starts from what the network outputs there (it was computed all along and
 shares the torso with the active bins; it received no gradient while masked): no initialisation.
@@ -44,7 +54,8 @@ Schedules (`resolution.schedule`):
   that is, the last `patience` evaluations did not beat the level's earlier best by a relative
   `min_improvement`. Each level thus runs at least patience + 1 evaluations.
 The level is agent state (checkpointed with the agent), logged as `bins_active` in train.jsonl and
-metrics.csv.
+metrics.csv. The finest level is the networks' grid, `env.bins` (its default too, where env.bins is null):
+checked when a config is composed (`check_run`) and by `Resolution` itself.
 """
 from __future__ import annotations
 
@@ -118,8 +129,16 @@ class ResolutionKeys:
                                   f"levels={list(node.levels)}, got {list(node.grow_at)}")
 
 
-def check_run(cfg) -> None:
-    """The checks across pieces: levels end at env.bins; growth needs a discrete agent and online data."""
+def check_finest(levels: list[int], finest: int) -> None:
+    """The last level is the grid the networks output (`env.bins`)."""
+    if levels[-1] != finest:
+        raise ConfigError(f"resolution.levels must end at env.bins={finest} (the finest grid the networks "
+                          f"output), got {list(levels)}; pass env.bins={levels[-1]}")
+
+
+def check_run(cfg, env_bins: int) -> None:
+    """The checks across pieces: levels end at the env's bins (`env_bins`, env.bins or its default);
+    growth needs a discrete agent and online data."""
     levels = cfg.resolution.levels
     if levels is None:
         return
@@ -130,13 +149,10 @@ def check_run(cfg) -> None:
         raise ConfigError("resolution.levels grows the grid of the actions an online run explores; a dataset's "
                           "actions lie on the finest grid, where a coarse level masks bins it took (take "
                           "resolution.levels=null offline)")
-    bins = cfg.env.get("bins")
-    if bins is not None and levels[-1] != bins:
-        raise ConfigError(f"resolution.levels must end at env.bins={bins} (the finest grid the networks "
-                          f"output), got {list(levels)}; pass env.bins={levels[-1]}")
+    check_finest(list(levels), env_bins)
 
 
-def level_bins(levels: list[int], finest: int, level: int) -> np.ndarray:
+def level_indices(levels: list[int], finest: int, level: int) -> np.ndarray:
     """Indices into the finest grid of level `level`'s bins: every (finest - 1) / (L - 1)-th."""
     stride = (finest - 1) // (levels[level] - 1)
     return np.arange(0, finest, stride)
@@ -155,6 +171,7 @@ class Resolution:
 
     def __init__(self, res_cfg, finest: int, total_steps: int, warmup_steps: int):
         self.levels = [int(v) for v in res_cfg.levels]
+        check_finest(self.levels, finest)
         self.finest, self.schedule = finest, res_cfg.schedule
         self.warmup_steps = int(warmup_steps)
         self.patience, self.min_improvement = int(res_cfg.patience), float(res_cfg.min_improvement)
@@ -178,9 +195,11 @@ class Resolution:
         return self.level == len(self.levels) - 1
 
     def active_indices(self) -> np.ndarray:
-        return level_bins(self.levels, self.finest, self.level)
+        """The current level's bins as finest-grid indices."""
+        return level_indices(self.levels, self.finest, self.level)
 
-    def active_mask(self) -> torch.Tensor:
+    def active_bins(self) -> torch.Tensor:
+        """The current level's bins as a bool tensor [finest] (what the networks mask with)."""
         mask = torch.zeros(self.finest, dtype=torch.bool)
         mask[torch.from_numpy(self.active_indices())] = True
         return mask
@@ -189,11 +208,15 @@ class Resolution:
         """Linear: the step the next level starts has come."""
         return self.schedule == "linear" and not self.final and step >= self.grow_at[self.level]
 
-    def due_after_evaluation(self, step: int, eval_return: float) -> bool:
-        """Adaptive: record the evaluation; True where the returns at this level have plateaued."""
-        if self.schedule != "adaptive" or self.final or step <= self.warmup_steps:
+    def record_evaluation(self, step: int, eval_return: float) -> None:
+        """Adaptive: note an evaluation's return at this level (none during warm-up, none at the last level)."""
+        if self.schedule == "adaptive" and not self.final and step > self.warmup_steps:
+            self.level_returns.append(float(eval_return))
+
+    def plateaued(self) -> bool:
+        """Adaptive: the returns recorded at this level have stopped improving (the rule above)."""
+        if self.schedule != "adaptive" or self.final:
             return False
-        self.level_returns.append(float(eval_return))
         earlier, recent = self.level_returns[:-self.patience], self.level_returns[-self.patience:]
         if not earlier:
             return False
@@ -225,29 +248,48 @@ def growing_resolution(cfg, finest: int) -> Resolution | None:
     return Resolution(res, finest, int(cfg.total_steps), int(cfg.warmup_steps))
 
 
-def bins_active(agent) -> float:
-    """Active bins per dimension of `agent` (NaN for a continuous agent)."""
-    resolution = getattr(agent, "resolution", None)
+def resolution_of(agent) -> Resolution | None:
+    """The agent's growing grid; None for a fixed grid or a continuous agent."""
+    return getattr(agent, "resolution", None)
+
+
+def active_bin_count(agent) -> float:
+    """Active bins per dimension of `agent`, the `bins_active` column (NaN for a continuous agent)."""
+    resolution = resolution_of(agent)
     if resolution is not None:
         return float(resolution.bins)
     bins = getattr(agent, "bins", None)
     return float(bins) if bins is not None else float("nan")
 
 
-def active_bins(agent) -> np.ndarray | None:
-    """The finest-grid indices uniform draws over bins may take (None: all of them)."""
-    resolution = getattr(agent, "resolution", None)
-    return None if resolution is None else resolution.active_indices()
+def active_bins(agent) -> torch.Tensor | None:
+    """The agent's active bins, bool [bins] on the CPU (None: every bin)."""
+    resolution = resolution_of(agent)
+    return None if resolution is None else resolution.active_bins()
+
+
+def uniform_bins(rng: np.random.Generator, size: int, bins: int, resolution: Resolution | None = None) -> np.ndarray:
+    """`size` bin indices drawn uniformly from `rng`: any of `bins` on a fixed grid (`resolution` None),
+    else one of the growing grid's active bins. Draws what rng.integers(0, bins, size) draws where every
+    bin is active, so a fixed grid's random numbers are those of a grid that never grows."""
+    if resolution is None:
+        return rng.integers(0, bins, size)
+    active = resolution.active_indices()
+    return active[rng.integers(0, len(active), size)]
 
 
 def grow_if_due(agent, step: int, eval_return: float | None = None) -> bool:
     """The learner loop's hook, after a step's updates (linear: `eval_return` None) and after each
-    evaluation (adaptive): grow the agent's grid where its schedule says so. False for a fixed grid."""
-    resolution = getattr(agent, "resolution", None)
+    evaluation (adaptive: recorded, then judged): grow the agent's grid where its schedule says so.
+    False for a fixed grid."""
+    resolution = resolution_of(agent)
     if resolution is None:
         return False
-    due = (resolution.due_at_step(step) if eval_return is None
-           else resolution.due_after_evaluation(step, eval_return))
+    if eval_return is None:
+        due = resolution.due_at_step(step)
+    else:
+        resolution.record_evaluation(step, eval_return)
+        due = resolution.plateaued()
     if due:
         agent.grow_resolution(step)
         print(f"step {step}: resolution {resolution.bins} bins per dimension", file=sys.stderr)

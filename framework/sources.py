@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from framework.replay import ReplayBuffer
-from framework.resolution import active_bins
+from framework.resolution import resolution_of, uniform_bins
 
 TRAIN_EPISODES, EVAL_EPISODES = 0, 1  # seed streams
 
@@ -42,9 +42,9 @@ class OnlineSource:
     def __init__(self, cfg, env, agent):
         self.cfg, self.env, self.agent = cfg, env, agent
         self.updates_per_step = cfg.updates_per_step
-        continuous = cfg.action_space == "continuous"
+        self.continuous = cfg.action_space == "continuous"
         self.buffer = ReplayBuffer(cfg.replay_capacity, env.obs_dim, env.n_dims, cfg.n_step, cfg.gamma,
-                                   action_dtype=np.float32 if continuous else np.int64)
+                                   action_dtype=np.float32 if self.continuous else np.int64)
         self.explore_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 2]))
         self.replay_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 3]))
         self.episodes = 0
@@ -56,7 +56,7 @@ class OnlineSource:
         if self.obs is None:
             self.obs, _ = env.reset(seed=episode_seed(cfg.seed, TRAIN_EPISODES, self.episodes))
         if step < cfg.warmup_steps:
-            action = env.random_action(self.explore_rng, active_bins(self.agent))  # a growing grid's active bins
+            action = self._uniform_action()
         else:
             action = self.agent.act(self.obs, epsilon_at(cfg, step), self.explore_rng)
         next_obs, reward, terminated, truncated, _ = env.step(action)
@@ -67,6 +67,12 @@ class OnlineSource:
             self.obs = None
             return True
         return False
+
+    def _uniform_action(self) -> np.ndarray:
+        """Warm-up's action, uniform over what the learner acts in: [-1, 1]^N, or its grid's active bins."""
+        if self.continuous:
+            return self.env.random_action(self.explore_rng)
+        return uniform_bins(self.explore_rng, self.env.n_dims, self.env.bins, resolution_of(self.agent))
 
     def can_update(self, step: int) -> bool:
         """After `step` steps: warm-up is over and the buffer can fill a batch."""

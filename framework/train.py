@@ -46,7 +46,7 @@ from framework.loggers import open_logger
 from framework.naming import run_title
 from framework.nets.precision import run_precision
 from framework.report_lines import evaluation_line, summary_line
-from framework.resolution import bins_active, grow_if_due
+from framework.resolution import active_bin_count, grow_if_due
 from framework.results import (RUNTIME_KEYS, RunDir, append_jsonl, atomic_write_text, read_jsonl,
                                write_jsonl, write_metrics)
 from framework.sources import EVAL_EPISODES, TRAIN_EPISODES, episode_seed
@@ -358,7 +358,7 @@ class Trainer:
 
     def _log_train(self) -> None:
         s = self.state
-        row = {"step": s.step, **self.source.log_row(s.step), "bins_active": bins_active(self.agent),
+        row = {"step": s.step, **self.source.log_row(s.step), "bins_active": active_bin_count(self.agent),
                **s.log_window.means()}
         append_jsonl(self.run.train_log, row)  # truncated back to the checkpoint on resume
         self.logger.train(row, s.step)
@@ -381,7 +381,7 @@ class Trainer:
                "eval_return_mean": float(returns.mean()), "eval_return_std": float(returns.std()),
                "eval_return_critic_greedy": critic_greedy, **self.source.eval_columns(returns),
                "q_mean": s.eval_window.get("q_mean"), "critic_loss": s.eval_window.get("critic_loss"),
-               "actor_loss": s.eval_window.get("actor_loss"), "bins_active": bins_active(self.agent),
+               "actor_loss": s.eval_window.get("actor_loss"), "bins_active": active_bin_count(self.agent),
                "eval_action_abs": actions["action_abs"], "eval_action_change": actions["action_change"],
                "updates_per_s": window["updates"] / window["update_s"] if window["update_s"] else math.nan,
                "env_steps_per_s": window["steps"] / elapsed, "wall_s": s.wall_s}

@@ -49,6 +49,7 @@ import torch
 
 from framework.errors import ConfigError
 from framework.registry import STRATEGIES
+from framework.resolution import active_bins
 from strategies._neighbours import check_k, nearest_mask
 from strategies.show import recovery
 
@@ -92,7 +93,8 @@ class AdaptiveConditioning:
             obs = batch["obs"].to(agent.device)
             base = agent.actor.greedy(obs) if agent.actor is not None else batch["action"].to(agent.device)
             measure = sensitivity if self.measure == "sensitivity" else interaction
-            influence = measure(critic, agent.bin_values, obs, base)
+            active = active_bins(agent)  # a growing grid's (framework/resolution.py), None: every bin
+            influence = measure(critic, agent.bin_values, obs, base, None if active is None else active.to(obs.device))
         critic.set_mask(chosen_before.to(critic.mask.device))  # the caller installs the new sets in both critics
         influence = influence.float().cpu()
         distance = np.where(self.start_mask.numpy(), -influence.numpy(), np.inf)  # candidates first, most influential first
@@ -135,15 +137,16 @@ class Settle:
         return len(last) == self.checks and all(c["sets"] == last[0]["sets"] for c in last)
 
 
-def _variant_q(critic, bin_values: torch.Tensor, obs: torch.Tensor, base_actions: torch.Tensor) -> torch.Tensor:
+def _variant_q(critic, bin_values: torch.Tensor, obs: torch.Tensor, base_actions: torch.Tensor,
+               active: torch.Tensor | None) -> torch.Tensor:
     """Qbar_i(s, a with a_j = b)[a_i] for every (j, b) variant of the base actions in one batched forward
-    pass: [N_j, bins_b, B, N_i, bins_i]. Under a growing grid (framework/resolution.py) both b and a_i
-    range over the active bins only: an inactive a_j is an action no policy takes yet, and an inactive
-    a_i's output is the mask's constant, which would swamp the mean over a_i that `interaction` takes."""
+    pass: [N_j, bins_b, B, N_i, bins_i]. Under a growing grid (framework/resolution.py; `active`, its
+    active bins as bool [bins], None: every bin) both b and a_i range over the active bins only: an
+    inactive a_j is an action no policy takes yet, and an inactive a_i's output is the mask's constant,
+    which would swamp the mean over a_i that `interaction` takes."""
     n_dims = bin_values.shape[0]
     batch = obs.shape[0]
     base = bin_values.gather(1, base_actions.T).T  # [B, N] the base actions' values (active bins)
-    active = critic.active_bins  # None: every bin
     if active is not None:
         bin_values = bin_values[:, active]
     bins = bin_values.shape[1]
@@ -155,17 +158,19 @@ def _variant_q(critic, bin_values: torch.Tensor, obs: torch.Tensor, base_actions
     return q if active is None else q[..., active]
 
 
-def sensitivity(critic, bin_values: torch.Tensor, obs: torch.Tensor, base_actions: torch.Tensor) -> torch.Tensor:
+def sensitivity(critic, bin_values: torch.Tensor, obs: torch.Tensor, base_actions: torch.Tensor,
+                active: torch.Tensor | None = None) -> torch.Tensor:
     """influence [N_i, N_j]: mean over states of max_{a_i} (max_b - min_b) Qbar_i(s, a with a_j = b)[a_i]."""
-    q = _variant_q(critic, bin_values, obs, base_actions)
+    q = _variant_q(critic, bin_values, obs, base_actions, active)
     spread = q.amax(1) - q.amin(1)  # [N_j, B, N_i, bins_i]
     return spread.amax(-1).mean(1).T  # [N_i, N_j]
 
 
-def interaction(critic, bin_values: torch.Tensor, obs: torch.Tensor, base_actions: torch.Tensor) -> torch.Tensor:
+def interaction(critic, bin_values: torch.Tensor, obs: torch.Tensor, base_actions: torch.Tensor,
+                active: torch.Tensor | None = None) -> torch.Tensor:
     """influence [N_i, N_j]: mean over states of max_{a_i} (max_b - min_b) of Qbar_i(s, a with a_j = b)[a_i]
     centred over a_i (level shifts in a_j removed; the module docstring)."""
-    q = _variant_q(critic, bin_values, obs, base_actions)
+    q = _variant_q(critic, bin_values, obs, base_actions, active)
     centred = q - q.mean(-1, keepdim=True)  # [N_j, bins_b, B, N_i, bins_i]
     spread = centred.amax(1) - centred.amin(1)
     return spread.amax(-1).mean(1).T

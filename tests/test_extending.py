@@ -71,3 +71,16 @@ def test_the_four_pieces_train_a_tiny_run_together(project):
     assert metrics["step"].tolist() == [150] and metrics["critic_loss"].notna().all()
     log = pd.read_json(run_dir / "train.jsonl", lines=True)
     assert log["utility_decay_loss"].gt(0).all() and log["actor_agreement"].between(0, 1).all()
+
+
+@pytest.mark.slow
+def test_the_four_pieces_train_under_a_growing_grid_and_the_loss_term_reads_only_active_bins(project):
+    """Two of the 5 bins stay masked all run (level [3] of [3, 5]): a mean over every bin of the masked Q
+    would log 0.01 * 2/5 * (1e9)^2 = 4e15; the term's mean over the active bins stays near Q's scale."""
+    run_dir = project / "runs" / "growing"
+    result = framework(project, "env=point2d", "strategy=previous", "actor.rule=greedy_labels",
+                       "extra_losses=[utility_decay]", "utility_decay.weight=0.01", "env.bins=5",
+                       "resolution.levels=[3,5]", "resolution.grow_at=[1000]", *TINY, f"out_dir={run_dir}")
+    assert result.returncode == 0, result.stderr
+    log = pd.read_json(run_dir / "train.jsonl", lines=True)
+    assert log["bins_active"].eq(3).all() and log["utility_decay_loss"].between(0, 1.0).all()

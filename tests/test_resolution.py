@@ -20,7 +20,8 @@ from framework.envs import make_env
 from framework.errors import ConfigError
 from framework.losses.bc import cross_entropy_to_actions
 from framework.losses.cql import cql_penalty
-from framework.resolution import MASKED, Resolution, level_bins, mask_inactive
+from framework.interfaces import UpdateContext
+from framework.resolution import MASKED, Resolution, level_indices, mask_inactive, uniform_bins
 from framework.rules.greedy import critic_greedy
 from framework.rules.iql import extract_actions
 from framework.train import Trainer
@@ -49,10 +50,10 @@ def growing_agent(*overrides: str, strategy: torch.Tensor | None = None, device:
 
 
 def poison(agent: Agent) -> None:
-    inactive = ~agent.resolution.active_mask().to(agent.device)
+    inactive = ~agent.resolution.active_bins().to(agent.device)
     for critic in (agent.critic, agent.critic_target):
-        raw = critic.all_bins
-        critic.all_bins = lambda obs, values=None, raw=raw: raw(obs, values) + POISON * inactive
+        raw = critic._all_bins
+        critic._all_bins = lambda obs, values=None, raw=raw: raw(obs, values) + POISON * inactive
     if agent.actor is not None:
         with torch.no_grad():
             agent.actor.net[-1].bias.view(N, FINEST)[:, inactive] += POISON
@@ -79,12 +80,12 @@ def bins_of(actions) -> set[int]:
 def test_each_level_is_a_subset_of_the_next_and_its_values_are_its_own_linspace():
     levels = [2, 3, 5, 9]
     grid = np.linspace(-1, 1, 9)
-    assert [level_bins(levels, 9, j).tolist() for j in range(4)] == [[0, 8], [0, 4, 8], [0, 2, 4, 6, 8],
+    assert [level_indices(levels, 9, j).tolist() for j in range(4)] == [[0, 8], [0, 4, 8], [0, 2, 4, 6, 8],
                                                                       list(range(9))]
     for j, bins in enumerate(levels):
-        np.testing.assert_allclose(grid[level_bins(levels, 9, j)], np.linspace(-1, 1, bins), atol=1e-12)
+        np.testing.assert_allclose(grid[level_indices(levels, 9, j)], np.linspace(-1, 1, bins), atol=1e-12)
         if j:
-            assert set(level_bins(levels, 9, j - 1)) <= set(level_bins(levels, 9, j))
+            assert set(level_indices(levels, 9, j - 1)) <= set(level_indices(levels, 9, j))
 
 
 @pytest.mark.parametrize("overrides, fragment", [
@@ -92,6 +93,7 @@ def test_each_level_is_a_subset_of_the_next_and_its_values_are_its_own_linspace(
     (["resolution.levels=[3,4]", "env.bins=4"], "nested"),
     (["resolution.levels=[1,3]"], "start at 2"),
     (["resolution.levels=[2,3,5,9]"], "must end at env.bins=3"),
+    (["resolution.levels=[2,3,5,9]", "env.bins=null"], "must end at env.bins=3"),  # null: the env's default 3
     (["resolution.levels=[2,3,5,9]", "env.bins=9", "resolution.grow_at=[100,200]"], "one step per growth"),
     (["resolution.levels=[2,3,5,9]", "env.bins=9", "resolution.grow_at=[300,200,400]"], "increasing order"),
     (["resolution.levels=[2,3]", "resolution.schedule=sometimes"], "resolution.schedule"),
@@ -134,7 +136,7 @@ def test_outputs_mask_inactive_bins_and_a_fixed_grid_adds_nothing(device):
     fixed = Agent(make_cfg("algo=decqn", "critic.ensemble=2"), OBS_DIM, bin_table(3), torch.zeros(N, N, dtype=bool),
                   device)
     assert fixed.resolution is None and fixed.critic.active_bins is None
-    assert torch.equal(fixed.critic(obs), fixed.critic.all_bins(obs))
+    assert torch.equal(fixed.critic(obs), fixed.critic._all_bins(obs))
 
 
 @pytest.mark.parametrize("algo", ["decqn", "dac_ac", "dac_ddpg"])
@@ -153,25 +155,44 @@ def test_epsilon_greedy_explores_every_active_bin_and_no_other(device):
     rng = np.random.default_rng(0)
     explored = [agent.act(o.numpy(), epsilon=1.0, rng=rng) for o in obs_batch(64)]
     assert bins_of(explored) == ACTIVE0
-    # the same draws as today's where every bin is active
-    a, b = np.random.default_rng(5), np.random.default_rng(5)
+    # a fixed grid's noise: a replaced dimension takes rng.integers(0, bins), drawn after the coin flips
     greedy = np.zeros(6, np.int64)
-    assert np.array_equal(with_epsilon_noise(greedy, 0.7, a, 9), with_epsilon_noise(greedy, 0.7, b, 9, np.arange(9)))
+    rng = np.random.default_rng(5)
+    explore = rng.random(6) < 0.7
+    expected = np.where(explore, rng.integers(0, 9, 6), greedy)
+    assert np.array_equal(with_epsilon_noise(greedy, 0.7, np.random.default_rng(5), 9), expected)
 
 
-def test_warm_up_actions_are_active_bins_only():
-    env = make_env(OmegaConf.create({"suite": "dmc", "domain": "cheetah", "task": "run", "bins": 9}), 0)
-    rng = np.random.default_rng(0)
-    drawn = np.stack([env.random_action(rng, level_bins([2, 3, 5, 9], 9, 1)) for _ in range(100)])
+def test_uniform_bins_draws_active_bins_only_and_a_fixed_grids_numbers_where_all_are_active():
+    level1 = schedule()
+    level1.grow(1)  # [0, 4, 8]
+    drawn = uniform_bins(np.random.default_rng(0), 600, 9, level1)
     assert bins_of(drawn) == {0, 4, 8}
-    a, b = np.random.default_rng(3), np.random.default_rng(3)
-    assert np.array_equal(env.random_action(a), env.random_action(b, np.arange(9)))
+    # the same numbers as the index rng.integers(0, 3) picks among the active bins
+    assert np.array_equal(drawn, np.array([0, 4, 8])[np.random.default_rng(0).integers(0, 3, 600)])
+    # at the finest level every bin is active: the draws of a fixed grid, rng.integers(0, bins)
+    finest = schedule()
+    for step in (1, 2, 3):
+        finest.grow(step)
+    assert np.array_equal(uniform_bins(np.random.default_rng(3), 50, 9, finest),
+                          np.random.default_rng(3).integers(0, 9, 50))
+    assert np.array_equal(uniform_bins(np.random.default_rng(3), 50, 9), np.random.default_rng(3).integers(0, 9, 50))
+
+
+def test_warm_up_actions_are_the_agents_active_bins_and_the_env_draws_its_own_grid(tmp_path):
+    trainer = Trainer(make_cfg(*TINY_RUN, "algo=decqn", "env.bins=5", "resolution.levels=[3,5]",
+                               "resolution.grow_at=[1000]", "warmup_steps=100", "total_steps=100"), tmp_path)
+    trainer.train()
+    buffer = trainer.source.buffer
+    assert len(buffer) > 90 and bins_of(buffer.action[:len(buffer)]) == {0, 2, 4}  # level 0 of [3, 5]: never 1, 3
+    env = make_env(OmegaConf.create({"suite": "dmc", "domain": "cheetah", "task": "run", "bins": 9}), 0)
+    assert np.array_equal(env.random_action(np.random.default_rng(3)), np.random.default_rng(3).integers(0, 9, 6))
 
 
 def test_decqn_joint_target_maxes_over_active_bins_only(device):
     agent = growing_agent("algo=decqn", device=device)
     next_obs = obs_batch(device=device)
-    raw = agent.critic_target.all_bins(next_obs).mean(0)  # poisoned: inactive bins ~ +100
+    raw = agent.critic_target._all_bins(next_obs).mean(0)  # poisoned: inactive bins ~ +100
     expected = raw[..., [0, 8]].max(-1).values
     assert torch.allclose(agent.rule.next_values(next_obs), expected)
     assert (agent.rule.next_values(next_obs) < POISON / 2).all()
@@ -241,10 +262,22 @@ def test_an_update_on_active_actions_reads_no_inactive_bin(algo, device):
         assert 0 <= out["revalued_loss"] < 1.0  # target and online Q at the batch's (active) bins
 
 
+def test_a_loss_term_averages_over_the_active_bins_through_its_context(device):
+    agent = growing_agent("algo=decqn", device=device)
+    obs = obs_batch(8, device)
+    q = agent.critic(obs)
+    ctx = UpdateContext({"obs": obs}, None, q, None, None, active_bins=agent.active_bins)
+    raw = agent.critic._all_bins(obs)  # poisoned: inactive bins ~ +100
+    assert torch.equal(ctx.active(q), raw[..., [0, 8]])
+    assert ctx.active(q).square().mean() < POISON  # q.square().mean() itself would be ~ 7/9 * 1e18
+    fixed = UpdateContext({"obs": obs}, None, q, None, None)
+    assert fixed.active(q) is q  # a fixed grid: every bin, nothing added
+
+
 def test_cql_logsumexp_is_over_active_bins_only(device):
     agent = growing_agent("algo=decqn", device=device)
     obs, action = obs_batch(8, device), active_batch(agent)["action"].to(device)
-    q, raw = agent.critic(obs), agent.critic.all_bins(obs)
+    q, raw = agent.critic(obs), agent.critic._all_bins(obs)
     mean = raw.mean(0)[..., [0, 8]]
     taken = (action == 8).long()  # the batch's bins as indices into the active pair
     expected = (torch.logsumexp(mean, -1) - mean.gather(-1, taken.unsqueeze(-1)).squeeze(-1)).mean()
@@ -264,7 +297,7 @@ def test_a_newly_active_bin_starts_from_the_networks_output_there(device):
     agent = growing_agent("algo=dac_ac", strategy=~torch.eye(N, dtype=torch.bool), device=device)
     obs = obs_batch(8, device)
     values = torch.zeros(8, N, device=device)
-    before = agent.critic.all_bins(obs, values)
+    before = agent.critic._all_bins(obs, values)
     agent.grow_resolution(100)
     after = agent.critic(obs, values)
     assert agent.resolution.bins == 3 and agent.resolution.changes[-1] == {"step": 100, "bins": 3}
@@ -290,20 +323,25 @@ def test_linear_schedule_spreads_levels_evenly_or_follows_grow_at():
 def test_adaptive_schedule_grows_when_the_last_evaluations_do_not_beat_the_levels_best():
     s = schedule("resolution.schedule=adaptive", "resolution.patience=2", "resolution.min_improvement=0.1")
     assert s.grow_at is None
-    assert not s.due_after_evaluation(100, 999.0)  # warm-up: not counted
+
+    def evaluated(step, eval_return):
+        s.record_evaluation(step, eval_return)
+        return s.plateaued()
+    assert not evaluated(100, 999.0) and s.level_returns == []  # warm-up: not counted
     # returns 10, 20, 21, 21.5: earlier best 10 then 20; 21.5 < 20 + 0.1 * 20 = 22 -> grow at the 4th
-    assert [s.due_after_evaluation(step, r) for step, r in [(200, 10), (300, 20), (400, 21), (500, 21.5)]] == [
+    assert [evaluated(step, r) for step, r in [(200, 10), (300, 20), (400, 21), (500, 21.5)]] == [
         False, False, False, True]
+    assert s.plateaued() and s.level_returns == [10, 20, 21, 21.5]  # judging records nothing
     s.grow(500)
     # negative returns: the threshold is relative to max(1, |best|)
-    assert [s.due_after_evaluation(step, r) for step, r in [(600, -50), (700, -40), (800, -46)]] == [False, False, False]
-    assert s.due_after_evaluation(900, -46.0)  # earlier best -40; the last two (-46, -46) stay below -40 + 4
+    assert [evaluated(step, r) for step, r in [(600, -50), (700, -40), (800, -46)]] == [False, False, False]
+    assert evaluated(900, -46.0)  # earlier best -40; the last two (-46, -46) stay below -40 + 4
 
 
 def test_schedule_state_round_trips_and_refuses_other_levels():
     s = schedule("resolution.schedule=adaptive")
     for step, r in [(200, 1.0), (300, 2.0)]:
-        s.due_after_evaluation(step, r)
+        s.record_evaluation(step, r)
     s.grow(300)
     t = schedule("resolution.schedule=adaptive")
     t.load_state_dict(s.state_dict())
@@ -311,6 +349,13 @@ def test_schedule_state_round_trips_and_refuses_other_levels():
     other = Resolution(make_cfg("env.bins=9", "resolution.levels=[3,9]").resolution, FINEST, 1000, 100)
     with pytest.raises(ValueError, match="resolution.levels"):
         other.load_state_dict(s.state_dict())
+
+
+def test_the_finest_level_must_be_the_networks_grid():
+    levels = make_cfg("env.bins=9", "resolution.levels=[2,3,5]").resolution
+    with pytest.raises(ConfigError, match=r"resolution.levels must end at env.bins=9 .* got \[2, 3, 5\]"):
+        Resolution(levels, 9, 1000, 100)
+    assert Resolution(levels, 5, 1000, 100).levels == [2, 3, 5]
 
 
 # -- the level in a run's outputs, and resumed exactly --------------------------------------------

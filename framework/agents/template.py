@@ -89,6 +89,7 @@ class Agent:
         self.updates = 0
         # A growing grid (resolution.levels): its level's mask in every network's outputs; None: fixed grid.
         self.resolution = growing_resolution(cfg, self.bins)
+        self.active_bins: torch.Tensor | None = None  # bool [bins] on the device, the loss terms' (UpdateContext)
         self._install_level()
 
     def autocast(self):
@@ -111,7 +112,7 @@ class Agent:
         if evaluate:
             return self.rule.greedy_actions(obs_t)[0].cpu().numpy()
         return with_epsilon_noise(self.rule.behaviour_actions(obs_t)[0].cpu().numpy(), epsilon, rng, self.bins,
-                                  None if self.resolution is None else self.resolution.active_indices())
+                                  self.resolution)
 
     @torch.inference_mode()
     def act_critic_greedy(self, obs: np.ndarray) -> np.ndarray:
@@ -149,7 +150,7 @@ class Agent:
                 td_loss = F.huber_loss(q_taken.mean(-1), joint_targets.expand(K, -1))
             else:
                 td_loss = F.huber_loss(q_taken, per_dimension_targets.expand(K, -1, -1))
-            ctx = UpdateContext(b, action_values, q, q_taken, per_dimension_targets)
+            ctx = UpdateContext(b, action_values, q, q_taken, per_dimension_targets, active_bins=self.active_bins)
             extra = [term(ctx) for term in self.critic_terms]
             critic_loss = td_loss + sum(extra) if extra else td_loss
 
@@ -204,10 +205,10 @@ class Agent:
         applied, framework/resolution.py)."""
         if self.resolution is None:
             return
-        active = self.resolution.active_mask().to(self.device)
+        self.active_bins = self.resolution.active_bins().to(self.device)
         for network in (self.critic, self.critic_target, self.actor):
             if network is not None:
-                network.set_active_bins(active)
+                network.set_active_bins(self.active_bins)
 
     def grow_resolution(self, step: int) -> None:
         """The next level of the grid from `step` on; its new bins start from what the networks output there."""

@@ -25,6 +25,14 @@ __all__ = ["make_env", "env_label", "FactorisedEnv", "EnvStructure", "ACTION_SPA
 ACTION_SPACES = ("discrete", "continuous")
 
 
+DEFAULT_BINS = 3
+
+
+def env_bins(env_cfg: Any) -> int:
+    """The bins per dimension an env of `env_cfg` is built with: env.bins, DEFAULT_BINS where null."""
+    return check_int(env_cfg, "bins", DEFAULT_BINS, 2)
+
+
 def make_env(env_cfg: Any, seed: int, action_space: str = "discrete", render: bool = False,
              width: int | None = None, height: int | None = None) -> FactorisedEnv:
     """Build the env named by `env_cfg`; its first reset() (without a seed) uses `seed`.
@@ -36,7 +44,7 @@ def make_env(env_cfg: Any, seed: int, action_space: str = "discrete", render: bo
     """
     if action_space not in ACTION_SPACES:
         raise ConfigError(f"action_space must be one of {', '.join(ACTION_SPACES)}, got {action_space!r}")
-    bins = check_int(env_cfg, "bins", 3, 2)
+    bins = env_bins(env_cfg)
     action_repeat = check_int(env_cfg, "action_repeat", 1, 1)
     action_cost = check_action_cost(env_cfg)
     suite = cfg_get(env_cfg, "suite")

@@ -9,6 +9,7 @@ from gymnasium import spaces
 
 from framework.envs.structure import EnvStructure
 from framework.errors import ConfigError
+from framework.resolution import uniform_bins
 
 _MISSING = object()
 
@@ -172,15 +173,14 @@ class FactorisedEnv(gymnasium.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=self._action_shape, dtype=np.float32, seed=self._space_seed)
         return self
 
-    def random_action(self, rng: np.random.Generator, active: np.ndarray | None = None) -> np.ndarray:
-        """A uniformly random action drawn from `rng` (not the env's own RNG, so a caller that
-        checkpoints `rng` can resume exactly): bin indices [N] (of the `active` bin indices only,
-        for a growing grid: the same draws), or floats in [-1, 1]^N."""
+    def random_action(self, rng: np.random.Generator) -> np.ndarray:
+        """A uniformly random action of this env's action space drawn from `rng` (not the env's own RNG,
+        so a caller that checkpoints `rng` can resume exactly): bin indices [N] of its whole grid, or
+        floats in [-1, 1]^N. A learner's growing grid draws over its active bins instead
+        (framework.resolution.uniform_bins, which this draw is too)."""
         if self.continuous:
             return rng.uniform(-1.0, 1.0, self.n_dims).astype(np.float32)
-        if active is None:
-            return rng.integers(0, self.bins, self.n_dims)
-        return active[rng.integers(0, len(active), self.n_dims)]
+        return uniform_bins(rng, self.n_dims, self.bins)
 
     def _flat(self, action) -> np.ndarray:
         """The action as an array of shape [N] (a [1, N] or [N, 1] one is flattened)."""

@@ -9,7 +9,7 @@ from torch import nn
 from framework import api
 from framework.critic import Critic
 from framework.errors import ConfigError
-from framework.resolution import mask_inactive
+from framework.resolution import Resolution, mask_inactive
 from framework.train import Trainer
 from strategies.adaptive import AdaptiveConditioning, Settle, interaction, sensitivity
 from tests.helpers import make_cfg
@@ -24,7 +24,7 @@ class LinearCritic(nn.Module):
     def __init__(self, weight):
         super().__init__()
         self.register_buffer("weight", torch.tensor(weight))
-        self.ensemble, self.active_bins = 1, None
+        self.ensemble = 1
 
     def forward(self, obs, action_values):
         per_dim = action_values @ self.weight.T  # [B, N_i]
@@ -54,7 +54,7 @@ def test_selection_keeps_the_k_most_influential_candidates_ties_by_index_distanc
 
 class FakeCritic:
     """Returns FakeCritic.influence from any measure, and records the masks it is given."""
-    influence, active_bins = None, None
+    influence = None
 
     def __init__(self, device):
         self.mask, self.masks_seen = OTHERS.to(device, copy=True), []
@@ -175,7 +175,7 @@ class InteractionCritic(nn.Module):
         super().__init__()
         self.register_buffer("w", torch.tensor(interaction_weight))
         self.register_buffer("l", torch.tensor(level_weight))
-        self.ensemble, self.active_bins = 1, None
+        self.ensemble = 1
 
     def forward(self, obs, action_values):
         v = torch.tensor([-1.0, 0.0, 1.0], device=obs.device)
@@ -200,7 +200,7 @@ def test_interaction_with_two_bins_is_half_the_mixed_second_difference(device):
     table = torch.tensor([[0.3, -1.2], [2.0, 0.1]])  # Q_0[a_0 = b] at a_1 = bin c: table[c, b]
 
     class TwoByTwo(nn.Module):
-        ensemble, active_bins = 1, None
+        ensemble = 1
 
         def __init__(self):
             super().__init__()
@@ -235,16 +235,32 @@ class GrowingGridCritic(nn.Module):
         return mask_inactive((per_dim.unsqueeze(-1) * v).unsqueeze(0), self.active_bins)
 
 
+W_GROWING = [[0.0, 1.5, 0.0], [0.0, 0.0, -0.5], [0.25, 0.0, 0.0]]
+U_GROWING = [[0.0, 0.0, 3.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+
+
 def test_influence_under_a_growing_grid_reads_the_active_bins_only(device):
-    w = [[0.0, 1.5, 0.0], [0.0, 0.0, -0.5], [0.25, 0.0, 0.0]]
-    u = [[0.0, 0.0, 3.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
     # the base actions are active bins
     obs, base = torch.zeros(3, 1, device=device), torch.tensor([[0, 2, 0]] * 3, device=device)
-    critic, bin_values = GrowingGridCritic(w, u).to(device), BIN_VALUES.to(device)
+    critic, bin_values = GrowingGridCritic(W_GROWING, U_GROWING).to(device), BIN_VALUES.to(device)
+    active = torch.tensor([True, False, True], device=device)
     # a_j over the active {-1, +1}: a_j^2 = 1 throughout, so U moves nothing; Q_i's active outputs +-(W a_j + U)
     # change by 2 |W[i, j]|, and centred over the active a_i they are the same (their mean is 0, not the mask's)
-    assert torch.allclose(interaction(critic, bin_values, obs, base).cpu(), 2.0 * torch.tensor(w).abs())
-    assert torch.allclose(sensitivity(critic, bin_values, obs, base).cpu(), 2.0 * torch.tensor(w).abs())
+    expected = 2.0 * torch.tensor(W_GROWING).abs()
+    assert torch.allclose(interaction(critic, bin_values, obs, base, active).cpu(), expected)
+    assert torch.allclose(sensitivity(critic, bin_values, obs, base, active).cpu(), expected)
+
+
+def test_a_selection_measures_over_the_agents_active_bins(device):
+    levels = make_cfg("env.bins=3", "resolution.levels=[2,3]").resolution
+    critic = GrowingGridCritic(W_GROWING, U_GROWING).to(device)
+    critic.set_mask = lambda mask: None
+    critic.mask = OTHERS.to(device)
+    agent = type("A", (), {"critic": critic, "actor": None, "device": device, "bin_values": BIN_VALUES.to(device),
+                           "resolution": Resolution(levels, 3, 1000, 0)})()  # level 0: bins 0 and 2
+    conditioning = AdaptiveConditioning(OTHERS.clone(), k=1, measure="interaction", select_at=5, reselect_every=None)
+    record = conditioning.select(agent, {"obs": torch.zeros(3, 1), "action": torch.tensor([[0, 2, 0]] * 3)}, 5)
+    assert torch.allclose(torch.tensor(record["influence"]), 2.0 * torch.tensor(W_GROWING).abs())
 
 
 def test_selection_records_precision_and_recall_against_the_graph(device):
