@@ -29,7 +29,7 @@ from framework.errors import ConfigError
 from framework.keys import one_of, positive_int, text
 from framework.sources import EVAL_EPISODES, episode_seed
 from framework.train import Trainer, evaluate, greedy_policy
-from framework.video import FORMATS, FilmedEnv, VideoKeys, frame_stride, write_video
+from framework.video import FORMATS, FilmedEnv, VideoKeys, playback, write_video
 
 KEYS = {"episodes": positive_int, "format": one_of(*FORMATS), "policy": one_of("greedy", "critic"), "out": text,
         "device": one_of("auto", "cpu", "cuda"),
@@ -69,16 +69,20 @@ def render(run_dir: str | Path, episodes: int = 1, format: str | None = None, po
     act = agent.act_critic_greedy if policy == "critic" else greedy_policy(agent)
     env = make_env(cfg.env, episode_seed(cfg.seed, EVAL_EPISODES, 0), cfg.action_space, render=True,
                    width=size["width"], height=size["height"])
-    frames = env.frames(size["width"], size["height"], size["camera"])
-    stride = frame_stride(env.steps_per_second, size["fps"])
-    fps = env.steps_per_second / stride if env.steps_per_second else float(size["fps"])
+    stride, fps = playback(env.steps_per_second, size["fps"])
     one = OmegaConf.merge(cfg, {"eval_episodes": 1})  # episode e: the seed of evaluation episode e
     films, returns = [], []
-    for e in range(episodes):
-        filmed = FilmedEnv(env, frames.frame, stride)
-        returns.append(float(evaluate(act, filmed, one, e, trainer.source.eval_obs)[0]))
-        films.append(np.stack(filmed.frames))
-    frames.close()
+    try:
+        frames = env.frames(size["width"], size["height"], size["camera"])
+        try:
+            for e in range(episodes):
+                filmed = FilmedEnv(env, frames.frame, stride)
+                returns.append(float(evaluate(act, filmed, one, e, trainer.source.eval_obs)[0]))
+                films.append(np.stack(filmed.frames))
+        finally:
+            frames.close()
+    finally:
+        env.close()
     step = trainer.state.step
     path = Path(out) if out else run_dir / "videos" / f"render_step_{step}_{policy}.{format}"
     return write_video(path, np.concatenate(films), fps), returns

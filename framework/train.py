@@ -225,7 +225,16 @@ class Trainer:
 
     # -- the loop --------------------------------------------------------------------------------
     def train(self, resume: bool = False) -> list[dict]:
-        """Run to `total_steps` (from the checkpoint if `resume`); returns the metrics rows."""
+        """Run to `total_steps` (from the checkpoint if `resume`); returns the metrics rows. The renderer
+        evaluation videos need is held for this call only (a GL context each: a process running many
+        runs must not keep them)."""
+        self.videos.open()
+        try:
+            return self._train(resume)
+        finally:
+            self.videos.close()
+
+    def _train(self, resume: bool) -> list[dict]:
         self.run.claim()
         try:
             if not self._started:

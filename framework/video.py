@@ -4,10 +4,11 @@
     python -m framework env=walker_walk video_every=1 video.width=640 video.height=480 video.camera=back
 
 The keys (`video.*`, declared here): the frame size, the camera (null: a dm_control task's tracking
-camera where it has one, see framework/envs/render.py) and the playback rate. An env steps faster
+camera where it has one, see framework/envs/offscreen.py) and the playback rate. An env steps faster
 than a video needs (cheetah: 100 steps a second), so every round(steps per second / fps)-th step is
-filmed and the video plays at the env's own speed. Filming reads the env, never steps it or draws a
-random number: a run computes the same with and without videos (tests/test_video.py).
+filmed and the video plays at the env's own speed (`playback`, which framework.render uses too).
+Filming reads the env, never steps it or draws a random number: a run computes the same with and
+without videos (tests/test_video.py).
 
 Cost (2026-12-21, commit 26bdb42; AMD EPYC Zen 4, 2 shared cores, load 2.2-2.7; EGL on Mesa's llvmpipe,
 no GPU): a cheetah_run episode at the default 320x240 films 335 frames (every 3rd of 1000 steps) in
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+import gymnasium
 import numpy as np
 
 from framework.errors import ConfigError
@@ -58,30 +60,44 @@ class VideoKeys:
     fps: float = key(30.0, number_in(0.0, INF))  # playback rate the filmed steps are thinned to (real time)
 
 
-def frame_stride(steps_per_second: float | None, fps: float) -> int:
-    """Every how many steps a frame is taken so that `fps` frames show a second of the env's time."""
-    return max(1, round(steps_per_second / fps)) if steps_per_second else 1
+def playback(steps_per_second: float | None, fps: float) -> tuple[int, float]:
+    """(stride, rate): a frame every `stride` steps, so that about `fps` frames show a second of the env's
+    time, played at `rate` frames a second, which is the env's own speed. An env that does not say its
+    speed: every step, at `fps`."""
+    if not steps_per_second:
+        return 1, float(fps)
+    stride = max(1, round(steps_per_second / fps))
+    return stride, steps_per_second / stride
 
 
-class FilmedEnv:
+class FilmedEnv(gymnasium.Wrapper):
     """The env, seen by `evaluate`, filming its first episode: a frame after reset and after every
-    `stride`-th step, until the episode ends. Everything else is the env's own."""
+    `stride`-th step, until the episode ends. A gymnasium Wrapper, so `unwrapped`, `spec`, the spaces
+    and `close` (closing the env) mean what they mean for any wrapper.
 
-    def __init__(self, env, frame: Callable[[], np.ndarray], stride: int):
-        self._env, self._frame, self._stride = env, frame, stride
+    Not gymnasium's RecordVideo, though it is the model: RecordVideo takes its frames from env.render(),
+    while a dm_control task is drawn from its physics at the video keys' size and camera
+    (framework/envs/offscreen.py); it keeps every step's frame where a video here is thinned to real
+    time (`playback`); it picks the episodes to film by counting its own, where an evaluation's seeds
+    and its index decide here; and it writes each file itself through moviepy, where the frames here
+    go to an atomic write (imageio-ffmpeg) and to the loggers."""
+
+    def __init__(self, env: gymnasium.Env, frame: Callable[[], np.ndarray], stride: int):
+        super().__init__(env)
+        self._frame, self._stride = frame, stride
         self.frames: list[np.ndarray] = []
         self._steps = 0
         self._filming = None  # None before the first reset, True during the first episode, False after
 
-    def reset(self, *args, **kwargs):
-        out = self._env.reset(*args, **kwargs)
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        out = self.env.reset(seed=seed, options=options)
         self._filming = self._filming is None
         if self._filming:
             self.frames.append(self._frame())
         return out
 
     def step(self, action):
-        out = self._env.step(action)
+        out = self.env.step(action)
         if self._filming:
             self._steps += 1
             terminated, truncated = out[2], out[3]
@@ -91,24 +107,26 @@ class FilmedEnv:
                 self._filming = False
         return out
 
-    def __getattr__(self, name):
-        return getattr(self._env, name)
-
 
 class EvaluationVideos:
     """Films the first episode of every `video_every`-th evaluation (none with video_every=0) into
-    `<run dir>/videos/step_<step>.mp4` and hands each video to the run's loggers."""
+    `<run dir>/videos/step_<step>.mp4` and hands each video to the run's loggers. Its frames (a GL
+    context and MuJoCo's render context) are held from `open()` to `close()`: the trainer opens them
+    as a run starts and closes them as it ends, however it ends."""
 
     def __init__(self, cfg, env, run_dir: Path):
         self.every = int(cfg.video_every)
         self.directory = Path(run_dir) / "videos"
+        self._env, self._video = env, cfg.video
         self._frames = None
         if self.every:
-            # Opened now: a machine that cannot render says so before any training.
-            self._frames = env.frames(cfg.video.width, cfg.video.height, cfg.video.camera)
-            self.stride = frame_stride(env.steps_per_second, cfg.video.fps)
-            self.fps = env.steps_per_second / self.stride if env.steps_per_second else float(cfg.video.fps)
+            self.stride, self.fps = playback(env.steps_per_second, cfg.video.fps)
         self._filmed: FilmedEnv | None = None
+
+    def open(self) -> None:
+        """Start the renderer (before any training: a machine that cannot render says so then)."""
+        if self.every and self._frames is None:
+            self._frames = self._env.frames(self._video.width, self._video.height, self._video.camera)
 
     def env_for(self, env, eval_index: int):
         """The env evaluation `eval_index` (0, 1, ...) plays in: filmed at every `every`-th."""
@@ -128,9 +146,11 @@ class EvaluationVideos:
         return path
 
     def close(self) -> None:
+        """Release the renderer; `open()` starts another."""
+        self._filmed = None
         if self._frames is not None:
-            self._frames.close()
-            self._frames = None
+            self._frames, frames = None, self._frames
+            frames.close()
 
 
 def write_video(path: Path, frames: np.ndarray, fps: float) -> Path:

@@ -1,4 +1,7 @@
 """Evaluation videos: filmed episodes change no number; the files, TensorBoard, the frames and the keys."""
+import importlib
+
+import gymnasium
 import imageio.v3 as iio
 import numpy as np
 import pandas as pd
@@ -8,10 +11,11 @@ from omegaconf import OmegaConf
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from framework import api
-from framework.envs import make_env, render
+from framework.envs import make_env, offscreen
 from framework.errors import ConfigError
 from framework.train import Trainer
-from framework.video import FilmedEnv, frame_stride, gif_bytes, write_video
+from framework.render import render
+from framework.video import FilmedEnv, gif_bytes, playback, write_video
 from tests.helpers import TINY_RUN, assert_one_line_error, learning_columns, make_cfg, run_cli
 
 SMALL = ["video.width=64", "video.height=48", "video.fps=2.5"]  # TINY_RUN: 12.5 steps a second, every 5th filmed
@@ -56,19 +60,24 @@ def test_every_nth_evaluation_is_filmed_and_a_resume_may_start_filming(tmp_path)
     assert sorted(p.name for p in (part / "videos").iterdir()) == ["step_250.mp4"]
 
 
-class CountingEnv:
+class CountingEnv(gymnasium.Env):
     """Episodes of `length` steps; the observation is the step."""
+    observation_space, action_space = gymnasium.spaces.Discrete(1000), gymnasium.spaces.Discrete(2)
 
     def __init__(self, length):
-        self.length, self.t = length, 0
+        self.length, self.t, self.closed = length, 0, False
 
-    def reset(self, seed=None):
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
         self.t = 0
         return self.t, {}
 
     def step(self, action):
         self.t += 1
         return self.t, 0.0, False, self.t == self.length, {}
+
+    def close(self):
+        self.closed = True
 
 
 def test_a_filmed_env_takes_the_first_episodes_start_every_strides_step_and_its_end():
@@ -80,14 +89,51 @@ def test_a_filmed_env_takes_the_first_episodes_start_every_strides_step_and_its_
         while not done:
             done = filmed.step(0)[3]
     assert [int(f[0, 0, 0]) for f in filmed.frames] == [0, 3, 6, 9, 10]  # and nothing of the second episode
-    assert filmed.length == 10  # the rest is the env's own
+    # a gymnasium wrapper: the env beneath it, its spaces, and close closes it
+    assert isinstance(filmed, gymnasium.Wrapper) and filmed.env is env and filmed.unwrapped is env
+    assert filmed.action_space == env.action_space and filmed.spec is None
+    filmed.close()
+    assert env.closed
 
 
 def test_the_stride_keeps_the_video_in_real_time():
-    assert frame_stride(100.0, 30.0) == 3    # cheetah: 100 steps a second -> 33.3 fps
-    assert frame_stride(40.0, 30.0) == 1     # walker
-    assert frame_stride(12.5, 30.0) == 1     # action repeat 8: every step
-    assert frame_stride(None, 30.0) == 1     # an env that does not say
+    assert playback(100.0, 30.0) == (3, pytest.approx(100 / 3))  # cheetah: every 3rd step, at 33.3 fps
+    assert playback(40.0, 30.0) == (1, 40.0)     # walker: every step, at its own 40 steps a second
+    assert playback(12.5, 2.5) == (5, 2.5)       # action repeat 8 at 2.5 fps: every 5th step
+    assert playback(None, 30.0) == (1, 30.0)     # an env that does not say: every step, at fps
+
+
+@pytest.fixture
+def live_gl_contexts(monkeypatch):
+    """A function listing the GL contexts (of the backend frames are drawn with) made and not yet freed.
+    They are held here, so only an explicit free releases one, never garbage collection."""
+    context = importlib.import_module(f"mujoco.{offscreen.gl_backend()}").GLContext
+    made, freed = [], set()
+    init, free = context.__init__, context.free
+
+    def counted_init(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        made.append(self)
+
+    def counted_free(self):
+        free(self)
+        freed.add(id(self))
+    monkeypatch.setattr(context, "__init__", counted_init)
+    monkeypatch.setattr(context, "free", counted_free)
+    return lambda: [c for c in made if id(c) not in freed]
+
+
+def test_filmed_runs_and_renders_in_one_process_release_their_gl_contexts(tmp_path, live_gl_contexts):
+    trainers = []  # kept alive, as a study worker's may be: their contexts must be closed, not collected
+    for i, keys in enumerate([TINY_RUN, TINY_RUN, GYM_RUN, TINY_RUN]):
+        trainer = Trainer(make_cfg(*keys, "algo=decqn", "total_steps=125" if keys is TINY_RUN else "total_steps=100",
+                                   f"seed={i}", "video_every=1", *SMALL), tmp_path / f"run{i}")
+        trainer.train()
+        trainers.append(trainer)
+        assert (tmp_path / f"run{i}" / "videos").is_dir() and live_gl_contexts() == []
+    for i in (0, 2):  # a dm_control run and a gymnasium one, watched
+        render(tmp_path / f"run{i}", episodes=1, video={"width": 64, "height": 48, "fps": 2.5})
+        assert live_gl_contexts() == []
 
 
 def dmc(domain, task):
@@ -97,12 +143,12 @@ def dmc(domain, task):
 def test_dm_control_tasks_are_filmed_from_their_tracking_camera():
     cheetah = dmc("cheetah", "run")
     model = cheetah.physics.model.ptr
-    assert render.camera_id(model, None) == 0      # "side", which follows the torso
-    assert render.camera_id(model, "back") == 1
-    assert render.camera_id(model, -1) == -1       # the free camera
+    assert offscreen.camera_id(model, None) == 0      # "side", which follows the torso
+    assert offscreen.camera_id(model, "back") == 1
+    assert offscreen.camera_id(model, -1) == -1       # the free camera
     with pytest.raises(ConfigError, match="video.camera 'top' is not a camera of this model; .*side, back"):
-        render.camera_id(model, "top")
-    assert render.camera_id(dmc("reacher", "easy").physics.model.ptr, None) == 0  # no tracking camera: its first
+        offscreen.camera_id(model, "top")
+    assert offscreen.camera_id(dmc("reacher", "easy").physics.model.ptr, None) == 0  # no tracking camera: its first
     cheetah.reset(seed=1)
     frames = cheetah.frames(64, 48)
     rng_before, np_before = torch.get_rng_state(), np.random.get_state()[1].copy()
@@ -119,13 +165,13 @@ def test_dm_control_tasks_are_filmed_from_their_tracking_camera():
 
 def test_without_a_headless_opengl_library_the_error_says_what_to_install(monkeypatch):
     monkeypatch.delenv("MUJOCO_GL", raising=False)
-    monkeypatch.setattr(render.ctypes.util, "find_library", lambda name: None)
+    monkeypatch.setattr(offscreen.ctypes.util, "find_library", lambda name: None)
     with pytest.raises(ConfigError, match="no headless OpenGL library .*apt-get install libegl1"):
-        render.gl_backend()
-    monkeypatch.setattr(render.ctypes.util, "find_library", lambda name: "libOSMesa.so.8" if name == "OSMesa" else None)
-    assert render.gl_backend() == "osmesa"  # EGL missing: OSMesa
+        offscreen.gl_backend()
+    monkeypatch.setattr(offscreen.ctypes.util, "find_library", lambda name: "libOSMesa.so.8" if name == "OSMesa" else None)
+    assert offscreen.gl_backend() == "osmesa"  # EGL missing: OSMesa
     monkeypatch.setenv("MUJOCO_GL", "egl")
-    assert render.gl_backend() == "egl"     # the user's choice first
+    assert offscreen.gl_backend() == "egl"     # the user's choice first
 
 
 def test_videos_write_mp4_and_looping_gif(tmp_path):

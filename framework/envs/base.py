@@ -241,7 +241,7 @@ class FactorisedEnv(gymnasium.Env):
             s["changes"] += unit.size
         self._previous = unit
 
-    # -- frames (framework/envs/render.py) -----------------------------------------------------
+    # -- frames (framework/envs/offscreen.py) -----------------------------------------------------
     def frames(self, width: int, height: int, camera: str | int | None = None):
         """An object whose `frame()` is the current state as RGB [height, width, 3] uint8 (and `close()`);
         a ConfigError where this env cannot draw itself."""

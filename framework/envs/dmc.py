@@ -11,7 +11,7 @@ import numpy as np
 
 from framework.envs.base import FactorisedEnv, cfg_get
 from framework.envs.mujoco_log import DropDeprecatedSettotalmass
-from framework.envs.render import MujocoFrames
+from framework.envs.offscreen import MujocoFrames
 from framework.envs.structure import structure_from_mujoco
 from framework.errors import ConfigError
 from framework.registry import ENV_SUITES
@@ -23,7 +23,7 @@ def _suite():
     """Import dm_control.suite once, lazily (it is slow)."""
     global _suite_module
     if _suite_module is None:
-        # dm_control's own renderer is not used (videos draw the physics with framework/envs/render.py):
+        # dm_control's own renderer is not used (videos draw the physics with framework/envs/offscreen.py):
         # without one dm_control neither probes GLFW (which warns on a machine with no display) nor
         # logs its backend choice.
         os.environ.setdefault("MUJOCO_GL", "disable")

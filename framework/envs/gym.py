@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from framework.envs.base import FactorisedEnv, cfg_get
-from framework.envs.render import backend_for_gymnasium
+from framework.envs.offscreen import backend_for_gymnasium
 from framework.envs.structure import EnvStructure, generic_structure, structure_from_mujoco
 from framework.errors import ConfigError
 from framework.registry import ENV_SUITES
@@ -158,7 +158,11 @@ class GymFrames:
         return np.asarray(frame, dtype=np.uint8)
 
     def close(self) -> None:
-        pass  # the env owns its renderer
+        """Release the GL context of a MuJoCo env's renderer (gymnasium's MujocoRenderer, which opens
+        another on the next render); other envs' rgb_array frames hold none."""
+        renderer = getattr(self._env.unwrapped, "mujoco_renderer", None)
+        if renderer is not None:
+            renderer.close()
 
 
 def _make(env_id: str, render: bool, width: int | None, height: int | None) -> gymnasium.Env:

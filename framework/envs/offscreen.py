@@ -1,4 +1,4 @@
-"""Frames of an env's episodes, headless: an OpenGL backend that needs no display, and MuJoCo's renderer.
+"""Frames of an env's episodes drawn offscreen (no display): the headless OpenGL backend and MuJoCo's renderer.
 
 Backend (`gl_backend`): MUJOCO_GL where it names one (egl, osmesa, glfw); else EGL where libEGL loads
 (Mesa's software EGL or a GPU driver's), else OSMesa where libOSMesa loads; else a one-line
