@@ -121,6 +121,19 @@ class Source(Protocol):
 
 
 @runtime_checkable
+class Logger(Protocol):
+    """A tracker the run's numbers and videos also go to (registry LOGGERS, root key `logger`); built as
+    `logger_class(cfg, run_dir, resume, step)`. Names are the fan-out's (framework.loggers.Loggers:
+    train/<column>, eval/<column>, eval/video); a logger records what it is given and changes nothing."""
+
+    def log_scalars(self, values: dict[str, float], step: int) -> None: ...
+
+    def log_video(self, name: str, path: Any, frames: np.ndarray, fps: float, step: int) -> None: ...
+
+    def close(self) -> None: ...
+
+
+@runtime_checkable
 class Strategy(Protocol):
     """A conditioning-set strategy (registry STRATEGIES, group `strategy`): `(cfg, n_dims, structure)`
     -> a boolean mask M [N, N] (row i is C_i; M[i, i] only where i conditions on itself), a builder

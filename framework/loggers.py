@@ -5,9 +5,12 @@
 
 `logger`: tensorboard (the default: only the run directory's own tb/) or wandb (tb/ and Weights & Biases,
 `pip install -e ".[wandb]"`). A logger is one class registered in LOGGERS, built with the run's config,
-directory and start; the loop calls `train(row, step)` for every train.jsonl row, `evaluation(row, step)`
-for every metrics.csv row, `video(path, frames, fps, step)` for every evaluation video and `close()`.
-Loggers only record: a run computes the same with any of them.
+directory and start, that records named scalars and videos (framework.interfaces.Logger, after TorchRL's
+Logger): `log_scalars(values, step)`, `log_video(name, path, frames, fps, step)`, `close()`. The loggers
+are siblings behind one fan-out (`Loggers`): the loop hands it every train.jsonl row, metrics.csv row and
+evaluation video, and it gives each logger the same names (train/<column>, eval/<column>, eval/video), so
+every logger records every column, a new one included. Loggers only record: a run computes the same with
+any of them.
 
 W&B: the run's resolved config (and its directory, as `run_dir`) is the W&B run's config; its id is kept
 in `<run dir>/wandb_run_id`, so a resumed run continues the same W&B run. Rows go under `train/` and
@@ -27,6 +30,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from framework.errors import ConfigError
+from framework.interfaces import Logger
 from framework.keys import key, one_of, optional, piece_keys, text
 from framework.registry import LOGGERS
 from framework.results import RunDir, atomic_write_text
@@ -53,39 +57,68 @@ def check_logger(key_path: str, value) -> None:
         raise ConfigError(f"{key_path}={value} needs the {', '.join(missing)} package: {cls.install}")
 
 
+class Loggers:
+    """The run's loggers behind one door, each sent the same names and values: every train.jsonl row
+    as train/<column>, every metrics.csv row as eval/<column> (eval_ dropped: eval/return_mean), every
+    video as eval/video. The names come from the rows, so a column a piece adds reaches every logger
+    with no edit here or in them."""
+
+    def __init__(self, loggers: list[Logger]):
+        self.loggers = loggers
+
+    def _scalars(self, values: dict, step: int) -> None:
+        for logger in self.loggers:
+            logger.log_scalars(values, step)
+
+    def train(self, row: dict, step: int) -> None:
+        self._scalars({f"train/{k}": v for k, v in row.items() if k != "step"}, step)
+
+    def evaluation(self, row: dict, step: int) -> None:
+        self._scalars({f"eval/{k.removeprefix('eval_')}": v for k, v in row.items() if k != "step"}, step)
+
+    def video(self, path: Path, frames: np.ndarray, fps: float, step: int) -> None:
+        for logger in self.loggers:
+            logger.log_video("eval/video", path, frames, fps, step)
+
+    def close(self) -> None:
+        """Close every logger, each even where one before it fails (then its error is raised)."""
+        errors = []
+        for logger in self.loggers:
+            try:
+                logger.close()
+            except Exception as e:  # noqa: BLE001  (the others still flush their files)
+                errors.append(e)
+        if errors:
+            raise errors[0]
+
+
 @LOGGERS.register("tensorboard")
 class TensorBoard:
-    """tb/: train/<key> for every train.jsonl scalar, eval/return_mean and eval/return_std, eval/video."""
+    """tb/: every scalar, and each video as an animated GIF (framework.video.tensorboard_video)."""
 
     def __init__(self, cfg, run: RunDir, resume: bool, step: int):
         from torch.utils.tensorboard import SummaryWriter  # slow to import: only once a run starts
 
         self.writer = SummaryWriter(str(run.tensorboard), purge_step=step if resume else None)
 
-    def train(self, row: dict, step: int) -> None:
-        for name, value in row.items():
-            if name != "step":
-                self.writer.add_scalar(f"train/{name}", value, step)
+    def log_scalars(self, values: dict[str, float], step: int) -> None:
+        for name, value in values.items():
+            self.writer.add_scalar(name, value, step)
 
-    def evaluation(self, row: dict, step: int) -> None:
-        for name in ("eval_return_mean", "eval_return_std"):
-            self.writer.add_scalar(f"eval/{name.removeprefix('eval_')}", row[name], step)
-
-    def video(self, path: Path, frames: np.ndarray, fps: float, step: int) -> None:
-        self.writer.file_writer.add_summary(tensorboard_video("eval/video", frames, fps, step), step)
+    def log_video(self, name: str, path: Path, frames: np.ndarray, fps: float, step: int) -> None:
+        self.writer.file_writer.add_summary(tensorboard_video(name, frames, fps, step), step)
 
     def close(self) -> None:
         self.writer.close()
 
 
 @LOGGERS.register("wandb")
-class WandB(TensorBoard):
-    """TensorBoard's tb/, and the same rows, every metrics.csv column and the videos in a W&B run."""
+class WandB:
+    """A W&B run: the config, every scalar and the videos (the files themselves)."""
     requires = ("wandb",)
     install = "pip install -e \".[wandb]\" (or pip install wandb)"
 
     def __init__(self, cfg, run: RunDir, resume: bool, step: int):
-        super().__init__(cfg, run, resume, step)
         import wandb
 
         self._wandb = wandb
@@ -103,23 +136,21 @@ class WandB(TensorBoard):
         self.run.define_metric("step")
         self.run.define_metric("*", step_metric="step")
 
-    def train(self, row: dict, step: int) -> None:
-        super().train(row, step)
-        self.run.log({"step": step, **{f"train/{k}": v for k, v in row.items() if k != "step"}})
+    def log_scalars(self, values: dict[str, float], step: int) -> None:
+        self.run.log({"step": step, **values})
 
-    def evaluation(self, row: dict, step: int) -> None:
-        super().evaluation(row, step)
-        self.run.log({"step": step, **{f"eval/{k.removeprefix('eval_')}": v for k, v in row.items() if k != "step"}})
-
-    def video(self, path: Path, frames: np.ndarray, fps: float, step: int) -> None:
-        super().video(path, frames, fps, step)
-        self.run.log({"step": step, "eval/video": self._wandb.Video(str(path), format=path.suffix.lstrip("."))})
+    def log_video(self, name: str, path: Path, frames: np.ndarray, fps: float, step: int) -> None:
+        self.run.log({"step": step, name: self._wandb.Video(str(path), format=path.suffix.lstrip("."))})
 
     def close(self) -> None:
-        super().close()
         self.run.finish()
 
 
-def open_logger(cfg, run: RunDir, resume: bool, step: int):
-    """The logger `cfg.logger` names, for a run starting (or resuming) at `step`."""
-    return LOGGERS.get(cfg.logger)(cfg, run, resume, step)
+ALWAYS = "tensorboard"  # every run's tb/, whichever tracker `logger` adds
+
+
+def open_logger(cfg, run: RunDir, resume: bool, step: int) -> Loggers:
+    """The run's loggers for a run starting (or resuming) at `step`: TensorBoard, and the tracker
+    `cfg.logger` names where it names another."""
+    names = [ALWAYS] + ([cfg.logger] if cfg.logger != ALWAYS else [])
+    return Loggers([LOGGERS.get(name)(cfg, run, resume, step) for name in names])

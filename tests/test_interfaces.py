@@ -6,8 +6,8 @@ import torch
 from framework.build import build_conditioning
 from framework.datasets.source import DatasetSource
 from framework.envs import make_env
-from framework.interfaces import ActorRule, Agent, LossTerm, Source, Strategy
-from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES, STRATEGIES
+from framework.interfaces import ActorRule, Agent, Logger, LossTerm, Source, Strategy
+from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES, LOGGERS, STRATEGIES
 from framework.sources import OnlineSource
 from tests.helpers import make_cfg
 
@@ -67,3 +67,9 @@ def test_every_strategy_builds_a_mask_or_a_module_with_one(name):
     mask = built if isinstance(built, torch.Tensor) else built.mask
     assert mask.dtype == torch.bool and tuple(mask.shape) == (env.n_dims, env.n_dims)
     assert np.asarray(mask).any() or name == "empty"
+
+
+@pytest.mark.parametrize("name", LOGGERS.names())
+def test_every_logger_is_a_logger(name):
+    cls = LOGGERS.get(name)
+    assert isinstance(cls.__new__(cls), Logger)  # its methods, without starting a tracker

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from ablations import spec as study_spec
 from framework import loggers
@@ -106,3 +107,52 @@ def test_a_studys_trials_share_a_wandb_group_named_after_the_study():
         assert f"wandb.group={spec.name}" in overrides and "logger=wandb" in overrides
     # Logging is not part of what the study is: the same study, joined with or without it.
     assert spec.signature() == study_spec.build(["study=layer_norm", "scale=smoke"], check=False).signature()
+
+
+class Recording:
+    """A logger that keeps what it is sent."""
+
+    def __init__(self):
+        self.scalars, self.videos, self.closed = [], [], False
+
+    def log_scalars(self, values, step):
+        self.scalars.append((step, dict(values)))
+
+    def log_video(self, name, path, frames, fps, step):
+        self.videos.append((name, step))
+
+    def close(self):
+        self.closed = True
+
+
+def test_the_fan_out_sends_every_logger_every_column_a_new_one_included():
+    a, b = Recording(), Recording()
+    fan_out = loggers.Loggers([a, b])
+    fan_out.train({"step": 50, "critic_loss": 0.5, "replay_size": 100}, 50)
+    fan_out.evaluation({"step": 125, "eval_return_mean": 3.0, "q_mean": 1.5, "eval_q_bias": -0.25}, 125)
+    fan_out.video(Path("v.mp4"), None, 12.5, 125)
+    fan_out.close()
+    for logger in (a, b):
+        assert logger.scalars == [(50, {"train/critic_loss": 0.5, "train/replay_size": 100}),
+                                  (125, {"eval/return_mean": 3.0, "eval/q_mean": 1.5, "eval/q_bias": -0.25})]
+        assert logger.videos == [("eval/video", 125)] and logger.closed
+
+
+def test_tensorboard_and_wandb_receive_the_same_columns_every_one_of_the_runs_files(tmp_path, monkeypatch):
+    need_wandb()
+    import wandb
+
+    sent, log = [], wandb.sdk.wandb_run.Run.log
+
+    def recorded(self, data, *args, **kwargs):
+        sent.append(dict(data))
+        return log(self, data, *args, **kwargs)
+    monkeypatch.setattr(wandb.sdk.wandb_run.Run, "log", recorded)
+    run_dir = tmp_path / "run"
+    Trainer(make_cfg(*TINY_RUN, "algo=dac_ac", "total_steps=250", *WANDB), run_dir).train()
+    to_wandb = {k for row in sent for k in row} - {"step"}
+    to_tensorboard = set(EventAccumulator(str(run_dir / "tb")).Reload().Tags()["scalars"])
+    assert to_tensorboard == to_wandb
+    columns = {f"eval/{c.removeprefix('eval_')}" for c in pd.read_csv(run_dir / "metrics.csv").columns if c != "step"}
+    columns |= {f"train/{c}" for row in read_jsonl(run_dir / "train.jsonl") for c in row if c != "step"}
+    assert to_tensorboard == columns and {"eval/bins_active", "eval/action_abs", "eval/action_change"} <= columns
