@@ -18,6 +18,20 @@ Result files are written with `atomic_write` / `atomic_write_text`. `slurm` and 
 the launchers of figures and studies share: requeueing a job after a time-limit warning, submitting
 and watching sbatch arrays; a dry run's compute estimate. `arguments` is the one key=value front end
 (the grammar, did-you-mean over a command's own keys and the framework's) that `python -m ablations` uses.
+
+Attributes:
+    Callback: `Callable[[EvalEvent], bool | None]`, called after every evaluation with an
+        [EvalEvent][framework.api.EvalEvent]; True stops the run (a checkpoint is saved first).
+    EXIT_PREEMPTED: 75, the exit status ([Stop][framework.api.Stop]'s `code`) of a run stopped by
+        SIGTERM, SIGUSR1 or SIGUSR2 after writing its checkpoint: resume it to continue.
+    RUNTIME_KEYS: the config keys that change neither what a run computes nor what its checkpoint
+        holds: a run's saved config and the job that continues or reuses it may differ in these only.
+    OUTPUT_KEYS: of RUNTIME_KEYS, what is filmed and where it is logged.
+    RESUME_OVERRIDABLE: of RUNTIME_KEYS, those [resume][framework.api.resume] may set: a longer
+        budget, another machine, videos and loggers.
+    CONF_DIR: framework/conf, the Hydra config tree (config.yaml and the groups algo/, env/, strategy/).
+    PUBLISHED: {task: (random, expert)} returns of Beeson et al. 2024, the published references
+        [normalised_score][framework.api.normalised_score] can take.
 """
 from framework import arguments, keys, plan, slurm
 from framework.analysis import config_differences, load_runs

@@ -19,19 +19,27 @@ class UpdateContext:
     masked: a growing grid's inactive bins hold framework.resolution.MASKED, so a max, softmax or
     logsumexp over bins sees the active bins only and a weighted sum with softmax weights adds 0 for
     them; the batch's actions are active bins (framework/resolution.py)."""
-    batch: dict[str, torch.Tensor]  # obs, action (the batch's, i.e. the dataset's offline), reward, discount, next_obs
-    action_values: torch.Tensor     # [B, N] the continuous values of batch["action"] (the critics' context)
-    q: torch.Tensor | None          # [K, B, N, bins] Q_i(s, a_{C_i}) of every member, with grad; None without a critic
-    q_taken: torch.Tensor | None    # [K, B, N] q at the batch's bins
-    per_dimension_targets: torch.Tensor | None  # [B, N] y_i (the joint target broadcast in joint mode)
-    logits: torch.Tensor | None = None  # [B, N, bins] the actor's logits at obs, with grad: set at the actor update
+    batch: dict[str, torch.Tensor]
+    """obs, action (the batch's, i.e. the dataset's offline), reward, discount, next_obs."""
+    action_values: torch.Tensor
+    """[B, N] the continuous values of batch["action"] (the critics' context)."""
+    q: torch.Tensor | None
+    """[K, B, N, bins] Q_i(s, a_{C_i}) of every member, with grad; None without a critic."""
+    q_taken: torch.Tensor | None
+    """[K, B, N] q at the batch's bins."""
+    per_dimension_targets: torch.Tensor | None
+    """[B, N] y_i (the joint target broadcast in joint mode)."""
+    logits: torch.Tensor | None = None
+    """[B, N, bins] the actor's logits at obs, with grad: set at the actor update."""
 
     @property
     def obs(self) -> torch.Tensor:
+        """[B, obs_dim] the batch's observations."""
         return self.batch["obs"]
 
     @property
     def action(self) -> torch.Tensor:
+        """[B, N] the batch's actions as bin indices."""
         return self.batch["action"]
 
 
@@ -42,16 +50,23 @@ class Agent(Protocol):
     `action_space` ("discrete" or "continuous") is the action space it acts in; `offline = True`
     marks an agent that learns from a fixed dataset only."""
     action_space: str
-    updates: int  # gradient updates so far
+    """"discrete" or "continuous"."""
+    updates: int
+    """Gradient updates so far."""
 
     def act(self, obs: np.ndarray, epsilon: float = 0.0, rng: np.random.Generator | None = None,
-            evaluate: bool = False) -> np.ndarray: ...
+            evaluate: bool = False) -> np.ndarray:
+        """The action for one observation (bins [N]; a continuous agent's values): the greedy one where
+        `evaluate`, else the behaviour action with the exploration noise `epsilon` sets, drawn from `rng`."""
 
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]: ...  # scalar diagnostics
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        """One gradient update from `batch`; returns its scalar diagnostics (train.jsonl's columns)."""
 
-    def state_dict(self) -> dict: ...
+    def state_dict(self) -> dict:
+        """Everything a checkpoint needs to continue: networks, optimisers, counters."""
 
-    def load_state_dict(self, state: dict) -> None: ...
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what `state_dict` returned."""
 
 
 @runtime_checkable
@@ -61,14 +76,19 @@ class ActorRule(Protocol):
     the agent builds a factorised actor for it; a rule with one also defines
     `actor_loss(obs, logits) -> scalar`, the loss of each actor update."""
     has_actor: bool
+    """Whether the agent builds a factorised actor for this rule."""
 
-    def greedy_actions(self, obs: torch.Tensor) -> torch.Tensor: ...     # [B, obs] -> [B, N] bins
+    def greedy_actions(self, obs: torch.Tensor) -> torch.Tensor:
+        """[B, obs_dim] -> [B, N] the greedy bins (evaluation)."""
 
-    def behaviour_actions(self, obs: torch.Tensor) -> torch.Tensor: ...  # what exploration adds noise to
+    def behaviour_actions(self, obs: torch.Tensor) -> torch.Tensor:
+        """[B, obs_dim] -> [B, N] bins: what exploration adds its noise to."""
 
-    def next_values(self, next_obs: torch.Tensor) -> torch.Tensor: ...   # [B, N] what y_i bootstraps from
+    def next_values(self, next_obs: torch.Tensor) -> torch.Tensor:
+        """[B, N] what each target y_i bootstraps from at `next_obs`."""
 
-    def next_action_values(self, next_obs: torch.Tensor) -> torch.Tensor | None: ...  # a' as values [B, N]
+    def next_action_values(self, next_obs: torch.Tensor) -> torch.Tensor | None:
+        """The next actions a' as values [B, N] (the target critics' context), or None where unused."""
 
 
 @runtime_checkable
@@ -81,9 +101,13 @@ class LossTerm(Protocol):
     network of its own (IQL's V(s)) exposes it as `module`: stepped with the side the term adds to
     and saved in the agent's checkpoint. `offline = True`: it needs a dataset (`dataset=`)."""
     name: str
+    """The name it is registered and listed under (`extra_losses`)."""
     adds_to: Literal["critic", "actor"]
+    """Which loss it is summed into."""
 
-    def __call__(self, ctx: UpdateContext) -> torch.Tensor: ...
+    def __call__(self, ctx: UpdateContext) -> torch.Tensor:
+        """The term's scalar loss for one update, from what the update's
+        [UpdateContext][framework.interfaces.UpdateContext] holds."""
 
 
 @runtime_checkable
@@ -92,24 +116,34 @@ class Source(Protocol):
 
     A step is what `total_steps`, `eval_every`, `log_every` and `checkpoint_every` count: one env
     step online, one gradient step offline."""
-    updates_per_step: float  # gradient updates per step on average
-    episodes: int            # env episodes finished (0 offline)
+    updates_per_step: float
+    """Gradient updates per step on average."""
+    episodes: int
+    """Env episodes finished (0 offline)."""
 
-    def advance(self, step: int) -> bool: ...  # take one step; True where a checkpoint now resumes exactly
+    def advance(self, step: int) -> bool:
+        """Take one step; True where a checkpoint now resumes exactly."""
 
-    def can_update(self, step: int) -> bool: ...  # whether updates may run after this step
+    def can_update(self, step: int) -> bool:
+        """Whether updates may run after this step."""
 
-    def sample(self, batch_size: int) -> dict[str, torch.Tensor]: ...  # obs, action, reward, discount, next_obs
+    def sample(self, batch_size: int) -> dict[str, torch.Tensor]:
+        """A batch: obs, action, reward, discount, next_obs."""
 
-    def log_row(self, step: int) -> dict: ...  # extra train.jsonl columns
+    def log_row(self, step: int) -> dict:
+        """Extra train.jsonl columns."""
 
-    def eval_obs(self, obs: np.ndarray) -> np.ndarray: ...  # an evaluation observation as the agent learnt them
+    def eval_obs(self, obs: np.ndarray) -> np.ndarray:
+        """An evaluation observation as the agent learnt them (offline: normalised like the dataset's)."""
 
-    def eval_columns(self, returns: np.ndarray) -> dict: ...  # extra metrics.csv columns of an evaluation
+    def eval_columns(self, returns: np.ndarray) -> dict:
+        """Extra metrics.csv columns of an evaluation (offline: `normalised_score`)."""
 
-    def state_dict(self) -> dict: ...
+    def state_dict(self) -> dict:
+        """What a checkpoint needs to continue exactly (online: the replay, episodes, random states)."""
 
-    def load_state_dict(self, state: dict) -> None: ...
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what `state_dict` returned."""
 
 
 @runtime_checkable
@@ -117,9 +151,10 @@ class Strategy(Protocol):
     """A conditioning-set strategy (registry STRATEGIES, group `strategy`): `(cfg, n_dims, structure)`
     -> a boolean mask M [N, N] (row i is C_i; M[i, i] only where i conditions on itself), a builder
     `(obs_dim=...) -> nn.Module` of a learned context module that carries its `mask`, or an
-    AdaptiveConditioning."""
+    [AdaptiveConditioning][framework.interfaces.AdaptiveConditioning]."""
 
-    def __call__(self, cfg: Any, n_dims: int, structure: Any) -> Any: ...
+    def __call__(self, cfg: Any, n_dims: int, structure: Any) -> Any:
+        """The conditioning for a run's config `cfg`, `n_dims` action dimensions and the env's `structure`."""
 
 
 @runtime_checkable
@@ -133,11 +168,16 @@ class AdaptiveConditioning(Protocol):
     returns None where it only measured and kept the sets (a check of a schedule that waits).
     Its state (the mask, the selection history) is part of the agent's checkpoint."""
     mask: torch.Tensor
+    """bool [N, N], row i = C_i: the sets the critics read now."""
 
-    def due(self, step: int) -> bool: ...
+    def due(self, step: int) -> bool:
+        """Whether a selection (or a check of the ranking) is due after `step`."""
 
-    def select(self, agent: Any, batch: dict[str, torch.Tensor], step: int) -> dict | None: ...
+    def select(self, agent: Any, batch: dict[str, torch.Tensor], step: int) -> dict | None:
+        """Measure on `batch`, set `mask` where it selects; the record for conditioning.jsonl, or None."""
 
-    def state_dict(self) -> dict: ...
+    def state_dict(self) -> dict:
+        """The mask and the selection history, for the agent's checkpoint."""
 
-    def load_state_dict(self, state: dict) -> None: ...
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what `state_dict` returned."""

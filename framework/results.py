@@ -205,6 +205,7 @@ def atomic_write(path: Path, write) -> None:
 
 
 def atomic_write_text(path: Path, text: str) -> None:
+    """`atomic_write` of a text (UTF-8)."""
     atomic_write(path, lambda f: f.write(text.encode()))
 
 

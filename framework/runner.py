@@ -20,6 +20,7 @@ from framework.train import Callback, Trainer
 
 @dataclass
 class RunResult:
+    """What `run` and `resume` return: the run directory, its metrics.csv rows, whether a callback stopped it."""
     run_dir: Path
     metrics: list[dict]  # the rows of metrics.csv
     stopped: bool        # a callback ended the run before total_steps
@@ -35,6 +36,7 @@ def compose(overrides: Sequence[str] = ()) -> DictConfig:
 
 @dataclass(frozen=True)
 class EnvSpec:
+    """The shape and structure of an env (`env_spec`): sizes, actuator names, kinematic tree, coupling graph."""
     obs_dim: int
     n_dims: int                     # N, the action dimensions
     actuator_names: tuple[str, ...]

@@ -204,6 +204,8 @@ def play(env, act, transitions: int | None, episodes: int | None, seed_base: int
 
 
 def make(s: dict, behaviour_overrides: list[str]) -> Path:
+    """Collect and store the dataset `s` describes (`parse_args`'s settings; the behaviour run trained first where
+    missing, with `behaviour_overrides`); returns its Minari data directory."""
     root = store.data_root(s["data_path"])
     name = dataset_id(s["env"], s["level"], s["version"])
     if s["threads"]:  # collection too: one action at a time, where extra threads only wait on each other

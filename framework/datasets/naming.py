@@ -9,6 +9,7 @@ _ID = re.compile(r"^(?P<env>[a-z0-9_]+)-(?P<level>[a-z-]+)-v(?P<version>\d+)$")
 
 
 def dataset_id(env_name: str, level: str, version: int = 0) -> str:
+    """`<env>-<level>-v<version>`, the id `dataset=` takes (cheetah_run-medium-v0)."""
     return f"{env_name}-{level}-v{version}"
 
 

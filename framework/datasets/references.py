@@ -21,6 +21,7 @@ REFERENCE_SOURCES = ("dataset", "published")
 
 
 def normalised_score(ret: float, random_return: float, expert_return: float) -> float:
+    """100 * (ret - random) / (expert - random); a ValueError where the two references are equal."""
     if expert_return == random_return:
         raise ValueError(f"reference returns are equal ({random_return}): no normalised score")
     return 100.0 * (ret - random_return) / (expert_return - random_return)

@@ -148,6 +148,7 @@ def write(dataset_id: str, root: Path, episode_obs: list[np.ndarray], episodes: 
 
 
 def read_metadata(data_dir: Path) -> dict:
+    """The metadata.json of the dataset at `data_dir` (Minari's, with the framework's record), or a ConfigError."""
     try:
         return json.loads((data_dir / "metadata.json").read_text())
     except (OSError, ValueError) as e:
