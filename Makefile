@@ -8,7 +8,7 @@ PY := $(VENV)/bin/python
 RUN_ARGS ?= algo=dac_ac env=finger_spin critic.backbone=torso_heads critic.ensemble=4 total_steps=20000 \
 	warmup_steps=2000 eval_every=2500 eval_episodes=5
 
-.PHONY: install test run gpu-check clean
+.PHONY: install test run docs gpu-check clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,9 +31,13 @@ test: install
 run: install
 	$(PY) -m framework $(RUN_ARGS)
 
+# The documentation site into docs/site/ (open docs/site/index.html; search works from the files), warnings as errors.
+docs: install
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict -f docs/mkdocs.yml
+
 # The CUDA path checked in one go (.ci/gpu_check, about 8 minutes); without CUDA one line, exit 0.
 gpu-check: install
 	PYTHON=$(PY) .ci/gpu_check
 
 clean:
-	rm -rf $(VENV) runs multirun outputs
+	rm -rf $(VENV) runs multirun outputs docs/site

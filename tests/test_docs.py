@@ -1,10 +1,12 @@
-"""The documentation cannot rot: the README's commands compose, every relative Markdown link resolves,
+"""The documentation cannot rot: the commands of every page the site includes compose, every relative Markdown link resolves,
 every config key the README names exists, and its Layout names every module of the package.
 
 What counts (the rules these tests apply):
 - A *command* is a `python -m <module> ...` line, for a module of this project (not `venv`), in
-  one of README.md's fenced code blocks, or an inline code span that starts with `python -m `;
-  `# comments` are dropped. A command with an
+  one of a page's fenced code blocks, or an inline code span that starts with `python -m `
+  (the pages: README.md and every page the site includes, docs/hooks.py's `site_pages`);
+  `# comments` are dropped. A command that only works beside something the page sets up (the
+  example module EXTENDING.md writes, a bench.json made before) is listed in ILLUSTRATIVE with why. A command with an
   angle-bracket placeholder (`<run dir>`, `<user>`) stands for many and is not checked; every
   other one is, each by its own module's check step, nothing run:
   `framework`: every job of its sweeps through `framework.api.compose_all`;
@@ -12,7 +14,8 @@ What counts (the rules these tests apply):
   does before timing; `framework.datasets`: make's argument check, list on an empty directory;
   `ablations`: the study built (`ablations.spec.build`: every grid point composed), and `show DIR`
   must name the directory that study's command uses; `paper_figures.<script>`: its parser with
-  `--help` appended, and every `--option` of the line must be in that help.
+  `--help` appended, and every `--option` of the line must be in that help; any other module: it has a
+  `main`, and its key=value arguments parse against its `KEYS`; `--help`: the parser exits 0.
 - A *key* is an inline code span (outside fenced blocks) that is a dotted lowercase name
   (`critic.backbone`) or `name=value` (`k=15`, `strategy=knn`), unless its first part names a Python
   namespace (`framework.api`, `torch.compile`) or it ends in a file suffix (`config.yaml`). A key
@@ -25,6 +28,7 @@ What counts (the rules these tests apply):
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import re
 import shlex
 from pathlib import Path
@@ -43,6 +47,8 @@ from framework.config import CONF_DIR, GROUPS, compose, group_options, validate
 from framework.hardware import resolve_device
 from framework.datasets import __main__ as datasets_cli
 from framework.datasets import make as datasets_make
+from framework.arguments import parse as parse_arguments
+from docs.hooks import site_pages
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
@@ -75,11 +81,19 @@ def readme_commands(text: str) -> list[str]:
         lines += block.replace("\\\n", " ").splitlines()
     lines += INLINE.findall(FENCE.sub("", text))
     commands = [shlex.split(line, comments=True) for line in lines if line.strip().startswith("python -m ")]
-    return [" ".join(words) for words in commands if words[2].split(".")[0] in PROJECT_PACKAGES]
+    return [shlex.join(words) for words in commands if words[2].split(".")[0] in PROJECT_PACKAGES]
 
 
 def has_placeholder(command: str) -> bool:
     return re.search(r"<[^<>]+>", command) is not None
+
+
+def check_module(module: str, argv: list[str]) -> None:
+    """A command of a module with no check of its own: it has a main; its key=value words parse."""
+    imported = importlib.import_module(module)
+    assert callable(getattr(imported, "main", None)), f"python -m {module} has no main"
+    if hasattr(imported, "KEYS"):
+        parse_arguments([a for a in argv if "=" in a], imported.KEYS)
 
 
 def check_framework(argv: list[str]) -> None:
@@ -126,8 +140,14 @@ def check_script(module: str, argv: list[str], capsys) -> None:
 def check_command(command: str, tmp_path: Path, capsys) -> None:
     words = shlex.split(command)
     module, argv = words[2], words[3:]
-    if module == "framework":
+    if "--help" in argv:
+        with pytest.raises(SystemExit) as stop:
+            importlib.import_module(f"{module}.__main__" if module == "framework.bench" else module).main(argv)
+        assert stop.value.code == 0, command
+    elif module == "framework":
         check_framework(argv)
+    elif not argv:  # the command's own usage: the module runs as a script
+        assert importlib.util.find_spec(module) is not None, command
     elif module == "framework.bench":
         check_bench(argv)
     elif module == "framework.datasets":
@@ -137,7 +157,7 @@ def check_command(command: str, tmp_path: Path, capsys) -> None:
     elif module.startswith("paper_figures."):
         check_script(module, argv, capsys)
     else:
-        raise AssertionError(f"no check for python -m {module}: {command}")
+        check_module(module, argv)
 
 
 def test_readme_commands_compose(tmp_path, capsys):
@@ -148,6 +168,38 @@ def test_readme_commands_compose(tmp_path, capsys):
     modules = {shlex.split(c)[2].split(".")[0] for c in checked}
     assert {"framework", "ablations", "paper_figures"} <= modules
     assert len(checked) >= 25 and len(commands) - len(checked) <= 3, (len(checked), len(commands))
+
+
+# Commands that stand for what a reader does after something the page sets up: (page, command start): why.
+ILLUSTRATIVE = {
+    ("framework/EXTENDING.md", "python -m framework strategy=previous"): "the example strategy (tests/test_extending.py runs it)",
+    ("framework/EXTENDING.md", "python -m framework extra_losses=[utility_decay]"): "the example loss term (test_extending)",
+    ("framework/EXTENDING.md", "python -m framework actor.rule=greedy_labels"): "the example rule (test_extending)",
+    ("framework/EXTENDING.md", "python -m framework env=point2d"): "the example env (test_extending)",
+    ("framework/bench/README.md", "python -m framework.bench --quick --threads 1 --ensemble 4"): "--bins B: per bin count",
+    ("ablations/README.md", "python -m ablations study=my_studies/lr.yaml"): "a study file of the reader's own",
+    ("paper_figures/README.md", "python -m ablations study=context_size scale=paper dry_run=true bench=bench.json"):
+        "reads the bench.json the command before it makes",
+}
+
+
+def test_every_page_command_composes(tmp_path, capsys):
+    """Every page of the site besides the README (whose own test counts its commands), each command once."""
+    checked, skipped, seen = 0, set(), {" ".join(shlex.split(c)) for c in readme_commands(README.read_text())}
+    for page in site_pages()[1:]:
+        for command in readme_commands((ROOT / page).read_text()):
+            words = " ".join(shlex.split(command))
+            if words in seen:
+                continue
+            seen.add(words)
+            why = [key for key in ILLUSTRATIVE if key[0] == page and words.startswith(key[1])]
+            if why or has_placeholder(command):
+                skipped |= set(why)
+                continue
+            check_command(command, tmp_path, capsys)
+            checked += 1
+    assert skipped == set(ILLUSTRATIVE), f"no longer on their pages: {set(ILLUSTRATIVE) - skipped}"
+    assert checked >= 60, checked
 
 
 def test_a_broken_readme_command_is_caught(tmp_path, capsys):
