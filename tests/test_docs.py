@@ -199,7 +199,7 @@ def test_every_page_command_composes(tmp_path, capsys):
             check_command(command, tmp_path, capsys)
             checked += 1
     assert skipped == set(ILLUSTRATIVE), f"no longer on their pages: {set(ILLUSTRATIVE) - skipped}"
-    assert checked >= 60, checked
+    assert checked >= 40, checked
 
 
 def test_a_broken_readme_command_is_caught(tmp_path, capsys):

@@ -79,3 +79,13 @@ def test_a_field_s_comment_is_on_its_line_or_just_above():
         c: int = key(3, positive_int)
 
     assert field_comments(Commented) == {"a": "above, first line above, second line", "b": "trailing", "c": ""}
+
+
+def test_the_page_on_disk_lists_the_generated_sections():
+    """docs/reference/config.md stands in for the page on disk (where the README's #links land): its
+    headings are the generated page's sections."""
+    def sections(text: str) -> list[str]:
+        return [line for line in text.splitlines() if line.startswith("## ")]
+
+    on_disk = (CONF_DIR.parent.parent / "docs" / "reference" / "config.md").read_text()
+    assert sections(on_disk) == sections(config_reference.generate())
