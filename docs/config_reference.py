@@ -189,8 +189,8 @@ def key_table(rows: list[Key], prefix: str = "") -> str:
     body = "".join(
         f'<tr><td><code>{html.escape(prefix + k.path)}</code></td><td><code>{html.escape(value_text(k.default))}'
         f"</code></td><td>{inline(k.allowed or '-')}</td><td>{inline(k.comment)}</td></tr>\n" for k in rows)
-    return ('<table class="config-keys">\n<thead><tr><th>key</th><th>default</th><th>allowed</th><th>what</th>'
-            f"</tr></thead>\n<tbody>\n{body}</tbody>\n</table>\n")
+    return ('<div class="config-keys"><table>\n<thead><tr><th>key</th><th>default</th><th>allowed</th><th>what</th>'
+            f"</tr></thead>\n<tbody>\n{body}</tbody>\n</table></div>\n")
 
 
 def piece_summary(item, module_first: bool = False) -> str:

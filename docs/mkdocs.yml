@@ -58,13 +58,16 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.superfences
 
+extra_css: [docs/assets/reference.css]
 extra:
   # The offline plugin's file:// search needs this shim; the copy here keeps it from a CDN.
   polyfills: [docs/assets/iframe-worker-shim.js]
   generator: false
 
 plugins:
-  - search
+  - search:
+      # a key path's parts are words (actor.gumbel_q_scale finds gumbel_q_scale), a number's dot is not
+      separator: '[\s\-,:!=\[\]()"/]+|\.(?!\d)'
   - offline            # the site and its search work from file:// with no server
   - mkdocstrings:
       handlers:

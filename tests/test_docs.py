@@ -27,6 +27,7 @@ What counts (the rules these tests apply):
 """
 from __future__ import annotations
 
+import copy
 import importlib
 import importlib.util
 import re
@@ -38,7 +39,7 @@ from omegaconf import OmegaConf
 
 import ablations
 from ablations import spec as study_spec
-from framework import api
+from framework import api, runner
 from framework.bench import build as bench_build
 from framework.bench import cli as bench_cli
 from framework.bench import settings as bench_settings
@@ -160,7 +161,26 @@ def check_command(command: str, tmp_path: Path, capsys) -> None:
         check_module(module, argv)
 
 
-def test_readme_commands_compose(tmp_path, capsys):
+_COMPOSED: dict[tuple[str, ...], object] = {}
+
+
+@pytest.fixture
+def composed_once(monkeypatch):
+    """The pages' commands share jobs (a study's grid points, a sweep's presets): each job is composed
+    and checked once, and every caller gets its own copy."""
+    compose = runner.compose
+
+    def once(overrides=()):
+        job = tuple(overrides)
+        if job not in _COMPOSED:
+            _COMPOSED[job] = compose(overrides)
+        return copy.deepcopy(_COMPOSED[job])
+
+    monkeypatch.setattr(runner, "compose", once)
+    monkeypatch.setattr(api, "compose", once)
+
+
+def test_readme_commands_compose(tmp_path, capsys, composed_once):
     commands = readme_commands(README.read_text())
     checked = [c for c in commands if not has_placeholder(c)]
     for command in checked:
@@ -183,7 +203,7 @@ ILLUSTRATIVE = {
 }
 
 
-def test_every_page_command_composes(tmp_path, capsys):
+def test_every_page_command_composes(tmp_path, capsys, composed_once):
     """Every page of the site besides the README (whose own test counts its commands), each command once."""
     checked, skipped, seen = 0, set(), {" ".join(shlex.split(c)) for c in readme_commands(README.read_text())}
     for page in site_pages()[1:]:
