@@ -16,12 +16,14 @@ which executes nothing).
 Format 2 differs from 3 only in the replay's pending n-step transitions, which it held as numpy
 arrays. Its checkpoints written at an episode end (the periodic ones) have none pending and still
 load. One written mid-episode (Ctrl-C, a scheduler's signal, the end of the run) is refused with
-the command that converts it, for a file you trust:
+the command that converts it:
 
     python -m framework.checkpoint convert <run dir>
 
-which loads it with the unrestricted unpickler (it says so), turns every numpy value into a tensor
-or a Python number and writes it back as format 3, atomically.
+which reads it with the same restricted unpickler, allowing numpy's array globals and nothing else
+(FORMAT_2_GLOBALS, through torch.serialization.safe_globals), turns every numpy value into a tensor
+or a Python number and writes it back as format 3, atomically. A file naming any other global is
+refused unread there too: no file is ever read by the unrestricted unpickler.
 """
 from __future__ import annotations
 
@@ -31,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from numpy._core.multiarray import _reconstruct, scalar  # numpy >= 1.26 (which has numpy._core's stubs)
 
 from framework.errors import ConfigError
 from framework.results import atomic_write
@@ -39,11 +42,16 @@ FORMAT = 3
 READABLE = (2, 3)  # format 2 files that the restricted unpickler reads hold what format 3 holds
 # Exact types: numpy's float64 and str_ subclass float and str, but pickle them as numpy scalars.
 PLAIN = (str, int, float, bool, type(None))
-# The globals a format-2 checkpoint names: numpy arrays (np.ndarray pickles via _reconstruct and
-# a dtype). A file naming these and nothing else is an old checkpoint that `convert` can turn into
-# this format; anything else is refused outright.
-FORMAT_2_GLOBALS = {"numpy._core.multiarray._reconstruct", "numpy.core.multiarray._reconstruct", "numpy.ndarray",
-                    "numpy.dtype", "numpy._core.multiarray.scalar", "numpy.core.multiarray.scalar"}
+# The globals a format-2 checkpoint names, by the name in the file: numpy arrays (an ndarray pickles
+# as _reconstruct, ndarray and dtype) and numpy scalars, under numpy 2's module name and numpy 1's
+# (a file names the one of the numpy that wrote it). A file naming these and nothing else is an old
+# checkpoint that `convert` reads and turns into this format; anything else is refused outright.
+FORMAT_2_GLOBALS = {"numpy.ndarray": np.ndarray, "numpy.dtype": np.dtype,
+                    **{f"{module}.{f.__name__}": f for module in ("numpy._core.multiarray", "numpy.core.multiarray")
+                       for f in (_reconstruct, scalar)}}
+# What reading those needs beside them: a dtype's state is set on its class (Float32DType ...), which
+# the file never names. Numbers and booleans only: an object dtype would hold arbitrary objects.
+NUMPY_DTYPE_CLASSES = [type(np.dtype(code)) for code in "?bBhHiIlLqQefdgFDG"]
 CONVERT = "python -m framework.checkpoint convert"
 
 
@@ -122,15 +130,18 @@ def unsafe_globals(path: Path) -> list[str] | None:
         return None
 
 
+def listed(names: list[str]) -> str:
+    return ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+
+
 def refusal(path: Path) -> str:
     names = unsafe_globals(path)
     if not names:  # nothing unsafe named: the file is damaged, or no checkpoint at all
         return f"resume: cannot read checkpoint {path}: not a checkpoint file (damaged, or of another kind)"
-    if set(names) <= FORMAT_2_GLOBALS:
+    if set(names) <= FORMAT_2_GLOBALS.keys():
         return (f"resume: {path} is a checkpoint of format 2 (it holds numpy arrays, which this version does not "
-                f"unpickle); if you trust the file, convert it: {CONVERT} {path.parent}")
-    shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
-    return (f"resume: refused {path}: it names {shown} that unpickling would build or call (it could "
+                f"unpickle); convert it (nothing of it runs): {CONVERT} {path.parent}")
+    return (f"resume: refused {path}: it names {listed(names)} that unpickling would build or call (it could "
             f"run code); only tensors and plain values are loaded, and nothing of this file ran")
 
 
@@ -148,22 +159,26 @@ def plain(value, arrays: bool = True):
 
 
 def convert(run_dir: Path) -> str:
-    """Rewrite a trusted format-2 checkpoint of `run_dir` as format FORMAT; returns what was done."""
+    """Rewrite the format-2 checkpoint of `run_dir` as format FORMAT; returns what was done."""
     path = Path(run_dir) / "checkpoint.pt"
     if not path.is_file():
         raise ConfigError(f"convert: {run_dir} has no checkpoint.pt; pass a run directory")
     names = unsafe_globals(path)
     if names is None:
         raise ConfigError(f"convert: {path} is not a checkpoint file (damaged, or of another kind)")
-    if not names:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-        if isinstance(payload, dict) and payload.get("format") == FORMAT:
-            return f"{path} is already of format {FORMAT}: nothing to convert"
-    else:
-        # The one unrestricted load in the framework: the user asked for it, for a file they trust.
-        print(f"loading {path} with the unrestricted unpickler, which runs whatever the file names: this trusts "
-              f"the file", file=sys.stderr)
-        payload = torch.load(path, map_location="cpu", weights_only=False)
+    foreign = [name for name in names if name not in FORMAT_2_GLOBALS]
+    if foreign:
+        raise ConfigError(f"convert: refused {path}: it names {listed(foreign)}, which no checkpoint of format 2 names and "
+                          f"unpickling would build or call (it could run code); nothing of this file ran")
+    # The restricted unpickler still: numpy's array globals are allowed for this one read, nothing else.
+    allowed = [(f, name) for name, f in FORMAT_2_GLOBALS.items()] + NUMPY_DTYPE_CLASSES
+    try:
+        with torch.serialization.safe_globals(allowed):
+            payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001  (any unreadable file is the same user error)
+        raise ConfigError(f"convert: cannot read {path}: {type(e).__name__}") from None
+    if isinstance(payload, dict) and payload.get("format") == FORMAT:
+        return f"{path} is already of format {FORMAT}: nothing to convert"
     if not isinstance(payload, dict) or payload.get("format") != 2:
         raise ConfigError(f"convert: {path} is not a checkpoint of format 2")
     payload = plain({k: v for k, v in payload.items() if k != "format"})

@@ -1,8 +1,11 @@
 """checkpoint.pt is read by the restricted unpickler: a crafted file cannot run code, old files
 load or name the command that converts them."""
+import pickle
+import re
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -59,9 +62,8 @@ def test_resume_refuses_a_checkpoint_that_would_create_a_file_and_nothing_of_it_
     marker, proof = tmp_path / "created_by_unpickling", tmp_path / "created_by_the_unrestricted_unpickler"
     crafted = run_dir / "checkpoint.pt"
     torch.save({"format": checkpoint.FORMAT, "agent": CreatesFile(marker)}, crafted)
-    # The file does what it says when unpickled without restrictions (so the test can fail) ...
-    torch.save({"format": checkpoint.FORMAT, "agent": CreatesFile(proof)}, tmp_path / "proof.pt")
-    torch.load(tmp_path / "proof.pt", weights_only=False)
+    # The object does what it says when unpickled without restrictions (so the test can fail) ...
+    pickle.loads(pickle.dumps(CreatesFile(proof)))
     assert proof.exists()
     # ... and resume refuses it in one line naming the file, without running it.
     result = run_cli(f"resume={run_dir}", "total_steps=250")
@@ -96,15 +98,73 @@ def test_a_format_2_checkpoint_with_numpy_arrays_names_the_convert_command_and_c
     assert_one_line_error(result, "format 2", f"python -m framework.checkpoint convert {old}")
     converted = subprocess.run([*CONVERT, str(old)], capture_output=True, text=True, cwd=ROOT)
     assert converted.returncode == 0, converted.stderr
-    assert "this trusts the file" in converted.stderr and "converted from format 2 to 3" in converted.stdout
+    assert "converted from format 2 to 3" in converted.stdout and not converted.stderr
     again = subprocess.run([*CONVERT, str(old)], capture_output=True, text=True, cwd=ROOT)
-    assert "already of format 3" in again.stdout and "trusts" not in again.stderr
+    assert "already of format 3" in again.stdout
     # The converted checkpoint resumes to the same metrics as the one written in this format.
     new = copy_run(mid_episode_run, tmp_path / "new")
     for run_dir in (old, new):
         result = run_cli(f"resume={run_dir}", "total_steps=250")
         assert result.returncode == 0, result.stderr
     assert learning_columns(old).equals(learning_columns(new))
+
+
+def test_convert_refuses_a_format_2_file_that_would_call_a_function_and_nothing_of_it_runs(tmp_path):
+    run_dir, marker = tmp_path / "crafted", tmp_path / "created_by_unpickling"
+    run_dir.mkdir()
+    crafted = run_dir / "checkpoint.pt"
+    # Numpy arrays beside the call, as a real format-2 file holds them: only the call is foreign.
+    torch.save({"format": 2, "source": {"pending": [np.zeros(3, np.float32)]}, "agent": CreatesFile(marker)}, crafted)
+    before = crafted.read_bytes()
+    result = subprocess.run([*CONVERT, str(run_dir)], capture_output=True, text=True, cwd=ROOT)
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    assert result.stderr.startswith(f"error: convert: refused {crafted}: it names io.open, which no checkpoint "
+                                    "of format 2 names") and "nothing of this file ran" in result.stderr
+    assert not marker.exists() and crafted.read_bytes() == before
+
+
+def renamed_global(path, old: bytes, new: bytes):
+    """Rewrite the pickle in checkpoint `path` with every GLOBAL naming module `old` naming `new` (torch.save's
+    protocol 2 writes a GLOBAL as "c<module>\\n<name>\\n": no length to keep)."""
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        records = {info.filename: z.read(info) for info in z.infolist()}
+    pkl = next(name for name in records if name.endswith("/data.pkl"))
+    assert b"c" + old + b"\n" in records[pkl]
+    records[pkl] = records[pkl].replace(b"c" + old + b"\n", b"c" + new + b"\n")
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED) as z:
+        for name, data in records.items():
+            z.writestr(name, data)
+
+
+def test_convert_reads_numpy_arrays_as_numpy_1_named_them(tmp_path):
+    """numpy 1 pickled an array's constructor as numpy.core.multiarray._reconstruct, numpy 2 as
+    numpy._core.multiarray's: a format-2 file names either, and both convert."""
+    run_dir = tmp_path / "old"
+    run_dir.mkdir()
+    pending = [(np.arange(3, dtype=np.float32), np.array([2, 0], np.int64), 0.5, np.ones(3, np.float32), False)]
+    torch.save({"format": 2, "source": {"replay": {"pending": pending}}, "loop": {"q": np.float64(1.5)}},
+               run_dir / "checkpoint.pt")
+    renamed_global(run_dir / "checkpoint.pt", b"numpy._core.multiarray", b"numpy.core.multiarray")
+    names = torch.serialization.get_unsafe_globals_in_checkpoint(run_dir / "checkpoint.pt")
+    assert "numpy.core.multiarray._reconstruct" in names and not any(n.startswith("numpy._core") for n in names)
+    assert checkpoint.main(["convert", str(run_dir)]) == 0
+    payload = checkpoint.load(run_dir / "checkpoint.pt")
+    (obs, action, reward, next_obs, terminated), = payload["source"]["replay"]["pending"]
+    assert obs.tolist() == [0.0, 1.0, 2.0] and obs.dtype == torch.float32 and action.tolist() == [2, 0]
+    assert (reward, next_obs.tolist(), terminated) == (0.5, [1.0, 1.0, 1.0], False)
+    assert payload["loop"]["q"] == 1.5 and type(payload["loop"]["q"]) is float
+
+
+def test_nothing_in_the_project_loads_with_the_unrestricted_unpickler():
+    unrestricted = re.compile(r"weights_only\s*=\s*False")
+    found = [f"{path.relative_to(ROOT)}:{n}" for folder in ("framework", "strategies", "ablations", "paper_figures",
+                                                             "tests", "docs")
+             for path in sorted((Path(ROOT) / folder).rglob("*")) if path.suffix in (".py", ".md", ".yaml", ".txt")
+             for n, line in enumerate(path.read_text().splitlines(), 1) if unrestricted.search(line)]
+    assert found == []
 
 
 def test_convert_refuses_what_is_not_a_run_directory(tmp_path):
