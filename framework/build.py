@@ -79,6 +79,7 @@ def describe_conditioning(cfg, run_dir=None) -> str:
 def run_config(run_dir) -> DictConfig:
     """A run directory's saved config, for reading (show_mask); ConfigError if there is none."""
     run = RunDir(run_dir)
+    run.check_no_links("resume")
     if not run.config.is_file():
         raise ConfigError(f"resume: {run.path} has no config.yaml; pass a run directory")
     return OmegaConf.load(run.config)

@@ -15,9 +15,15 @@
                    (free, holding the last holder's pid): unlinking it at release would let a run that
                    opened the old file and one that creates a new one both take "the" lock
 Every file is replaced atomically (written beside, then renamed), so a killed run never
-leaves a half-written one. A run directory belongs to one run: a live run holds its lock,
-and a fresh run never writes into a directory that holds results (resume it, or replace it
-with overwrite=true).
+leaves a half-written one; the JSON-lines logs are appended, and a resume reads past the torn
+end of an append that a kill cut short (`read_jsonl`). A run directory belongs to one run: a live
+run holds its lock, and a fresh run never writes into a directory that holds results (resume it,
+or replace it with overwrite=true).
+
+A run directory may come from elsewhere (a shared filesystem, a collaborator's tarball), like its
+checkpoint: a run reads and writes only its directory's own entries, never through a symbolic
+link (`check_no_links`), so a link planted in it can neither feed another file into the run's
+history nor take the run's writes outside it.
 """
 from __future__ import annotations
 
@@ -63,6 +69,8 @@ class RunDir:
         self.tensorboard = self.path / "tb"
         self.videos = self.path / "videos"
         self.wandb_id = self.path / "wandb_run_id"
+        self.wandb = self.path / "wandb"  # W&B's own folder (wandb.init(dir=<run dir>))
+        self.hydra = self.path / ".hydra"  # Hydra's record of the command, where the run directory is Hydra's
         self.lock = self.path / ".lock"
         self._lock_fd: int | None = None
 
@@ -71,14 +79,34 @@ class RunDir:
         return (self.config, self.metrics, self.train_log, self.conditioning_log, self.checkpoint, self.curve,
                 self.machine, self.wandb_id)
 
+    @property
+    def entries(self) -> tuple[Path, ...]:
+        """Everything in the directory that a run reads or writes."""
+        return (*self.files, self.tensorboard, self.videos, self.wandb, self.hydra, self.lock)
+
+    def check_no_links(self, key: str = "out_dir") -> None:
+        """ConfigError, one line naming the entry, if an entry a run reads or writes is a symbolic link,
+        or anything inside tb/ or videos/ (which the run fills itself) is one. Refused rather than
+        replaced: the run never changes a directory it was not meant to write. Inside wandb/, W&B
+        makes links of its own (latest-run, debug.log), which it replaces rather than follows."""
+        inside = (Path(root) / name for folder in (self.tensorboard, self.videos) if folder.is_dir()
+                  for root, folders, files in os.walk(folder) for name in (*folders, *files))
+        for entry in (*self.entries, *inside):
+            if entry.is_symlink():
+                raise ConfigError(f"{key}: {entry} is a symbolic link (to {os.readlink(entry)}); a run reads and "
+                                  "writes only its own directory's files, never through a link: replace the link "
+                                  "with a copy of what it points to, or remove it")
+
     def has_results(self) -> bool:
         return any(p.exists() for p in (self.metrics, self.train_log, self.checkpoint))
 
     def check_available(self, fresh: bool, overwrite: bool = False, key: str = "out_dir") -> None:
         """What `claim` and a fresh run would refuse, checked without changing anything (the command
         line asks before Hydra writes its .hydra/ folder into the directory): a place that cannot be
-        written, a live run's lock and, for a `fresh` run without `overwrite`, an earlier run's results."""
+        written, a link among its entries, a live run's lock and, for a `fresh` run without `overwrite`, an
+        earlier run's results."""
         check_writable(self.path, key)
+        self.check_no_links(key)
         if self.lock.exists():
             with open(self.lock, "rb+") as f:
                 try:
@@ -102,6 +130,7 @@ class RunDir:
         """Take the directory's lock for this run's lifetime, or refuse with the holder's pid.
 
         flock is released by the OS when the process dies, so kill -9 leaves no stale lock."""
+        self.check_no_links()  # before the lock is opened (and truncated): .lock is an entry too
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             fd = os.open(self.lock, os.O_RDWR | os.O_CREAT, 0o644)
@@ -229,7 +258,33 @@ def append_jsonl(path: Path, row: dict) -> None:
         raise WriteFailed(e.errno, f"cannot write {path}: {e.strerror or e}") from None
 
 
-def read_jsonl(path: Path) -> list[dict]:
+def read_jsonl(path: Path, through_step: int | None = None) -> list[dict]:
+    """The rows of JSON-lines file `path` (none if there is none); with `through_step` (a resume
+    truncating the log back to its checkpoint), only the rows at or before that step.
+
+    The logs are appended a line at a time, so a kill or a full disk can leave a torn line; lines
+    are written in step order, so such a line lies past every row written before it. A line that
+    does not read as a row is dropped where no row kept follows it (it is the torn end, or past the
+    checkpoint like the rows after it), and is a ConfigError naming the file and line where one does
+    (the history the run keeps is damaged)."""
     if not path.exists():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    rows, unreadable = [], None
+    for number, line in enumerate(path.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except ValueError:
+            row = None
+        step = row.get("step") if isinstance(row, dict) else None
+        if not isinstance(step, int) or isinstance(step, bool):
+            unreadable = unreadable or number
+            continue
+        if through_step is not None and step > through_step:
+            continue
+        if unreadable is not None:
+            raise ConfigError(f"{path}:{unreadable}: not a JSON row with a step, before the row of step {step} "
+                              f"(line {number}); repair or remove that line")
+        rows.append(row)
+    return rows

@@ -14,7 +14,7 @@ from framework import config as _config
 from framework.analysis import config_differences
 from framework.naming import run_label
 from framework.errors import ConfigError
-from framework.results import OUTPUT_KEYS, RESUME_OVERRIDABLE, RUNTIME_KEYS
+from framework.results import OUTPUT_KEYS, RESUME_OVERRIDABLE, RUNTIME_KEYS, RunDir
 from framework.train import Callback, Trainer
 
 
@@ -121,6 +121,7 @@ def resume_config(run_dir: str | Path, overrides: Sequence[str] = ()) -> DictCon
     """The saved config of `run_dir` with `overrides` applied; only RESUME_OVERRIDABLE keys may
     change (any key may be given its saved value)."""
     run_dir = Path(run_dir)
+    RunDir(run_dir).check_no_links("resume")
     for name in ("config.yaml", "checkpoint.pt"):
         if not (run_dir / name).is_file():
             raise ConfigError(f"resume: {run_dir} has no {name}; pass a run directory")
@@ -166,6 +167,7 @@ def run_state(run_dir: str | Path, cfg: DictConfig, hint: str = "move it away") 
     added to the framework since, are not compared) is a ConfigError that ends with `hint`: reusing
     it would mix two experiments."""
     run_dir = Path(run_dir)
+    RunDir(run_dir).check_no_links()
     config, metrics, checkpoint = (run_dir / n for n in ("config.yaml", "metrics.csv", "checkpoint.pt"))
     if not config.is_file() or not checkpoint.is_file():
         return "missing"

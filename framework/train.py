@@ -268,15 +268,16 @@ class Trainer:
                 print(f"{self.run.path} is finished at step {step} (total_steps={total}); pass a larger "
                       "total_steps to extend it", file=sys.stderr)
                 return "finished"
+            # Drop anything written after the checkpoint, so the resumed run appends to the same history
+            # (read before anything is written: a damaged history refuses the resume with the run unchanged).
+            logs = {log: read_jsonl(log, through_step=step) for log in (self.run.train_log, self.run.conditioning_log)
+                    if log == self.run.train_log or log.exists()}
             # The run is now what this resume says (a longer total_steps, another machine's threads):
             # its record says so too, for load_runs and the next plain resume.
             atomic_write_text(self.run.config, OmegaConf.to_yaml(self.cfg, resolve=True))
-            # Drop anything written after the checkpoint, so the resumed run appends to the same history.
             write_metrics(self.run.metrics, self.state.metrics)
-            write_jsonl(self.run.train_log, [r for r in read_jsonl(self.run.train_log) if r["step"] <= step])
-            if self.run.conditioning_log.exists():
-                write_jsonl(self.run.conditioning_log, [r for r in read_jsonl(self.run.conditioning_log)
-                                                        if r["step"] <= step])
+            for log, rows in logs.items():
+                write_jsonl(log, rows)
             return "started"
         if self.run.has_results():
             if not self.cfg.overwrite:
