@@ -168,8 +168,8 @@ def convert(run_dir: Path) -> str:
         raise ConfigError(f"convert: {path} is not a checkpoint file (damaged, or of another kind)")
     foreign = [name for name in names if name not in FORMAT_2_GLOBALS]
     if foreign:
-        raise ConfigError(f"convert: refused {path}: it names {listed(foreign)}, which no checkpoint of format 2 names and "
-                          f"unpickling would build or call (it could run code); nothing of this file ran")
+        raise ConfigError(f"convert: refused {path}: it names {listed(foreign)}, which no checkpoint of format 2 "
+                          f"names and unpickling would build or call (it could run code); nothing of this file ran")
     # The restricted unpickler still: numpy's array globals are allowed for this one read, nothing else.
     allowed = [(f, name) for name, f in FORMAT_2_GLOBALS.items()] + NUMPY_DTYPE_CLASSES
     try:

@@ -67,11 +67,18 @@ def load(args) -> pd.DataFrame:
         common.ensure_runs(todo, common.Launcher.from_args(args), args.dry_run, args.bench)
         paths = [job.run_dir for job in todo]
     frame = common.load_curves(paths, algorithms=ALGORITHMS, tasks=args.tasks,
-                               keys=("updates_per_step", "warmup_steps", "eval_return_critic_greedy"))
-    # The learner updates from the warm-up's last step on, `updates_per_step` a step on average.
-    updates = np.floor((frame["env_steps"] - frame["warmup_steps"] + 1).clip(lower=0) * frame["updates_per_step"])
-    return frame.assign(ratio=frame["updates_per_step"].map(ratio_label), updates=updates.astype(int),
+                               keys=("updates_per_step", "warmup_steps", "env.action_repeat",
+                                     "eval_return_critic_greedy"))
+    return frame.assign(ratio=frame["updates_per_step"].map(ratio_label), updates=updates_made(frame),
                         lag=frame["eval_return_critic_greedy"] - frame["return"])
+
+
+def updates_made(frame: pd.DataFrame) -> pd.Series:
+    """The updates each run had made at each evaluation. The learner counts agent steps (one per
+    action, `env.action_repeat` env steps each), as `warmup_steps` does: from the warm-up's last agent
+    step on it updates `updates_per_step` times a step on average."""
+    agent_steps = frame["env_steps"] // frame["env.action_repeat"]
+    return np.floor((agent_steps - frame["warmup_steps"] + 1).clip(lower=0) * frame["updates_per_step"]).astype(int)
 
 
 def at_steps(frame: pd.DataFrame, steps) -> pd.DataFrame:

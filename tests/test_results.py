@@ -101,7 +101,8 @@ def test_the_command_line_refuses_a_linked_entry_in_one_line_before_any_run(fini
     shutil.rmtree(run_dir / "tb")
     (tmp_path / "elsewhere").mkdir()
     (run_dir / "tb").symlink_to(tmp_path / "elsewhere", target_is_directory=True)
-    assert_one_line_error(run_cli(f"resume={run_dir}", "total_steps=375"), f"resume: {run_dir / 'tb'} is a symbolic link")
+    assert_one_line_error(run_cli(f"resume={run_dir}", "total_steps=375"),
+                          f"resume: {run_dir / 'tb'} is a symbolic link")
     fresh = tmp_path / "fresh"
     fresh.mkdir()
     (fresh / "tb").symlink_to(tmp_path / "elsewhere", target_is_directory=True)  # no results: a fresh run's place

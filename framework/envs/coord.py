@@ -29,12 +29,14 @@ from framework.envs.structure import EnvStructure
 from framework.errors import ConfigError
 from framework.registry import ENV_SUITES
 
-# T[x + 1, y + 1] for x, y in {-1, 0, +1}: rows x (this dimension), columns y (its partner).
+# T[x + 1, y + 1] for x, y in {-1, 0, +1}: rows x (this dimension), columns y (its partner). Symmetric:
+# `reward` and `summary` count an edge's g(x_u, x_v) once for both its ends (asserted there).
 PAYOFF = np.array([[-1.0, -0.5, -2.0],
                    [-0.5, 0.0, 0.1],
                    [-2.0, 0.1, 1.0]])
 STRUCTURES = ("pairs", "chain", "hub", "blocks")
-MIN_COUPLED = {"pairs": 2, "chain": 3, "hub": 3, "blocks": 2}
+MIN_COUPLED = {"pairs": 2, "chain": 3, "hub": 3}  # blocks need one block: env.block
+SYMMETRIC = "PAYOFF must be symmetric: each edge's g(x_u, x_v) is counted once for both its ends"
 NOISE_MAX = 2.0
 
 
@@ -91,7 +93,7 @@ class CoordTask:
         self.structure = str(structure)
         self.n_dims = check_int(cfg, "dims", 8, 2)
         self.distractors = check_int(cfg, "distractors", 0, 0)
-        self.block = check_int(cfg, "block", 3, 2)
+        self.block = check_int(cfg, "block", 4, 2)
         self.horizon = check_int(cfg, "horizon", 50, 1)
         graph_seed = check_int(cfg, "graph_seed", 0, 0)
         self.strength = _number(cfg, "strength", 1.0, 0.0, 1.0)
@@ -122,6 +124,7 @@ class CoordTask:
 
     def reward(self, action: np.ndarray, sign: np.ndarray, target: np.ndarray) -> float:
         """One step's reward for continuous actions [N] in the state (signs [N], targets [N])."""
+        assert np.array_equal(PAYOFF, PAYOFF.T), SYMMETRIC  # r_u's g(x_u, x_v) stands for r_v's g(x_v, x_u)
         x = sign * action
         u, v = self.edges
         coupled = float(self.edge_weight @ payoff(x[u], x[v], self.strength))
@@ -132,6 +135,7 @@ class CoordTask:
         """Exact, by enumeration over the bins of one pair and one distractor: the optimal return, the
         return of uniformly random bins, and the share of the step reward's variance under uniform
         random bins (mean over states) that a sum of per-dimension terms explains."""
+        assert np.array_equal(PAYOFF, PAYOFF.T), SYMMETRIC  # one main effect (g's row means) for both ends
         b = self.bin_values
         g = payoff(b[:, None], b[None, :], self.strength)  # x = sigma * a is uniform over the bins too
         main = g.mean(1) - g.mean()

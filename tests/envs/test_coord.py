@@ -1,6 +1,7 @@
 """The coordination tasks (framework/envs/coord.py): the payoff, the graphs, the reward, the exact
 summary against brute-force enumeration, seeding, and bad input."""
 import itertools
+import re
 from pathlib import Path
 
 import numpy as np
@@ -8,6 +9,7 @@ import pytest
 from omegaconf import OmegaConf
 
 import framework.envs as envs
+import framework.envs.coord as coord
 from framework.envs import make_env
 from framework.envs.coord import PAYOFF, CoordTask, payoff
 from framework.errors import ConfigError
@@ -69,6 +71,52 @@ def test_reward_by_hand_on_a_pair_and_a_distractor():
     action[u], action[v], action[d] = -1.0, 1.0, 0.0  # x_u = +1, x_v = +1: the best pair; d misses by 1
     # pair: each end's mean over its one neighbour, g(1, 1) = 0.5 * 1 + 0.5 * 1 = 1; distractor 1 - 1/2
     assert task.reward(action, sign, target) == pytest.approx((1.0 + 1.0 + 0.5) / 3)
+
+
+def test_reward_by_hand_on_a_chain():
+    task = CoordTask(task_cfg("chain", dims=3, strength=1.0), bins=3)
+    degree = task.graph.sum(1)
+    (middle,), (end, other) = np.flatnonzero(degree == 2), np.flatnonzero(degree == 1)
+    sign = np.ones(3)
+    sign[middle] = -1.0
+    action = np.zeros(3)
+    action[end], action[middle], action[other] = 1.0, -1.0, -1.0  # x = +1, +1 (through its sign), -1
+    # end: T(1, 1) = 1; middle: mean of T(1, 1) and T(1, -1) = (1 - 2) / 2; other end: T(-1, 1) = -2
+    assert task.reward(action, sign, np.zeros(3)) == pytest.approx((1.0 - 0.5 - 2.0) / 3)
+
+
+def test_reward_by_hand_on_a_hub():
+    task = CoordTask(task_cfg("hub", dims=4, strength=1.0), bins=3)
+    degree = task.graph.sum(1)
+    (hub,), leaves = np.flatnonzero(degree == 3), np.flatnonzero(degree == 1)
+    action = np.zeros(4)
+    action[leaves] = [1.0, -1.0, 0.0]  # the hub at 0
+    # hub: mean of T(0, 1), T(0, -1), T(0, 0) = (0.1 - 0.5 + 0) / 3; leaves: T(1, 0), T(-1, 0), T(0, 0)
+    expected = ((0.1 - 0.5 + 0.0) / 3 + 0.1 - 0.5 + 0.0) / 4
+    assert task.reward(action, np.ones(4), np.zeros(4)) == pytest.approx(expected)
+
+
+def test_reward_and_summary_refuse_an_asymmetric_payoff(monkeypatch):
+    task = CoordTask(task_cfg("pairs", dims=2), bins=3)
+    asymmetric = PAYOFF.copy()
+    asymmetric[0, 2] = 0.0  # T(-1, +1) != T(+1, -1)
+    monkeypatch.setattr(coord, "PAYOFF", asymmetric)
+    with pytest.raises(AssertionError, match="PAYOFF must be symmetric"):
+        task.reward(np.array([-1.0, 1.0]), np.ones(2), np.zeros(2))
+    with pytest.raises(AssertionError, match="PAYOFF must be symmetric"):
+        task.summary()
+
+
+def test_the_documented_key_defaults_are_the_code_s():
+    """COORDINATION.md's key table against what CoordTask takes when a key is left out."""
+    page = (Path(coord.__file__).parent / "COORDINATION.md").read_text()
+    documented = dict(re.findall(r"^\| `env\.(\w+)` \| ([0-9.]+)", page, re.M))
+    task = CoordTask({"structure": "blocks"}, bins=3)
+    code = {"dims": task.n_dims, "distractors": task.distractors, "block": task.block, "strength": task.strength,
+            "horizon": task.horizon, "noise": task.noise}
+    assert set(code) <= set(documented)
+    assert {key: float(documented[key]) for key in code} == {key: float(value) for key, value in code.items()}
+    assert OmegaConf.load(CONF_DIR / "coord_blocks.yaml").block == task.block
 
 
 def brute_force_summary(task: CoordTask) -> dict:

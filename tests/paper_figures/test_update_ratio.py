@@ -8,11 +8,11 @@ from paper_figures import update_ratio
 def curves(rows):
     """A frame as update_ratio.load returns it, from (algorithm, ratio, seed, env_steps, return, critic_greedy)."""
     frame = pd.DataFrame(rows, columns=["algorithm", "updates_per_step", "seed", "env_steps", "return",
-                                        "eval_return_critic_greedy"])
-    warmup = 5000
-    updates = ((frame["env_steps"] - warmup + 1).clip(lower=0) * frame["updates_per_step"]).astype(int)
+                                        "eval_return_critic_greedy"]).assign(warmup_steps=5000)
+    frame["env.action_repeat"] = 1
     return frame.assign(task="Cheetah-Run", ratio=frame["updates_per_step"].map(update_ratio.ratio_label),
-                        updates=updates, lag=frame["eval_return_critic_greedy"] - frame["return"],
+                        updates=update_ratio.updates_made(frame),
+                        lag=frame["eval_return_critic_greedy"] - frame["return"],
                         run=frame["algorithm"] + frame["updates_per_step"].map(str) + frame["seed"].map(str))
 
 
@@ -27,6 +27,15 @@ FRAME = curves([
 def test_ratio_labels_read_as_the_tables_print_them():
     assert [update_ratio.ratio_label(r) for r in (1.0, 0.125, 0.25)] == ["1", "1/8", "1/4"]
     assert update_ratio.ratio_legend("1/8") == "1 update per 8 steps"
+
+
+def test_updates_count_agent_steps_from_the_warm_ups_last_step():
+    frame = pd.DataFrame({"env_steps": [8000, 20000, 20000, 7992, 0], "env.action_repeat": [8, 8, 1, 8, 8],
+                          "warmup_steps": [1000, 1000, 5000, 1000, 1000], "updates_per_step": [1.0, 0.125, 0.125, 1, 1]})
+    # 8000 env steps at repeat 8 are 1000 agent steps: the warm-up's last, one update; 20000 at 8 are
+    # 2500: 1501 steps with updates, at 1/8 187.625 -> 187; at repeat 1, 15001 steps -> 1875.125 -> 1875;
+    # 7992 at 8 (999 agent steps) and 0 are still warming up.
+    assert update_ratio.updates_made(frame).tolist() == [1, 187, 1875, 0, 0]
 
 
 def test_at_equal_steps_takes_each_seed_at_that_step_and_dashes_a_step_no_run_reached():
@@ -61,6 +70,8 @@ def test_both_ratios_reach_about_the_update_count_their_table_reads(scale):
     """Each ratio's budget ends at or beyond the equal-updates point (within one evaluation's updates)."""
     for ratio, budget in update_ratio.RATIOS[scale].items():
         keys = dict(o.split("=") for o in budget + update_ratio.COMMON[scale])
-        final = int((int(keys["total_steps"]) - int(keys["warmup_steps"]) + 1) * ratio)
+        end = pd.DataFrame({"env_steps": [int(keys["total_steps"])], "env.action_repeat": [1],
+                            "warmup_steps": [int(keys["warmup_steps"])], "updates_per_step": [ratio]})
+        final = update_ratio.updates_made(end).item()
         step_updates = int(keys["eval_every"]) * ratio
         assert final >= update_ratio.AT_UPDATES[scale] - step_updates / 2, (scale, ratio, final)
