@@ -29,6 +29,7 @@ from framework.datasets.naming import dataset_id, parse_dataset_id
 from framework.datasets.references import PUBLISHED, normalised_score
 from framework.datasets.store import data_root, list_datasets, read, read_metadata, resolve
 from framework.errors import ConfigError
+from framework.markdown_table import markdown_table
 from framework.results import OUTPUT_KEYS, RESUME_OVERRIDABLE, RUNTIME_KEYS, WriteFailed, atomic_write, atomic_write_text
 from framework.runner import (EnvSpec, RunResult, compose, compose_all, coordination_summary, ensure_run, env_spec,
                               resume, resume_config, run, run_state)
@@ -43,7 +44,7 @@ __all__ = [
     # clusters
     "slurm", "plan",
     # reading and writing results
-    "load_runs", "config_differences", "atomic_write", "atomic_write_text", "WriteFailed",
+    "load_runs", "config_differences", "markdown_table", "atomic_write", "atomic_write_text", "WriteFailed",
     # offline datasets
     "make_dataset", "parse_make_args", "list_datasets", "data_root", "resolve", "read", "read_metadata",
     "dataset_id", "parse_dataset_id", "PUBLISHED", "normalised_score",

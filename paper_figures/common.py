@@ -363,16 +363,9 @@ def spread(values: pd.Series, digits: int = 1, seeds: bool = True) -> str:
 
 
 def markdown(table) -> str:
-    """A pandas DataFrame as a Markdown table, for a results page. A `|` inside a cell (mean |a|) is
-    escaped, or it would split the cell."""
-    if table.empty:
-        return "(no runs)"
-
-    def row(cells) -> str:
-        return "| " + " | ".join(str(cell).replace("|", "\\|") for cell in cells) + " |"
-
-    lines = [row(table.columns), "|" + "---|" * len(table.columns)]
-    return "\n".join(lines + [row(cells) for cells in table.itertuples(index=False)])
+    """A pandas DataFrame as a Markdown table (framework's renderer), for a results page; "(no runs)"
+    where the figure found none."""
+    return "(no runs)" if table.empty else api.markdown_table(table)
 
 
 def write_figure(fig, frame, out: Path, name: str) -> list[Path]:

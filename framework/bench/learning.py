@@ -130,15 +130,9 @@ def main(argv: list[str] | None = None) -> None:
               file=sys.stderr)
         sys.exit(2)
     result = grid(runs, args.grid) if args.grid else table(runs, varying_keys(runs))
-    print(markdown(result))
+    print(api.markdown_table(result))
     if args.csv:
         result.to_csv(args.csv, index=False)
-
-
-def markdown(frame: pd.DataFrame) -> str:
-    lines = ["| " + " | ".join(frame.columns) + " |", "|" + "---|" * len(frame.columns)]
-    lines += ["| " + " | ".join(str(v) for v in row) + " |" for row in frame.itertuples(index=False)]
-    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -67,3 +67,18 @@ def processes_mentioning(marker: str) -> dict[int, tuple[bytes, bytes]]:
 def files_holding(directory: Path, spellings: list[str]) -> list[str]:
     return [str(p) for p in directory.rglob("*") if p.is_file()
             and any(s.encode() in p.read_bytes() for s in spellings)]
+
+
+def workers_while_running(parent: subprocess.Popen, marker: str) -> dict[int, tuple[bytes, bytes]]:
+    """pid -> (cmdline, environ) of every worker process (`--worker`) whose command line holds `marker`,
+    seen while `parent` ran; returns once it has ended (killed if the watch is interrupted)."""
+    workers = {}
+    try:
+        while parent.poll() is None:
+            workers |= {pid: seen for pid, seen in processes_mentioning(marker).items() if b"--worker" in seen[0]}
+            time.sleep(0.05)
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+        parent.wait()
+    return workers

@@ -2,14 +2,13 @@
 workers are told of the storage without the password, and a rerun of a finished study starts no
 worker. The password test runs a real study with a password-protected role (conftest.py)."""
 import os
-import time
 import uuid
 
 import optuna
 import pandas as pd
 import pytest
 
-from ablation_helpers import cli, files_holding, processes_mentioning, start, write_study
+from ablation_helpers import cli, files_holding, start, workers_while_running, write_study
 from ablations import driver
 from ablations.spec import build
 from ablations.storage import redact, resolve_storage, worker_command_line
@@ -98,16 +97,7 @@ def test_local_workers_of_a_password_protected_study_never_hold_the_password_and
     args = [f"study={study_file}", f"out_dir={out_dir}", f"name=pw_{uuid.uuid4().hex[:8]}", "heartbeat=1",
             "threads=1", "workers=2"]
     parent = start(*args, f"storage={user.url_with_password}", log=tmp_path / "parent.log")
-    workers = {}
-    try:
-        while parent.poll() is None:  # every worker's command line and environment, while it lives
-            workers |= {pid: seen for pid, seen in processes_mentioning(str(out_dir)).items()
-                        if b"--worker" in seen[0]}
-            time.sleep(0.05)
-    finally:
-        if parent.poll() is None:
-            parent.kill()
-        parent.wait()
+    workers = workers_while_running(parent, str(out_dir))  # every worker's command line and environment
     log = (tmp_path / "parent.log").read_text()
     assert parent.returncode == 0, log[-3000:]
     assert len(workers) == 2, workers

@@ -89,3 +89,12 @@ def test_grid_puts_envs_in_rows_and_a_keys_values_in_columns(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         learning.main([str(tmp_path), "--grid", "nope"])
     assert info.value.code == 2 and "--grid nope" in capsys.readouterr().err
+
+
+def test_a_pipe_in_a_value_is_escaped_so_the_table_keeps_its_columns(tmp_path, capsys):
+    fake_run(tmp_path / "a0", "decqn", 0, [10, 10, 10, 10], **{"wandb.group": "a|b"})
+    fake_run(tmp_path / "b0", "decqn", 0, [20, 20, 20, 20], **{"wandb.group": "c"})
+    learning.main([str(tmp_path), "--grid", "wandb.group"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "| env | a\\|b | c |"
+    assert lines[2] == "| cartpole_swingup | 10.0 +- 0.0 (1) | 20.0 +- 0.0 (1) |"

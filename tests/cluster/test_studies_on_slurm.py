@@ -13,7 +13,8 @@ from optuna.trial import TrialState
 
 from ablations.storage import JOURNAL, HeartbeatJournalStorage
 from slurm_helpers import job_field, kill_job_processes
-from tests.ablations.ablation_helpers import TINY, cli, files_holding, processes_mentioning, start, wait_for, write_study
+from tests.ablations.ablation_helpers import (TINY, cli, files_holding, start, wait_for, workers_while_running,
+                                              write_study)
 
 POINTS = [1, 2, 4, 8]
 
@@ -109,16 +110,7 @@ def test_postgresql_password_in_no_job_script_command_line_or_file_and_a_rerun_s
     args = [f"study={study_file}", f"out_dir={out_dir}", f"name=slurm_pw_{uuid.uuid4().hex[:8]}", "heartbeat=1",
             "threads=1", "launcher=slurm", "workers=2", f"partition={slurm_cluster.partition}"]
     parent = start(*args, f"storage={user.url_with_password}", log=tmp_path / "parent.log")
-    workers = {}
-    try:
-        while parent.poll() is None:  # the jobs run on this node: their processes are visible here
-            workers |= {pid: seen for pid, seen in processes_mentioning(str(out_dir)).items()
-                        if b"--worker" in seen[0]}
-            time.sleep(0.05)
-    finally:
-        if parent.poll() is None:
-            parent.kill()
-        parent.wait()
+    workers = workers_while_running(parent, str(out_dir))  # the jobs run on this node: their processes show here
     log = (tmp_path / "parent.log").read_text()
     assert parent.returncode == 0, log[-3000:]
     array = re.search(r"submitted 2 worker jobs \(of workers=2\): 2 trials remain as array (\d+)", log).group(1)

@@ -3,6 +3,7 @@ ones, start missing ones, refuse bad jobs and bad --runs directories before any 
 import pandas as pd
 import pytest
 
+from framework import api
 from framework.errors import ConfigError
 from paper_figures import common
 from tests.paper_figures.runs import tiny_job
@@ -112,9 +113,8 @@ def run_cli_module(module, *args):
                           env={**os.environ, "PYTHONPATH": ROOT}, timeout=120)
 
 
-def test_markdown_escapes_a_pipe_inside_a_cell():
+def test_markdown_is_the_framework_s_renderer_and_says_so_where_no_run_was_found():
     table = pd.DataFrame({"mean |a|": ["0.1 +- 0.0"], "arm": ["fixed 3 bins"]})
-    lines = common.markdown(table).splitlines()
-    assert lines[0] == "| mean \\|a\\| | arm |"
-    assert lines[2] == "| 0.1 +- 0.0 | fixed 3 bins |"
-    assert all(line.replace("\\|", "").count("|") == 3 for line in lines)  # two columns on every line
+    assert common.markdown(table) == api.markdown_table(table) == \
+        "| mean \\|a\\| | arm |\n|---|---|\n| 0.1 +- 0.0 | fixed 3 bins |"
+    assert common.markdown(table.iloc[:0]) == "(no runs)"
