@@ -1,7 +1,9 @@
-"""DecQN_N and DAC-AC at the paper's update ratio (one update per env step, its Table 4) against
-one per eight (this project's 200k table), read three ways: at equal env steps (the paper's
-axis), at equal updates (what the ratio alone changes), and the actor's lag over time
-(`eval_return_critic_greedy - eval_return_mean`, where the run has an actor).
+"""DecQN_N and DAC-AC at one update per env step against one per eight (this project's 200k table,
+and DecQN's own code's), read three ways: at equal env steps (the paper's axis), at equal updates
+(what the ratio alone changes), and the actor's lag over time (`eval_return_critic_greedy -
+eval_return_mean`, where the run has an actor). One per step is the ratio the paper suggests
+without stating it (its Table 4 gives none; it evaluates every 10k env steps and gives compute per
+epoch of 10k gradient steps): see RESULTS.md.
 
     python -m paper_figures.update_ratio                    # smoke: cheetah-run, tiny budgets, 2 seeds a ratio
     python -m paper_figures.update_ratio --scale paper      # cheetah-run and walker-walk: 100k steps at 1, 200k at 1/8, 3 seeds
