@@ -113,8 +113,12 @@ def test_bad_resolution_input_exits_2_before_any_work(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
-def test_a_growth_step_past_total_steps_is_allowed():
-    validate(make_cfg("resolution.levels=[2,3]", "total_steps=100", "resolution.grow_at=[500]"))
+def test_a_growth_step_past_total_steps_is_allowed_and_comes_once_a_resume_extends_the_run_past_it():
+    cfg = make_cfg("resolution.levels=[2,3]", "total_steps=100", "resolution.grow_at=[500]")
+    validate(cfg)  # no ConfigError
+    res = Resolution(cfg.resolution, 3, cfg.total_steps, cfg.warmup_steps)
+    assert grown_steps(res, range(1, 101)) == [] and res.bins == 2  # this run ends at its first level
+    assert grown_steps(res, range(101, 1001)) == [500] and res.bins == 3  # extended to 1000 steps
 
 
 def test_a_dataset_run_takes_no_growth():
@@ -278,13 +282,25 @@ def schedule(*overrides, total=1000, warmup=100):
     return Resolution(make_cfg("env.bins=9", LEVELS, *overrides).resolution, FINEST, total, warmup)
 
 
+def grown_steps(res: Resolution, steps) -> list[int]:
+    """Play the linear schedule over `steps` as the learner loop does (a due growth made at once);
+    the steps it grew at."""
+    grown = []
+    for step in steps:
+        if res.due_at_step(step):
+            res.grow(step)
+            grown.append(step)
+    return grown
+
+
 def test_linear_schedule_spreads_levels_evenly_or_follows_grow_at():
     even = schedule()
     assert even.grow_at == [250, 500, 750]
-    grown = [step for step in range(1, 1001) if even.due_at_step(step) and even.grow(step) is None]
-    assert grown == [250, 500, 750] and even.bins == 9
+    assert grown_steps(even, range(1, 1001)) == [250, 500, 750] and even.bins == 9
+    assert even.changes == [{"step": 0, "bins": 2}, {"step": 250, "bins": 3}, {"step": 500, "bins": 5},
+                            {"step": 750, "bins": 9}]
     given = schedule("resolution.grow_at=[10,20,5000]")
-    assert [s for s in range(1, 1001) if given.due_at_step(s) and given.grow(s) is None] == [10, 20]
+    assert grown_steps(given, range(1, 1001)) == [10, 20] and given.bins == 5
 
 
 def test_adaptive_schedule_grows_when_the_last_evaluations_do_not_beat_the_levels_best():

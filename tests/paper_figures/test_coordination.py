@@ -1,10 +1,14 @@
 """paper_figures/coordination.py: the figure and its table (returns, the selection's precision and
 recall) from tiny runs on a coordination task."""
+import json
+
 import numpy as np
 import pandas as pd
+from omegaconf import OmegaConf
 
 from framework import api
-from paper_figures import coordination
+from framework.results import METRIC_COLUMNS, write_metrics
+from paper_figures import common, coordination
 
 TINY = ["algo=dac_ac", "env=coord_pairs", "env.dims=6", "env.horizon=20", "critic.backbone=torso_heads",
         "critic.ensemble=2", "critic.hidden=16", "actor.hidden=16", "batch_size=16", "total_steps=200",
@@ -43,3 +47,57 @@ def test_chance_is_the_mean_share_of_g_i_among_the_other_dimensions():
     hub[0, 1:] = hub[1:, 0] = True
     assert np.isclose(coordination.chance(hub), (3 / 3 + 3 * (1 / 3)) / 4)
     assert coordination.precision([[3], [4], [0], [], [], []], pairs) == 2 / 3  # 0-3 and 1-4 are in G, 2-0 is not
+
+
+def hand_made_run(path, overrides, seed, returns, selection=None):
+    """A run directory as the framework writes one, with the given returns (evaluations at steps 100,
+    200, ...) and first selection record: what the figure reads, with answers known."""
+    cfg = api.compose([*TINY, "env.dims=4", *overrides, f"seed={seed}"])
+    cfg.out_dir = str(path)
+    path.mkdir(parents=True)
+    (path / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    (path / "checkpoint.pt").write_bytes(b"")  # present, as in a finished run; never read here
+    write_metrics(path / "metrics.csv", [{c: 0.0 for c in METRIC_COLUMNS} | {"step": 100 * (i + 1),
+                                                                            "eval_return_mean": r}
+                                         for i, r in enumerate(returns)])
+    if selection is not None:
+        (path / "conditioning.jsonl").write_text(json.dumps(selection) + "\n")
+
+
+def test_the_printed_tables_hold_each_arm_s_returns_and_recovery_from_hand_made_runs(tmp_path, capsys):
+    cfg = api.compose([*TINY, "env.dims=4"])
+    graph = np.array(api.env_spec(cfg).coupling)
+    partner = [int(np.flatnonzero(row)[0]) for row in graph]  # pairs: one partner each
+    stranger = [next(j for j in range(4) if j not in (i, partner[i])) for i in range(4)]
+    right, half = [[p] for p in partner], [[partner[0]], [partner[1]], [stranger[2]], [stranger[3]]]
+    wrong = [[s] for s in stranger]
+    influence = np.eye(4).tolist()
+    adaptive = ["strategy=adaptive", "strategy.measure=interaction", "k=1"]
+    settled = [*adaptive, "strategy.select_when=settled", "strategy.check_every=20", "strategy.select_by=140"]
+    runs = tmp_path / "runs"
+    hand_made_run(runs / "empty0", ["strategy=empty"], 0, [3.0, 10.0])
+    hand_made_run(runs / "empty1", ["strategy=empty"], 1, [5.0, 14.0])
+    hand_made_run(runs / "coupling0", ["strategy=coupling"], 0, [40.0])
+    hand_made_run(runs / "adaptive0", adaptive, 0, [1.0, 20.0], {"step": 100, "measure": "interaction", "k": 1,
+                  "influence": influence, "sets": right, "precision": 1.0, "recall": 1.0})
+    hand_made_run(runs / "adaptive1", adaptive, 1, [2.0, 30.0], {"step": 100, "measure": "interaction", "k": 1,
+                  "influence": influence, "sets": half, "precision": 0.5, "recall": 0.5})
+    hand_made_run(runs / "settled0", settled, 0, [35.0], {
+        "step": 100, "measure": "interaction", "k": 1, "influence": influence, "sets": half, "precision": 0.5,
+        "recall": 0.5, "checks": [{"step": 60, "sets": wrong}, {"step": 80, "sets": half}, {"step": 100, "sets": half}]})
+    assert coordination.main(["--runs", str(runs), "--out", str(tmp_path / "out")]) == 0
+    printed = capsys.readouterr().out
+    task = common.task_label("coord_pairs")
+    returns = (f"| strategy | {task} |\n|---|---|\n| coupling | 40.0 |\n"
+               "| adaptive (interaction) | 25.0 +- 7.1 (20.0, 30.0) |\n"  # the final returns; sample std
+               "| adaptive (interaction, settled) | 35.0 |\n| empty | 12.0 +- 2.8 (10.0, 14.0) |")
+    recovery = (f"| strategy | {task} |\n|---|---|\n| adaptive (interaction) | 75 +- 35 (100, 50) % at steps 100, 100 |\n"
+                "| adaptive (interaction, settled) | 50 % at steps 100 |\n"
+                "| uniformly drawn sets | 33% |")  # one partner among three others
+    assert f"### final return\n\n{returns}\n\n### chosen members in G_i at the selection\n\n{recovery}\n" in printed
+    checks = pd.read_csv(tmp_path / "out" / "coordination_checks.csv")
+    assert checks[["step", "precision", "selected"]].values.tolist() == [[60, 0.0, False], [80, 0.5, False],
+                                                                         [100, 0.5, True]]
+    table = pd.read_csv(tmp_path / "out" / "coordination.csv").set_index(["strategy", "seed"])
+    assert table.loc[("adaptive (interaction)", 1), ["final_return", "selection_step", "selection_precision"]].tolist() \
+        == [30.0, 100.0, 0.5]
