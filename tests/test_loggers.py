@@ -1,7 +1,5 @@
 """Loggers: W&B (offline, no network) gets the config, every row and the videos; a resume continues its run."""
-import json
 import os
-import struct
 from pathlib import Path
 
 import pandas as pd
@@ -23,53 +21,36 @@ def need_wandb():
     pytest.importorskip("wandb")
 
 
-def wandb_records(run_file: Path):
-    """The records of a W&B transaction log (run-<id>.wandb): a 7-byte header, then 32 KiB blocks of
-    chunks, each with a 7-byte header (crc32, length, kind: 1 whole, 2 first, 3 middle, 4 last)."""
-    from wandb.proto import wandb_internal_pb2
+@pytest.fixture
+def sent_to_wandb(monkeypatch):
+    """What a run hands W&B through its public API, in order: (W&B run id, its config, the row) of
+    every `wandb.Run.log` call (an offline run keeps its history only in W&B's own binary log)."""
+    need_wandb()
+    import wandb
 
-    data, pos, block, parts = run_file.read_bytes(), 7, 32768, b""
-    assert data[:4] == b":W&B"
-    while pos + 7 <= len(data):
-        if block - pos % block < 7:  # a block's tail too short for a header is padding
-            pos += block - pos % block
-            continue
-        _, length, kind = struct.unpack("<IHB", data[pos:pos + 7])
-        chunk, pos = data[pos + 7:pos + 7 + length], pos + 7 + length
-        parts = chunk if kind in (1, 2) else parts + chunk
-        if kind in (1, 4):
-            record = wandb_internal_pb2.Record()
-            record.ParseFromString(parts)
-            yield record
+    sent, log = [], wandb.Run.log
 
+    def recorded(self, data, *args, **kwargs):
+        sent.append((self.id, dict(self.config), dict(data)))
+        return log(self, data, *args, **kwargs)
 
-def logged(run_dir: Path):
-    """{W&B run id: (its config, [history rows])} of every offline W&B run in a run directory."""
-    runs = {}
-    for run_file in sorted(run_dir.glob("wandb/offline-run-*/run-*.wandb")):
-        config, rows = {}, []
-        for record in wandb_records(run_file):
-            kind = record.WhichOneof("record_type")
-            if kind == "run":
-                run_id, group = record.run.run_id, record.run.run_group
-                config = {item.key: json.loads(item.value_json) for item in record.run.config.update}
-            elif kind == "history":
-                rows.append({"/".join(i.nested_key) or i.key: json.loads(i.value_json) for i in record.history.item})
-        runs.setdefault(run_id, []).append((group, config, rows))
-    return runs
+    monkeypatch.setattr(wandb.Run, "log", recorded)
+    return sent
 
 
 WANDB = ["logger=wandb", "wandb.mode=offline", "wandb.project=tests"]
 
 
-def test_a_wandb_run_logs_config_rows_and_videos_and_a_resume_continues_it(tmp_path):
-    need_wandb()
+def test_a_wandb_run_logs_config_rows_and_videos_and_a_resume_continues_it(tmp_path, sent_to_wandb):
+    import wandb
+
     keys = [*TINY_RUN, "algo=decqn", "video_every=2", "video.width=32", "video.height=24"]
     Trainer(make_cfg(*keys, "total_steps=250", *WANDB), tmp_path / "run").train()
     run_dir = tmp_path / "run"
     run_id = (run_dir / "wandb_run_id").read_text().strip()
-    (first,) = logged(run_dir)[run_id]
-    group, config, rows = first
+    first = list(sent_to_wandb)
+    assert {sent_id for sent_id, _, _ in first} == {run_id}
+    config, rows = first[0][1], [row for _, _, row in first]
     assert config["run_dir"] == str(run_dir.absolute()) and config["seed"] == 7 and config["critic"]["ensemble"] == 2
     train_rows = [r for r in rows if any(k.startswith("train/") for k in r)]
     eval_rows = [r for r in rows if "eval/return_mean" in r]
@@ -77,15 +58,16 @@ def test_a_wandb_run_logs_config_rows_and_videos_and_a_resume_continues_it(tmp_p
     metrics = pd.read_csv(run_dir / "metrics.csv")
     assert [r["eval/return_mean"] for r in eval_rows] == metrics["eval_return_mean"].tolist()
     assert set(eval_rows[0]) >= {f"eval/{c.removeprefix('eval_')}" for c in metrics.columns if c != "step"}
-    assert [r["step"] for r in rows if r.get("eval/video/_type") == "video-file"] == [250]  # the mp4 itself:
-    assert len(list(run_dir.glob("wandb/offline-run-*/files/media/videos/eval/video_*.mp4"))) == 1
-    # The resume: the same W&B run id, so W&B continues that run.
+    videos = [r for r in rows if "eval/video" in r]
+    assert [r["step"] for r in videos] == [250] and isinstance(videos[0]["eval/video"], wandb.Video)
+    assert len(list(run_dir.glob("wandb/offline-run-*/files/media/videos/eval/video_*.mp4"))) == 1  # the mp4 itself
+    # The resume: the same W&B run id, so W&B continues that run (a directory of its files per start).
+    del sent_to_wandb[:]
     Trainer(make_cfg(*keys, "total_steps=500", *WANDB), run_dir).train(resume=True)
     assert (run_dir / "wandb_run_id").read_text().strip() == run_id
-    runs = logged(run_dir)
-    assert list(runs) == [run_id] and len(runs[run_id]) == 2
-    resumed_steps = [r["step"] for r in runs[run_id][1][2] if "eval/return_mean" in r]
-    assert resumed_steps == [375, 500]
+    assert {sent_id for sent_id, _, _ in sent_to_wandb} == {run_id}
+    assert [p.name.rsplit("-", 1)[1] for p in (run_dir / "wandb").glob("offline-run-*")] == [run_id, run_id]
+    assert [row["step"] for _, _, row in sent_to_wandb if "eval/return_mean" in row] == [375, 500]
     # Logging changes no number.
     Trainer(make_cfg(*keys, "total_steps=500", "video_every=0"), tmp_path / "plain").train()
     pd.testing.assert_frame_equal(learning_columns(run_dir), learning_columns(tmp_path / "plain"))
