@@ -1,5 +1,6 @@
 """What several test modules share: the command-line runner, tiny configs, hand-made critics and data."""
 import os
+import shutil
 import subprocess
 import sys
 
@@ -23,6 +24,19 @@ def run_cli(*args, cwd=None, timeout=300):
     return subprocess.run([sys.executable, "-m", "framework", *args], capture_output=True, text=True,
                           cwd=cwd or ROOT, env=env, timeout=timeout)
 
+
+
+def tiny_run(run_dir, total_steps: int):
+    """A tiny DecQN_N run (TINY_RUN) made by the command line into `run_dir`, checkpointed at its end."""
+    result = run_cli("algo=decqn", *TINY_RUN, f"total_steps={total_steps}", f"out_dir={run_dir}")
+    assert result.returncode == 0, result.stderr
+    return run_dir
+
+
+def copy_run(run_dir, to):
+    """A copy of a run directory to change, its lock left behind."""
+    shutil.copytree(run_dir, to, ignore=shutil.ignore_patterns(".lock"))
+    return to
 
 
 def assert_one_line_error(result, *fragments):

@@ -2,7 +2,6 @@
 load or name the command that converts them."""
 import pickle
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -12,7 +11,7 @@ import pytest
 import torch
 
 from framework import checkpoint
-from tests.helpers import ROOT, TINY_RUN, assert_one_line_error, learning_columns, run_cli
+from tests.helpers import ROOT, assert_one_line_error, copy_run, learning_columns, run_cli, tiny_run
 
 CONVERT = [sys.executable, "-m", "framework.checkpoint", "convert"]
 
@@ -30,15 +29,7 @@ class CreatesFile:
 @pytest.fixture(scope="module")
 def mid_episode_run(tmp_path_factory):
     """A tiny run stopped 25 steps into its second episode: its checkpoint holds pending n-step transitions."""
-    run_dir = tmp_path_factory.mktemp("checkpoint") / "run"
-    result = run_cli("algo=decqn", *TINY_RUN, "total_steps=150", f"out_dir={run_dir}")
-    assert result.returncode == 0, result.stderr
-    return run_dir
-
-
-def copy_run(run_dir, to):
-    shutil.copytree(run_dir, to, ignore=shutil.ignore_patterns(".lock"))
-    return to
+    return tiny_run(tmp_path_factory.mktemp("checkpoint") / "run", total_steps=150)
 
 
 def as_format_2(path):
@@ -84,7 +75,7 @@ def test_save_refuses_a_value_the_restricted_unpickler_would_not_build(tmp_path)
 
 def test_a_format_2_checkpoint_with_nothing_pending_still_resumes(tmp_path):
     run_dir = tmp_path / "run"
-    assert run_cli("algo=decqn", *TINY_RUN, "total_steps=125", f"out_dir={run_dir}").returncode == 0
+    tiny_run(run_dir, total_steps=125)
     as_format_2(run_dir / "checkpoint.pt")  # an episode end: no numpy array in it
     assert torch.serialization.get_unsafe_globals_in_checkpoint(run_dir / "checkpoint.pt") == []
     result = run_cli(f"resume={run_dir}", "total_steps=250")

@@ -8,7 +8,7 @@ import pytest
 from framework import api
 from framework.errors import ConfigError
 from framework.results import RunDir, WriteFailed, atomic_write, read_jsonl
-from tests.helpers import TINY_RUN, assert_one_line_error, run_cli
+from tests.helpers import TINY_RUN, assert_one_line_error, copy_run, run_cli, tiny_run
 
 
 def test_a_failed_write_keeps_the_old_file_and_raises_one_line(tmp_path):
@@ -34,15 +34,7 @@ def test_a_failed_write_keeps_the_old_file_and_raises_one_line(tmp_path):
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):
     """A tiny run at step 250, checkpointed there; train.jsonl has rows at steps 50 ... 250."""
-    run_dir = tmp_path_factory.mktemp("results") / "run"
-    result = run_cli("algo=decqn", *TINY_RUN, "total_steps=250", f"out_dir={run_dir}")
-    assert result.returncode == 0, result.stderr
-    return run_dir
-
-
-def copy_run(run_dir, to):
-    shutil.copytree(run_dir, to, ignore=shutil.ignore_patterns(".lock"))
-    return to
+    return tiny_run(tmp_path_factory.mktemp("results") / "run", total_steps=250)
 
 
 def snapshot(path):
