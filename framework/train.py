@@ -270,8 +270,9 @@ class Trainer:
                 return "finished"
             # Drop anything written after the checkpoint, so the resumed run appends to the same history
             # (read before anything is written: a damaged history refuses the resume with the run unchanged).
-            logs = {log: read_jsonl(log, through_step=step) for log in (self.run.train_log, self.run.conditioning_log)
-                    if log == self.run.train_log or log.exists()}
+            logs = {self.run.train_log: read_jsonl(self.run.train_log, through_step=step)}
+            if self.run.conditioning_log.exists():
+                logs[self.run.conditioning_log] = read_jsonl(self.run.conditioning_log, through_step=step)
             # The run is now what this resume says (a longer total_steps, another machine's threads):
             # its record says so too, for load_runs and the next plain resume.
             atomic_write_text(self.run.config, OmegaConf.to_yaml(self.cfg, resolve=True))
