@@ -120,19 +120,10 @@ def test_the_fan_out_sends_every_logger_every_column_a_new_one_included():
         assert logger.videos == [("eval/video", 125)] and logger.closed
 
 
-def test_tensorboard_and_wandb_receive_the_same_columns_every_one_of_the_runs_files(tmp_path, monkeypatch):
-    need_wandb()
-    import wandb
-
-    sent, log = [], wandb.sdk.wandb_run.Run.log
-
-    def recorded(self, data, *args, **kwargs):
-        sent.append(dict(data))
-        return log(self, data, *args, **kwargs)
-    monkeypatch.setattr(wandb.sdk.wandb_run.Run, "log", recorded)
+def test_tensorboard_and_wandb_receive_the_same_columns_every_one_of_the_runs_files(tmp_path, sent_to_wandb):
     run_dir = tmp_path / "run"
     Trainer(make_cfg(*TINY_RUN, "algo=dac_ac", "total_steps=250", *WANDB), run_dir).train()
-    to_wandb = {k for row in sent for k in row} - {"step"}
+    to_wandb = {k for _, _, row in sent_to_wandb for k in row} - {"step"}
     to_tensorboard = set(EventAccumulator(str(run_dir / "tb")).Reload().Tags()["scalars"])
     assert to_tensorboard == to_wandb
     columns = {f"eval/{c.removeprefix('eval_')}" for c in pd.read_csv(run_dir / "metrics.csv").columns if c != "step"}
