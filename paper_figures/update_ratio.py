@@ -1,7 +1,9 @@
-"""DecQN_N and DAC-AC at the paper's update ratio (one update per env step, its Table 4) against
-one per eight (this project's 200k table), read three ways: at equal env steps (the paper's
-axis), at equal updates (what the ratio alone changes), and the actor's lag over time
-(`eval_return_critic_greedy - eval_return_mean`, where the run has an actor).
+"""DecQN_N and DAC-AC at one update per env step against one per eight (this project's 200k table,
+and DecQN's own code's), read three ways: at equal env steps (the paper's axis), at equal updates
+(what the ratio alone changes), and the actor's lag over time (`eval_return_critic_greedy -
+eval_return_mean`, where the run has an actor). One per step is the ratio the paper suggests
+without stating it (its Table 4 gives none; it evaluates every 10k env steps and gives compute per
+epoch of 10k gradient steps): see RESULTS.md.
 
     python -m paper_figures.update_ratio                    # smoke: cheetah-run, tiny budgets, 2 seeds a ratio
     python -m paper_figures.update_ratio --scale paper      # cheetah-run and walker-walk: 100k steps at 1, 200k at 1/8, 3 seeds
@@ -67,11 +69,18 @@ def load(args) -> pd.DataFrame:
         common.ensure_runs(todo, common.Launcher.from_args(args), args.dry_run, args.bench)
         paths = [job.run_dir for job in todo]
     frame = common.load_curves(paths, algorithms=ALGORITHMS, tasks=args.tasks,
-                               keys=("updates_per_step", "warmup_steps", "eval_return_critic_greedy"))
-    # The learner updates from the warm-up's last step on, `updates_per_step` a step on average.
-    updates = np.floor((frame["env_steps"] - frame["warmup_steps"] + 1).clip(lower=0) * frame["updates_per_step"])
-    return frame.assign(ratio=frame["updates_per_step"].map(ratio_label), updates=updates.astype(int),
+                               keys=("updates_per_step", "warmup_steps", "env.action_repeat",
+                                     "eval_return_critic_greedy"))
+    return frame.assign(ratio=frame["updates_per_step"].map(ratio_label), updates=updates_made(frame),
                         lag=frame["eval_return_critic_greedy"] - frame["return"])
+
+
+def updates_made(frame: pd.DataFrame) -> pd.Series:
+    """The updates each run had made at each evaluation. The learner counts agent steps (one per
+    action, `env.action_repeat` env steps each), as `warmup_steps` does: from the warm-up's last agent
+    step on it updates `updates_per_step` times a step on average."""
+    agent_steps = frame["env_steps"] // frame["env.action_repeat"]
+    return np.floor((agent_steps - frame["warmup_steps"] + 1).clip(lower=0) * frame["updates_per_step"]).astype(int)
 
 
 def at_steps(frame: pd.DataFrame, steps) -> pd.DataFrame:
