@@ -10,7 +10,8 @@
 `compose` checks a config the way the command line does (the same one-line ConfigErrors: keys,
 values, the env and the strategy's fit to it); `compose_all` checks every job before any runs.
 A callback is called after every evaluation with an `EvalEvent` (step, the metrics row, the run
-directory, the agent) and stops the run by returning True: Optuna's `trial.report` and
+directory, the agent: its `act(obs, evaluate=True)` and, with an actor, `action_probabilities(obs)`
+at e.g. `first_observation(cfg)`) and stops the run by returning True: Optuna's `trial.report` and
 `should_prune` go through one. `run` works in-process, several times in one process and off the
 main thread. A non-finite loss or an interruption raises `Stop` (its `code` is the exit status
 the command line uses; EXIT_PREEMPTED after SIGTERM, SIGUSR1 or SIGUSR2, with a checkpoint).
@@ -31,13 +32,13 @@ from framework.datasets.store import data_root, list_datasets, read, read_metada
 from framework.errors import ConfigError
 from framework.results import OUTPUT_KEYS, RESUME_OVERRIDABLE, RUNTIME_KEYS, WriteFailed, atomic_write, atomic_write_text
 from framework.runner import (EnvSpec, RunResult, compose, compose_all, coordination_summary, ensure_run, env_spec,
-                              resume, resume_config, run, run_state)
+                              first_observation, resume, resume_config, run, run_state)
 from framework.train import EXIT_PREEMPTED, Callback, EvalEvent, Stop
 from strategies.show import recovery
 
 __all__ = [
     # composing and running
-    "compose", "compose_all", "env_spec", "EnvSpec", "coordination_summary", "recovery", "run", "resume", "resume_config",
+    "compose", "compose_all", "env_spec", "EnvSpec", "coordination_summary", "first_observation", "recovery", "run", "resume", "resume_config",
     "run_state", "ensure_run", "RunResult", "EvalEvent", "Callback", "Stop", "EXIT_PREEMPTED", "RESUME_OVERRIDABLE",
     "RUNTIME_KEYS", "OUTPUT_KEYS", "CONF_DIR",
     # clusters

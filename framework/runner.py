@@ -6,12 +6,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
+import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from framework import build as _build
 from framework import config as _config
 from framework.analysis import config_differences
+from framework.envs import env_label, make_env
 from framework.naming import run_label
 from framework.errors import ConfigError
 from framework.results import OUTPUT_KEYS, RESUME_OVERRIDABLE, RUNTIME_KEYS
@@ -40,7 +42,7 @@ class EnvSpec:
     actuator_names: tuple[str, ...]
     # [N, N] the kinematic-tree edges between the bodies two actuators drive; None without a tree
     tree_distances: tuple[tuple[int, ...], ...] | None
-    # [N, N] the coupling graph G (row i = G_i) of a coordination task (env=coord_*); None where undeclared
+    # [N, N] the coupling graph G (row i = G_i) of a coordination task (env=coord_*, game_*); None where undeclared
     coupling: tuple[tuple[bool, ...], ...] | None = None
 
 
@@ -54,12 +56,19 @@ def env_spec(cfg: DictConfig) -> EnvSpec:
     return EnvSpec(env.obs_dim, env.n_dims, tuple(structure.actuator_names), distances, structure.coupling)
 
 
-def coordination_summary(cfg: DictConfig) -> dict[str, float]:
+def first_observation(cfg: DictConfig) -> np.ndarray:
+    """The first observation of an episode of the env `cfg` names (seeded by cfg.seed): a matrix
+    game's one state, where a callback reads the agent's policy (env=game_*)."""
+    return make_env(cfg.env, cfg.seed, cfg.action_space).reset()[0]
+
+
+def coordination_summary(cfg: DictConfig) -> dict:
     """A coordination task's optimal return, uniform random return and additive share (exact;
-    framework/envs/COORDINATION.md); ConfigError for any other env."""
+    framework/envs/COORDINATION.md), a matrix game's also its payoff table (`table`, rows: the row
+    player's bin); ConfigError for any other env."""
     task = getattr(_build.built_env(cfg), "task", None)
     if task is None or not hasattr(task, "summary"):
-        raise ConfigError(f"{env_label(cfg.env)} is not a coordination task (env=coord_*)")
+        raise ConfigError(f"{env_label(cfg.env)} is not a coordination task (env=coord_* or game_*)")
     return task.summary()
 
 

@@ -283,13 +283,15 @@ def launch_on_slurm(todo: list[tuple[Job, object]], launcher: Launcher, slurm_di
 # -- loading and plotting -----------------------------------------------------------------------
 def task_of(frame):
     """The task name of each row: <domain>_<task> for dm_control, the gym id for gym, coord_<structure>
-    for a coordination task."""
+    for a coordination task, game_<game> for a matrix game."""
     import pandas as pd
 
     missing = pd.Series(None, index=frame.index, dtype=object)
     dmc = frame.get("env.domain", missing).astype(str) + "_" + frame.get("env.task", missing).astype(str)
     coord = "coord_" + frame.get("env.structure", missing).astype(str)
-    return dmc.where(frame["env.suite"] != "gym", frame.get("env.id", missing)).where(frame["env.suite"] != "coord", coord)
+    game = "game_" + frame.get("env.game", missing).astype(str)
+    return (dmc.where(frame["env.suite"] != "gym", frame.get("env.id", missing))
+            .where(frame["env.suite"] != "coord", coord).where(frame["env.suite"] != "game", game))
 
 
 def load_curves(paths, algorithms=ALGORITHMS, tasks=None, keys=()):

@@ -120,6 +120,14 @@ class Agent:
         obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
         return critic_greedy(self, obs_t)[0].cpu().numpy()
 
+    @torch.inference_mode()
+    def action_probabilities(self, obs: np.ndarray) -> np.ndarray | None:
+        """The actor's pi_i(b | s) at one observation, [N, bins] (None without an actor): what a
+        figure of the policy's path reads after an evaluation."""
+        if self.actor is None:
+            return None
+        return self.actor(torch.as_tensor(obs, device=self.device).unsqueeze(0))[0].softmax(-1).cpu().numpy()
+
     # -- learning --------------------------------------------------------------------------------
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         b = {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}

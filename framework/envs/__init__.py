@@ -4,7 +4,8 @@
 (`suite: dmc`, `domain`, `task`) or any gymnasium env with a bounded Box action space
 (`suite: gym`, `id`), plus `bins` (default 3), `action_repeat` (default 1) and `action_cost`
 (default 0: reward minus action_cost * mean squared action per step, FactorisedEnv).
-Coordination tasks with a known coupling graph (`suite: coord`, `structure`, env=coord_*): coord.py.
+Coordination tasks with a known coupling graph (`suite: coord`, `structure`, env=coord_*): coord.py;
+matrix games of that family (`suite: game`, `game`, env=game_*): games.py.
 `action_space="continuous"` (the root key an algorithm preset sets) gives the continuous-action
 variant of the same env instead: floats in [-1, 1]^N rescaled to the env's bounds, `bins` unused.
 """
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from framework.envs import coord, dmc, gym  # noqa: F401  (each registers its suite on import)
+from framework.envs import coord, dmc, games, gym  # noqa: F401  (each registers its suite on import)
 from framework.envs.base import FactorisedEnv, cfg_get, check_action_cost, check_int
 from framework.envs.mujoco_log import route_mujoco_warnings
 from framework.envs.structure import EnvStructure
@@ -55,10 +56,12 @@ def make_env(env_cfg: Any, seed: int, action_space: str = "discrete", render: bo
 
 def env_label(env_cfg: Any) -> str:
     """The env as the command line names it: `env.id` for gym, `<domain>_<task>` for dm_control,
-    `coord_<structure>` for a coordination task."""
+    `coord_<structure>` for a coordination task, `game_<game>` for a matrix game."""
     env_id, domain, task = (cfg_get(env_cfg, key) for key in ("id", "domain", "task"))
     if env_id:
         return str(env_id)
     if cfg_get(env_cfg, "suite") == "coord":
         return f"coord_{cfg_get(env_cfg, 'structure')}"
+    if cfg_get(env_cfg, "suite") == "game":
+        return f"game_{cfg_get(env_cfg, 'game')}"
     return f"{domain}_{task}" if domain and task else "this environment"

@@ -38,15 +38,20 @@ MIN_COUPLED = {"pairs": 2, "chain": 3, "hub": 3, "blocks": 2}
 NOISE_MAX = 2.0
 
 
-def payoff(x: np.ndarray, y: np.ndarray, strength: float) -> np.ndarray:
-    """g(x, y) elementwise for x, y in [-1, 1]: strength * T (bilinear between grid points) plus
-    (1 - strength) * (x + y) / 2."""
+def bilinear(table: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """A 3 x 3 table on the grid {-1, 0, +1}^2 (rows x, columns y) read elementwise at x, y in [-1, 1]:
+    exact on the grid points, bilinear between them."""
     u, v = np.clip(np.asarray(x, float) + 1, 0, 2), np.clip(np.asarray(y, float) + 1, 0, 2)
     i, j = np.minimum(np.floor(u), 1).astype(int), np.minimum(np.floor(v), 1).astype(int)
     fu, fv = u - i, v - j
-    table = (PAYOFF[i, j] * (1 - fu) * (1 - fv) + PAYOFF[i + 1, j] * fu * (1 - fv)
-             + PAYOFF[i, j + 1] * (1 - fu) * fv + PAYOFF[i + 1, j + 1] * fu * fv)
-    return strength * table + (1 - strength) * (u + v - 2) / 2
+    return (table[i, j] * (1 - fu) * (1 - fv) + table[i + 1, j] * fu * (1 - fv)
+            + table[i, j + 1] * (1 - fu) * fv + table[i + 1, j + 1] * fu * fv)
+
+
+def payoff(x: np.ndarray, y: np.ndarray, strength: float) -> np.ndarray:
+    """g(x, y) elementwise for x, y in [-1, 1]: strength * T (bilinear between grid points) plus
+    (1 - strength) * (x + y) / 2."""
+    return strength * bilinear(PAYOFF, x, y) + (1 - strength) * (np.asarray(x, float) + np.asarray(y, float)) / 2
 
 
 def distractor_reward(a: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -46,7 +46,7 @@ class EnvStructure:
     def coupling_graph(self) -> np.ndarray:
         """G as a bool [N, N] array (row i = G_i); ConfigError where the env declares none."""
         if self.coupling is None:
-            raise ConfigError("this env declares no coupling graph (the coordination tasks env=coord_* do)")
+            raise ConfigError("this env declares no coupling graph (the coordination tasks env=coord_* and game_* do)")
         return np.array(self.coupling, dtype=bool)
 
     def _require_tree(self) -> dict[str, str | None]:
