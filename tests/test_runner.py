@@ -5,6 +5,7 @@ import subprocess
 import sys
 import threading
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -263,3 +264,15 @@ def test_a_saved_env_id_that_imports_a_module_is_not_imported_unless_named_again
                                           r"env.id=crafted_envs:Env-v0 on the command line"):
         api.resume_config(tmp_path)
     assert not marker.exists()
+
+
+def test_coordination_summary_reads_a_game_and_refuses_other_envs_in_one_line():
+    assert api.coordination_summary(api.compose(["env=game_climbing"]))["optimum"] == 11.0
+    with pytest.raises(ConfigError, match="^cartpole_swingup is not a coordination task"):
+        api.coordination_summary(api.compose(["env=cartpole_swingup"]))
+
+
+def test_first_observation_is_the_envs_first_state():
+    assert api.first_observation(api.compose(["env=game_xor"])).tolist() == [1.0]
+    cfg = api.compose(["env=coord_pairs", "env.dims=4", "seed=2"])
+    assert set(np.abs(api.first_observation(cfg)).tolist()) == {1.0}  # the signs, seeded by cfg.seed
