@@ -145,7 +145,7 @@ def draw(records: pd.DataFrame, presets, games):
             for ax in (raster, lines):
                 ax.tick_params(labelsize=6)
     for ax in axes[-1]:
-        ax.set_xlabel("env steps (one update each)", fontsize=7)
+        ax.set_xlabel("env steps (one update each after the warm-up)", fontsize=7)
     handles = [matplotlib.patches.Patch(color=colours(i), label=f"({r}, {c})") for i, (r, c) in enumerate(CELLS)]
     fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=9, frameon=False, fontsize=7,
                title="greedy joint action (row bin, column bin)", title_fontsize=7)
