@@ -159,7 +159,7 @@ def parser() -> argparse.ArgumentParser:
                                                             "instead of the presets")
     p.add_argument("--games", nargs="+", default=list(GAMES), choices=GAMES)
     p.add_argument("--seeds", type=int, default=10)
-    p.add_argument("--steps", type=int, default=1000, help="env steps a run (one-step episodes)")
+    p.add_argument("--steps", type=int, default=600, help="env steps a run (one-step episodes)")
     p.add_argument("--eval-every", type=int, default=100)
     p.add_argument("--out", type=Path, default=common.DEFAULT_OUT, help="where the files go (default %(default)s)")
     return p
