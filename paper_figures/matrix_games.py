@@ -1,5 +1,5 @@
 """Does DAC-AC's imitation update oscillate in a matrix game? Every preset on the three games at N = 2
-(framework/envs/COORDINATION.md, "Matrix games"), a few thousand one-step episodes a seed.
+(framework/envs/COORDINATION.md, "Matrix games"), 600 one-step episodes a seed (500 updates).
 
 After each evaluation a callback records the greedy joint action and, for an actor, its probability of
 every joint action (pi_0(b_0) * pi_1(b_1)). Table (printed and matrix_games_table.csv): per game and
