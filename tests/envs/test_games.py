@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from omegaconf import OmegaConf
+from scipy.optimize import minimize
 
 import framework.envs as envs
 from framework.envs import env_label, make_env
@@ -36,14 +37,14 @@ def payoff_table(name) -> np.ndarray:
 def documented(name) -> dict:
     """COORDINATION.md's row for the game: optimum, pure Nash, uniform means, the decomposition's greedy, uniform play."""
     row = next(line for line in DOC.read_text().splitlines() if line.startswith(f"| {name} | ("))
-    optimum, nash, means, greedy, uniform = [cell.strip() for cell in row.strip("|").split("|")[1:]]
+    optimum, nash, means, greedy, huber, uniform = [cell.strip() for cell in row.strip("|").split("|")[1:]]
 
     def cells(text):
         return {(int(r), int(c)): float(v) for r, c, v in re.findall(r"\((\d), (\d)\): (-?[\d.]+)", text)}
 
     row_means, col_means = ([float(v) for v in part.split(",")] for part in means.split(";"))
     return {"optimum": cells(optimum), "nash": cells(nash), "row_means": row_means, "col_means": col_means,
-            "greedy": cells(greedy), "uniform": float(uniform)}
+            "greedy": cells(greedy), "huber": cells(huber), "uniform": float(uniform)}
 
 
 def test_the_tables_are_the_published_ones():
@@ -66,6 +67,25 @@ def test_optimum_nash_and_the_decomposition_are_as_documented(name):
     r, c = t.mean(1).argmax(), t.mean(0).argmax()
     assert doc["greedy"] == {(r, c): t[r, c]}
     assert doc["uniform"] == pytest.approx(t.mean(), abs=0.005)
+
+
+def huber(residual: np.ndarray) -> np.ndarray:
+    """torch's huber_loss at delta 1, elementwise."""
+    a = np.abs(residual)
+    return np.where(a < 1, 0.5 * residual ** 2, a - 0.5)
+
+
+@pytest.mark.parametrize("name", GAMES)
+def test_the_huber_fit_of_a_decomposition_is_as_documented(name):
+    """DecQN's joint loss on uniform data: Huber (delta 1) of (U_0(a_0) + U_1(a_1)) / 2 against T, minimised."""
+    t = payoff_table(name)
+
+    def loss(u):
+        return huber((u[:3, None] + u[None, 3:]) / 2 - t).mean()
+
+    fit = minimize(loss, np.zeros(6), method="Powell", options={"xtol": 1e-8, "ftol": 1e-12, "maxiter": 100000}).x
+    r, c = fit[:3].argmax(), fit[3:].argmax()
+    assert documented(name)["huber"] == {(r, c): t[r, c]}
 
 
 def test_the_anti_coordination_games_best_responses_flip_together_from_the_diagonal():
