@@ -11,6 +11,7 @@ action of each seed against updates (a period shows as stripes) and the actor's 
     python -m paper_figures.matrix_games                      # the presets, 10 seeds, 3 games
     python -m paper_figures.matrix_games --variants           # DAC-AC under other keys (tau, labels, actor_freq)
     python -m paper_figures.matrix_games --seeds 1 --steps 300 --games game_xor   # a quick look
+    python -m paper_figures.matrix_games --presets DCG "DAC-AC (joint labels)"   # some presets only
 """
 from __future__ import annotations
 
@@ -37,6 +38,10 @@ PRESETS = {
     "DAC-AC (sample)": ["algo=dac_ac", "actor.label_others=sample"],
     "DAC-AC (greedy)": ["algo=dac_ac", "actor.label_others=greedy"],
     "DAC-DDPG": ["algo=dac_ddpg"],
+    # DecQN_N's joint loss over the pair's conditioned critics, acting on the joint greedy (max-sum)
+    "DCG": ["algo=dcg"],
+    # DAC-AC's actor imitating that joint greedy action under the joint loss
+    "DAC-AC (joint labels)": ["algo=dac_ac", "critic.loss_mode=joint", "actor.labels=joint_greedy"],
 }
 # DAC-AC (sample labels) under the keys that could damp an oscillation.
 VARIANTS = {
@@ -158,6 +163,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--variants", action="store_true", help="DAC-AC under the keys that could damp an oscillation "
                                                             "instead of the presets")
     p.add_argument("--games", nargs="+", default=list(GAMES), choices=GAMES)
+    p.add_argument("--presets", nargs="+", metavar="LABEL", help="a subset of the presets, by label "
+                                                                 "(default: all of them, or all the variants)")
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--steps", type=int, default=600, help="env steps a run (one-step episodes)")
     p.add_argument("--eval-every", type=int, default=100)
@@ -171,6 +178,12 @@ def main(argv=None) -> int:
         if value < 1:
             raise common.FigureError(f"{option} must be an integer >= 1, got {value}")
     presets = VARIANTS if args.variants else PRESETS
+    if args.presets:
+        unknown = [p for p in args.presets if p not in presets]
+        if unknown:
+            raise common.FigureError(f"--presets: unknown {', '.join(map(repr, unknown))}; choose from "
+                                     f"{', '.join(map(repr, presets))}")
+        presets = {label: presets[label] for label in args.presets}
     name = f"{NAME}_variants" if args.variants else NAME
     records = measure(presets, args.games, args.seeds, args.steps, args.eval_every)
     summary = table(records, presets, args.games)

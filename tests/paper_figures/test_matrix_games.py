@@ -39,7 +39,7 @@ def test_tiny_runs_write_the_table_and_records_that_agree(tmp_path):
         # the greedy cell's payoff is the optimum exactly where the evaluation's return said so
         assert bool(final["at_optimum"]) == (penalty.flat[int(final["cell"])] == 10)
         assert table.set_index("preset").loc[preset, "at_optimum"] == float(final["at_optimum"])
-        if preset == "DecQN_N":  # no actor
+        if preset in ("DecQN_N", "DCG"):  # no actor
             assert run[P_COLUMNS + ["p_optimum"]].isna().all().all()
         else:
             assert run[P_COLUMNS].sum(axis=1).to_numpy() == pytest.approx(1.0, abs=1e-5)
@@ -50,3 +50,12 @@ def test_tiny_runs_write_the_table_and_records_that_agree(tmp_path):
 def test_bad_options_are_one_line():
     with pytest.raises(common.FigureError, match="--seeds must be an integer >= 1"):
         matrix_games.main(["--seeds", "0"])
+
+
+def test_a_subset_of_presets_runs_those_only_and_an_unknown_label_is_refused(tmp_path):
+    out = tmp_path / "out"
+    assert matrix_games.main(["--seeds", "1", "--steps", "40", "--eval-every", "40", "--games", "game_xor",
+                              "--presets", "DCG", "--out", str(out)]) == 0
+    assert pd.read_csv(out / "matrix_games_table.csv")["preset"].tolist() == ["DCG"]
+    with pytest.raises(common.FigureError, match="--presets: unknown 'DCQ'"):
+        matrix_games.main(["--presets", "DCQ", "--out", str(out)])
