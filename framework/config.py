@@ -211,7 +211,8 @@ CORE_KEYS = {
     "explore.epsilon_start": keys.number_in(0.0, 1.0, low_open=False),
     "explore.epsilon_min": keys.number_in(0.0, 1.0, low_open=False),
     "explore.epsilon_decay": keys.number_in(0.0, 1.0),
-    **{k: keys.boolean for k in ("compile", "overwrite", "progress", "show_mask", "critic.layer_norm")},
+    **{k: keys.boolean for k in ("overwrite", "progress", "show_mask", "critic.layer_norm")},
+    "compile": keys.boolean_or_auto,
     "critic.grad_clip": keys.optional(keys.number_in(0.0, keys.INF)),
 }
 
@@ -227,7 +228,7 @@ def _check_action_space(cfg: DictConfig) -> None:
         raise ConfigError(f"action_space={cfg.action_space} does not fit {which}, which acts in action_space={needed}")
     if needed != "continuous":
         return
-    if cfg.precision == "bf16" or cfg.compile:  # precision=auto means fp32 for them
+    if cfg.precision == "bf16" or cfg.compile is True:  # precision=auto and compile=auto mean fp32 eager for them
         raise ConfigError(f"precision={cfg.precision} compile={str(cfg.compile).lower()}: {which} runs fp32 "
                           "eager; precision=bf16 and compile=true apply to the template presets")
     if cfg.strategy.name != "empty":

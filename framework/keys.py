@@ -61,6 +61,11 @@ def boolean(key: str, value) -> None:
         raise ConfigError(f"{key} must be true or false, got {value!r}")
 
 
+def boolean_or_auto(key: str, value) -> None:
+    if not isinstance(value, bool) and value != "auto":
+        raise ConfigError(f"{key} must be true, false or auto, got {value!r}")
+
+
 def text(key: str, value) -> None:
     if not isinstance(value, str) or not value:
         raise ConfigError(f"{key} must be a non-empty string, got {value!r}")

@@ -44,7 +44,7 @@ from framework.errors import ConfigError
 from framework.hardware import describe, machine_report, resolve_device
 from framework.loggers import open_logger
 from framework.naming import run_title
-from framework.nets.precision import run_precision
+from framework.nets.precision import run_compile, run_precision
 from framework.report_lines import evaluation_line, summary_line
 from framework.resolution import bins_active, grow_if_due
 from framework.results import (RUNTIME_KEYS, RunDir, append_jsonl, atomic_write_text, read_jsonl,
@@ -164,6 +164,8 @@ class Trainer:
                                  height=cfg.video.height).record_actions()
         self.videos = EvaluationVideos(cfg, self.eval_env, self.run.path)
         self.agent = build_agent(cfg, self.env, self.device)
+        if cfg.compile == "auto" and run_compile(cfg, self.device):  # compile=true: the agent compiled itself
+            self.agent.compile()
         self.source = build_source(cfg, self.env, self.agent)
         self.adaptive = getattr(self.agent, "conditioning", None)  # an adaptive strategy's, else None
         self.state = LoopState()
@@ -232,13 +234,14 @@ class Trainer:
                 if self._start(resume) == "finished":
                     return self.state.metrics
                 self._started = True
-                # The machine of this start (a resume may run elsewhere) and the precision it uses.
+                # The machine of this start (a resume may run elsewhere), the precision and compilation it uses.
                 machine = {"step": self.state.step, "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
                            "precision": run_precision(self.cfg, self.device), "precision_config": self.cfg.precision,
+                           "compile": run_compile(self.cfg, self.device), "compile_config": self.cfg.compile,
                            **machine_report(self.device)}
                 self.run.record_machine(machine, fresh=not resume)
-                print(f"machine: {describe(machine)}; precision={self.cfg.precision}: {machine['precision']}",
-                      file=sys.stderr)
+                print(f"machine: {describe(machine)}; precision={self.cfg.precision}: {machine['precision']}; "
+                      f"compile={str(self.cfg.compile).lower()}: {str(machine['compile']).lower()}", file=sys.stderr)
             s = self.state
             self.logger = open_logger(self.cfg, self.run, resume, s.step)
             print(f"run directory: {self.run.path} ({'resuming at step ' + str(s.step) if resume else 'new run'})",

@@ -125,7 +125,8 @@ def test_a_second_run_or_a_resume_of_a_live_run_is_refused_with_the_holders_pid(
     import time
 
     run_dir = tmp_path / "live"
-    first = subprocess.Popen([sys.executable, "-m", "framework", *TINY_CLI, "total_steps=100000", f"out_dir={run_dir}"],
+    first = subprocess.Popen([sys.executable, "-m", "framework", *TINY_CLI, "total_steps=100000", "compile=false",
+                              f"out_dir={run_dir}"],
                              cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT}, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.time() + 120

@@ -80,6 +80,7 @@ def test_machine_json_gets_an_entry_per_start_and_keeps_it_on_resume(tmp_path, m
     train(run_dir, "algo=decqn", "total_steps=250", "precision=auto")
     (first,) = json.loads((run_dir / "machine.json").read_text())["starts"]
     assert (first["step"], first["precision"], first["precision_config"]) == (0, "bf16", "auto")
+    assert (first["compile"], first["compile_config"]) == (False, "auto")  # 150 updates: too few to compile
     assert {"cpu_model", "isa", "bf16_native", "torch", "threads", "started"} <= set(first)
     assert first["threads"] == 1  # the run's threads=1, set before the report
     # Resumed on a machine without native bf16: auto now means fp32; config.yaml still says auto.

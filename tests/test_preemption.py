@@ -31,7 +31,7 @@ def train(run_dir, *overrides, callbacks=(), resume=False):
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGUSR1])
 def test_a_signal_outside_slurm_checkpoints_and_exits_with_the_preempted_code(tmp_path, sig):
     run_dir = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "framework", *TINY, "total_steps=100000",
+    proc = subprocess.Popen([sys.executable, "-m", "framework", *TINY, "total_steps=100000", "compile=false",
                              f"hydra.run.dir={run_dir}"], cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT},
                             stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120

@@ -74,7 +74,7 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path):
 @pytest.mark.slow
 def test_ctrl_c_ends_cleanly_with_a_checkpoint(tmp_path):
     run_dir = tmp_path / "interrupted"
-    args = [*TINY, "total_steps=100000", f"hydra.run.dir={run_dir}"]
+    args = [*TINY, "total_steps=100000", "compile=false", f"hydra.run.dir={run_dir}"]  # killed early: eager
     proc = subprocess.Popen([sys.executable, "-m", "framework", *args], cwd=ROOT,
                             env={**os.environ, "PYTHONPATH": ROOT}, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120

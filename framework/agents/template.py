@@ -83,13 +83,17 @@ class Agent:
         self.critic_opt = adam(self.critic_params, c.lr)
         self.rule = rule_class(cfg, self)
         self.loss_mode = c.loss_mode
-        if cfg.compile:
-            compile_modules(self.critic, self.critic_target, self.actor)
+        if cfg.compile is True:  # compile=auto: the training run decides (framework.nets.precision.run_compile)
+            self.compile()
         self._polyak_pairs = (list(self.critic_target.parameters()), list(self.critic.parameters()))
         self.updates = 0
         # A growing grid (resolution.levels): its level's mask in every network's outputs; None: fixed grid.
         self.resolution = growing_resolution(cfg, self.bins)
         self._install_level()
+
+    def compile(self) -> None:
+        """torch.compile the critic, target critic and actor in place (framework.nets.precision)."""
+        compile_modules(self.critic, self.critic_target, self.actor)
 
     def autocast(self):
         """bf16 autocast for `precision=bf16`, else a no-op (see framework.nets.precision)."""

@@ -36,7 +36,7 @@ def row_overrides(settings: BenchSettings, spec: AlgoSpec, device: torch.device,
 
 
 def build_agent(cfg, obs_dim: int, n_dims: int, bins: int, device: torch.device, seed: int):
-    if cfg.compile:
+    if cfg.compile is True:
         # One process builds many agents; Dynamo caches compiled code per function (all critics
         # share Critic.forward) and falls back to eager past its recompile limit. A training run
         # has one agent and stays well under it. The on-disk graph cache keeps recompiling quick.

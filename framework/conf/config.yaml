@@ -19,8 +19,9 @@ precision: fp32        # fp32 | bf16 | auto: the update's network passes under b
                        # weights, gradients, Adam and the losses stay fp32). Template agents only. auto: bf16
                        # where bf16 matmuls are native (AMX / AVX512_BF16 CPUs, CUDA >= 8.0), else fp32
 precision_force: false # precision=bf16 on a device without native bf16 matmuls (tens of times slower): run it anyway
-compile: false         # torch.compile the critic, target critic and actor (the first updates compile:
-                       # tens of seconds on a CPU). Template agents only.
+compile: auto          # true | false | auto: torch.compile the critic, target critic and actor (the first
+                       # updates compile: tens of seconds on a CPU). auto: on for runs of at least 20k
+                       # updates where a compiler is found, off for shorter ones. Template agents only.
 total_steps: 1000000   # environment steps
 eval_every: 10000      # environment steps between evaluations (paper: 10k)
 eval_episodes: 10      # greedy episodes per evaluation (paper: 10)

@@ -105,16 +105,24 @@ class EnsembleInputLinear(nn.Module):
 
 
 class EnsembleLayerNorm(nn.Module):
-    """LayerNorm over features with its own scale and shift for every member."""
+    """LayerNorm over features with its own scale and shift for every member.
+
+    The normalisation is given a unit scale and a zero shift (constants, not in the state_dict):
+    torch's CPU kernel takes a scalar loop when either is missing and its vectorised loop when both
+    are given, with the same formula, so the numbers are bitwise those of no affine at all
+    (x * 1 and x + 0 are exact) in half the time, forward and backward. The members' own scale and
+    shift follow in one addcmul."""
 
     def __init__(self, members: int, features: int, eps: float = 1e-5):
         super().__init__()
         self.weight = nn.Parameter(torch.ones(members, 1, features))
         self.bias = nn.Parameter(torch.zeros(members, 1, features))
+        self.register_buffer("unit_scale", torch.ones(features), persistent=False)
+        self.register_buffer("zero_shift", torch.zeros(features), persistent=False)
         self.eps = eps
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        x = F.layer_norm(x, x.shape[-1:], eps=self.eps)
+        x = F.layer_norm(x, x.shape[-1:], self.unit_scale, self.zero_shift, eps=self.eps)
         return torch.addcmul(self.bias, x, self.weight)
 
 
@@ -138,7 +146,9 @@ class EnsembleMLP(nn.Module):
                 blocks.append(EnsembleLinear(members, width, hidden))
             if layer_norm:
                 blocks.append(EnsembleLayerNorm(members, hidden))
-            blocks.append(nn.ReLU())
+            # In place: its input is the fresh output of the layer (or LayerNorm affine) before it,
+            # whose backward does not read it; one [members, B, hidden] buffer fewer per layer.
+            blocks.append(nn.ReLU(inplace=True))
             width = hidden
         blocks.append(EnsembleLinear(members, width, out_features))
         self.net = nn.Sequential(*blocks)

@@ -1,4 +1,4 @@
-"""Speed options of the update, both off by default: bf16 autocast and torch.compile.
+"""Speed options of the update: bf16 autocast (off by default) and torch.compile (`auto` by default).
 
 - `precision=bf16`: the network passes run under `torch.autocast(bfloat16)`, so every matmul
   (`baddbmm`, `linear`) takes bf16 inputs, while weights, gradients, Adam moments and the losses
@@ -16,11 +16,18 @@
 - `compile=true`: `torch.compile` on the networks, which fuses LayerNorm, its per-member
   affine, ReLU and the casts into a few kernels in the forward and backward passes; without it
   that elementwise work costs more than the matmuls on a CPU. The first calls compile.
+- `compile=auto` (the default): compile where it is repaid, for a training run of at least
+  AUTO_COMPILE_MIN_UPDATES planned updates where Inductor's compiler is found (a C++ compiler on
+  a CPU, Triton on CUDA); eager for shorter runs (tests, smoke runs: seconds of updates against
+  tens of seconds of compiling) and for TD3 and SAC. Compiled and eager losses agree to about 1e-6
+  relative, not bitwise (Inductor fuses and reorders the elementwise arithmetic), so the choice is
+  recorded in machine.json beside the precision.
 `python -m framework.bench --dtype bf16 --compile --drift-updates 200` measures both and checks
 that the losses stay within 1% of fp32 eager on the same data.
 """
 from __future__ import annotations
 
+import shutil
 import warnings
 
 import torch
@@ -62,6 +69,43 @@ def autocast(device: torch.device, precision: str):
     """The context the update's forward passes run in: bf16 autocast, or a no-op for fp32
     (`auto` as resolve_precision decides on this device)."""
     return torch.autocast(device.type, dtype=torch.bfloat16, enabled=resolve_precision(precision, device) == "bf16")
+
+
+# compile=auto's threshold: compiling the update and acting graphs takes 30-60 s on a 2-core AVX2
+# CPU and saves 15-25% of every update (framework/bench/README.md#amd-epyc-avx2-and-fma-only-no-avx-512-no-amx-2-cores-bf16-not-native);
+# an update of the default networks takes 20-60 ms there, so 20k updates save minutes.
+AUTO_COMPILE_MIN_UPDATES = 20_000
+
+
+def planned_updates(cfg) -> int:
+    """The gradient updates a run makes: every step offline; online, `updates_per_step` per step
+    after warm-up."""
+    if cfg.get("dataset") is not None:
+        return int(cfg.total_steps)
+    return int(max(0, cfg.total_steps - cfg.warmup_steps) * cfg.updates_per_step)
+
+
+def compiler_found(device: torch.device) -> bool:
+    """Whether Inductor can build kernels for `device`: Triton for CUDA, a C++ compiler on a CPU."""
+    if device.type == "cuda":
+        from torch.utils._triton import has_triton
+        return has_triton()
+    from torch._inductor.cpp_builder import get_cpp_compiler
+    try:
+        return shutil.which(get_cpp_compiler()) is not None
+    except Exception:  # noqa: BLE001  (Inductor raises its own error when it finds none)
+        return False
+
+
+def run_compile(cfg, device: torch.device) -> bool:
+    """Whether a training run's networks are compiled: `compile` as given, `auto` as above; only
+    template agents compile. The run decides `auto` (framework/train.py): an agent built outside a
+    run (tests, the benchmark, framework.api) compiles for compile=true only."""
+    if cfg.agent != "template":
+        return False
+    if cfg.compile == "auto":
+        return planned_updates(cfg) >= AUTO_COMPILE_MIN_UPDATES and compiler_found(device)
+    return bool(cfg.compile)
 
 
 def compile_modules(*modules: nn.Module | None) -> None:

@@ -141,3 +141,46 @@ def test_the_command_line_refuses_bf16_where_not_native_with_one_line_and_exit_2
     assert result.stderr.count("\n") == 1 and result.stderr.startswith("error: precision=bf16 on ")
     assert "22-350x slower than fp32" in result.stderr and "precision_force=true" in result.stderr
     assert not out.exists()  # nothing written
+
+
+# -- compile=auto: on for runs long enough to repay compiling ---------------------------------------
+def test_compile_auto_is_on_for_long_runs_only_where_a_compiler_is_found(monkeypatch):
+    import framework.nets.precision as precision
+    from framework.nets.precision import AUTO_COMPILE_MIN_UPDATES, planned_updates, run_compile
+
+    cpu = torch.device("cpu")
+    monkeypatch.setattr(precision, "compiler_found", lambda device: True)
+    long_run = validated("total_steps=1000000", "warmup_steps=5000")
+    assert planned_updates(long_run) == 995_000 and run_compile(long_run, cpu)
+    # (total - warm-up) * updates_per_step: 25k steps at 0.5 per step fall short of 20k updates by 2.5k.
+    short = validated("total_steps=40000", "warmup_steps=5000", "updates_per_step=0.5")
+    assert planned_updates(short) == 17_500 < AUTO_COMPILE_MIN_UPDATES and not run_compile(short, cpu)
+    assert not run_compile(validated("total_steps=600", "warmup_steps=300"), cpu)  # a smoke run: eager
+    assert not run_compile(validated("algo=td3", "total_steps=1000000"), cpu)  # TD3 and SAC: eager always
+    assert run_compile(validated("compile=true", "total_steps=600"), cpu)  # true and false as given
+    assert not run_compile(validated("compile=false", "total_steps=1000000"), cpu)
+    monkeypatch.setattr(precision, "compiler_found", lambda device: False)
+    assert not run_compile(long_run, cpu)  # no compiler: eager, not a failed build
+
+
+def test_compile_auto_is_decided_by_the_training_run_and_the_key_refuses_other_words(tmp_path, monkeypatch):
+    import framework.nets.precision as precision
+    from framework.errors import ConfigError
+    from framework.train import Trainer
+    from tests.helpers import TINY_RUN
+
+    def compiled(agent):
+        return agent.critic._compiled_call_impl is not None and agent.critic_target._compiled_call_impl is not None
+
+    monkeypatch.setattr(precision, "compiler_found", lambda device: True)
+    agent, _ = agent_and_batches("algo=decqn")  # an agent outside a run: compile=auto (the default) is eager
+    assert agent.cfg.compile == "auto" and not compiled(agent)
+    assert compiled(agent_and_batches("algo=decqn", "compile=true")[0])
+    # A run builds its agent and compiles it where auto says so (compiling itself waits for the first call).
+    assert compiled(Trainer(make_cfg(*TINY_RUN, "algo=decqn", "total_steps=1000000"), tmp_path / "long").agent)
+    assert not compiled(Trainer(make_cfg(*TINY_RUN, "algo=decqn", "total_steps=2000"), tmp_path / "short").agent)
+    with pytest.raises(ConfigError, match="compile must be true, false or auto, got 'maybe'"):
+        validated("compile=maybe")
+    with pytest.raises(ConfigError, match="runs fp32 eager"):
+        validated("algo=sac", "compile=true")
+    validated("algo=sac")  # compile=auto: eager for it, not refused
