@@ -83,6 +83,9 @@ def parse_args(argv=None) -> tuple[BenchSettings, str]:
     p.add_argument("--baseline", action=argparse.BooleanOptionalAction, help="time the straightforward baseline")
     p.add_argument("--pair", metavar="ALGO", help="time ALGO (e.g. decqn) beside every other row, repeats "
                    "alternating, and report each row's update time over ALGO's (column 'x pair')")
+    p.add_argument("--reference", action=argparse.BooleanOptionalAction,
+                   help="time a reference update with the published REValueD code's structure (bench/reference.py) "
+                        "beside every DecQN_N / REValueD row, repeats alternating (column 'x ref')")
     p.add_argument("--allocator", choices=("tuned", "default"), help="glibc malloc tuning (default: tuned)")
     p.add_argument("--thp", action=argparse.BooleanOptionalAction,
                    help="THP_MEM_ALLOC_ENABLE=1: torch allocates large tensors 2 MiB-aligned on transparent huge "

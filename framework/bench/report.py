@@ -75,6 +75,10 @@ def format_table(doc: dict) -> str:
             pr = r["pair"]
             notes.append(f"{pr['algo']} beside it: {pr['updates_per_s']['median']:.2f} upd/s, time ratio "
                          f"{pr['time_ratio']:.2f}x ({pr['time_ratio_min']:.2f}-{pr['time_ratio_max']:.2f})")
+        for name, ref in (r.get("reference") or {}).items():
+            fp32 = f", fp32 eager {ref['fp32_ratio']:.2f}x" if ref.get("fp32_ratio") else ""
+            notes.append(f"reference ({name}): {ref['updates_per_s']['median']:.2f} upd/s, this row "
+                         f"{ref['ratio']:.2f}x ({ref['ratio_min']:.2f}-{ref['ratio_max']:.2f}){fp32}")
         if r.get("drift"):
             d = r["drift"]
             notes.append(f"drift over {d['updates']} updates: max {100 * d['max_rel']:.2f}% "

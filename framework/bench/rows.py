@@ -16,6 +16,7 @@ from framework.bench.flops import update_flop
 from framework.bench.memory import MemoryProbe, memory_record, persistent_bytes
 from framework.bench.offline import pair_spec as offline_pair
 from framework.bench.profiling import profile_cycle
+from framework.bench.reference import ReferenceAgent
 from framework.bench.settings import AlgoSpec, BenchSettings, is_variant, parse_algo
 from framework.bench.timing import RowTooSlow, Timed, paired_ratio, time_limit
 from framework.config import validate
@@ -28,6 +29,25 @@ def actor_cycle(agent) -> int:
     """Updates per actor cycle: `actor_freq` with an actor (critic every update, actor on the
     last), else 1. A timed repeat is a whole number of them."""
     return int(agent.cfg.actor_freq) if agent.actor is not None else 1
+
+
+def reference_updates(settings: BenchSettings, cfg, shape, device: torch.device) -> dict:
+    """--reference: the reference updates a row is timed beside, by name: "published" (the authors'
+    update: no regulariser) and, for a row with REValueD's regulariser, "regularised" (the same work
+    as the row). None of them for a row that is not a DecQN_N / REValueD update (a coordinated
+    critic, an actor, an offline loss): the reference has no counterpart of those."""
+    if not settings.reference or cfg.actor.rule != "none" or cfg.strategy.name != "empty" \
+            or set(cfg.extra_losses) - {"revalued"}:
+        return {}
+    _, obs_dim, n_dims = shape
+    c = cfg.critic
+    sizes = dict(ensemble=int(c.ensemble), hidden=int(c.hidden), lr=float(c.lr), tau=float(c.tau),
+                 grad_clip=float(c.grad_clip or "inf"), seed=settings.seed)
+    out = {"published": ReferenceAgent(obs_dim, n_dims, settings.bins, **sizes).to(device)}
+    if "revalued" in cfg.extra_losses:
+        out["regularised"] = ReferenceAgent(obs_dim, n_dims, settings.bins, regulariser_beta=float(cfg.revalued.beta),
+                                            **sizes).to(device)
+    return out
 
 
 def first_update(timed: Timed, bound_s: float) -> tuple[float, bool]:
@@ -69,7 +89,7 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
            "compile": settings.compile, "compile_s": None, "status": "ok",
            "gflop_per_update": flop["total"] / 1e9,
            "flop_breakdown": {k: v / 1e9 for k, v in flop["parts"].items()}, "flop_uncounted": flop["uncounted"],
-           "baseline": None, "speedup": None, "fp32": None, "pair": None, "drift": None}
+           "baseline": None, "speedup": None, "fp32": None, "pair": None, "reference": None, "drift": None}
 
     # The baseline, checked against the fp32 eager agent on the same weights and batches.
     baseline = None
@@ -103,12 +123,14 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
     # stop growing), then one timed cycle sets each repeat's length; repeats alternate.
     fp32 = Timed(fp32_agent.update, batches, device, cycle) if variant else None
     base = Timed(baseline.update, batches, device, cycle) if baseline is not None else None
+    refs = {name: Timed(r.update, batches, device, 1) for name, r in reference_updates(settings, cfg, shape,
+                                                                                         device).items()}
     pair = None
     if pair_agent is not None:
         pair = Timed(pair_agent.update, batches, device, actor_cycle(pair_agent))
         if settings.compile:
             pair.run(pair.cycle)
-    timings = [t for t in (batched, fp32, base, pair) if t is not None]
+    timings = [t for t in (batched, fp32, base, pair, *refs.values()) if t is not None]
     for timed in timings:
         timed.run(timed.cycle * max(1, math.ceil(WARMUP_UPDATES / timed.cycle)))
         timed.warm(settings.min_time)
@@ -146,11 +168,18 @@ def bench_row(settings: BenchSettings, spec: AlgoSpec, shape, device: torch.devi
         ratio = paired_ratio(pair, batched)
         row["pair"] = {"algo": pair_spec.name, "updates_per_s": pair.summary(), "time_ratio": ratio["median"],
                        "time_ratio_min": ratio["min"], "time_ratio_max": ratio["max"]}
+    if refs:  # this row's rate over each reference's, and the fp32 eager agent's for a variant row
+        row["reference"] = {}
+        for name, r in refs.items():
+            ratio = paired_ratio(batched, r)
+            row["reference"][name] = {"updates_per_s": r.summary(), "ratio": ratio["median"],
+                                      "ratio_min": ratio["min"], "ratio_max": ratio["max"],
+                                      "fp32_ratio": paired_ratio(fp32, r)["median"] if fp32 is not None else None}
     if settings.profile:
         row["profile"] = profile_cycle(batched, cycles=4)  # phases steadier than over one cycle
         if base is not None:
             row["baseline"]["profile"] = profile_cycle(base)
-    del agent, fp32_agent, baseline, batched, fp32, base, pair, pair_agent, timings
+    del agent, fp32_agent, baseline, batched, fp32, base, pair, pair_agent, timings, refs
     gc.collect()
     if settings.drift_updates and variant:
         row["drift"] = loss_drift(settings, spec, shape, device, settings.drift_updates)

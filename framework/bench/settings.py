@@ -32,6 +32,7 @@ class BenchSettings:
     device: str = "auto"
     baseline: bool = True
     pair: str | None = None          # an algo spec timed beside every other row (alternating): time ratios to it
+    reference: bool = False          # time the published REValueD update's structure beside DecQN_N / REValueD rows
     allocator: str = "tuned"         # tuned | default
     thp: bool = False                # THP_MEM_ALLOC_ENABLE=1 (torch's huge-page allocations; set before torch starts)
     overhead: bool = True

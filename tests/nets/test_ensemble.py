@@ -97,3 +97,38 @@ def test_block_heads_equal_one_linear_per_head_on_its_own_units():
     # Head h's outputs move only its own units' inputs.
     (g,) = torch.autograd.grad(out[..., :O].sum(), x)
     assert g[..., W:].abs().sum() == 0 and g[..., :W].abs().sum() > 0
+
+
+def test_layer_norm_gives_bitwise_the_numbers_of_torchs_unscaled_layer_norm_and_keeps_its_state_dict():
+    import torch.nn.functional as F
+
+    from framework.nets import EnsembleLayerNorm
+
+    torch.manual_seed(0)
+    norm = EnsembleLayerNorm(3, 64)
+    with torch.no_grad():
+        norm.weight.normal_()
+        norm.bias.normal_()
+    assert set(norm.state_dict()) == {"weight", "bias"}  # the unit scale and zero shift are constants
+    for scale, shift in [(1.0, 0.0), (1e-3, 5.0), (1e3, -2.0)]:
+        x = (torch.randn(3, 50, 64) * scale + shift).requires_grad_()
+        grad = torch.randn(3, 50, 64)
+        ours = norm(x)
+        plain = torch.addcmul(norm.bias, F.layer_norm(x, (64,), eps=norm.eps), norm.weight)  # no affine in layer_norm
+        assert torch.equal(ours, plain)
+        for a, b in zip(torch.autograd.grad(ours, (x, norm.weight, norm.bias), grad),
+                        torch.autograd.grad(plain, (x, norm.weight, norm.bias), grad)):
+            assert torch.equal(a, b)
+
+
+def test_in_place_relu_gives_bitwise_the_gradients_of_an_out_of_place_one():
+    torch.manual_seed(0)
+    mlp = EnsembleMLP(2, 5, 3, 16, 2, layer_norm=True)
+    assert all(block.inplace for block in mlp.net if isinstance(block, nn.ReLU))
+    x = torch.randn(2, 8, 5)
+    in_place = torch.autograd.grad(mlp(x).square().sum(), list(mlp.parameters()))
+    for block in mlp.net:
+        if isinstance(block, nn.ReLU):
+            block.inplace = False
+    out_of_place = torch.autograd.grad(mlp(x).square().sum(), list(mlp.parameters()))
+    assert all(torch.equal(a, b) for a, b in zip(in_place, out_of_place))
