@@ -71,9 +71,10 @@ def autocast(device: torch.device, precision: str):
     return torch.autocast(device.type, dtype=torch.bfloat16, enabled=resolve_precision(precision, device) == "bf16")
 
 
-# compile=auto's threshold: compiling the update and acting graphs takes 30-60 s on a 2-core AVX2
-# CPU and saves 15-25% of every update (framework/bench/README.md#amd-epyc-avx2-and-fma-only-no-avx-512-no-amx-2-cores-bf16-not-native);
-# an update of the default networks takes 20-60 ms there, so 20k updates save minutes.
+# compile=auto's threshold: compiling took 24-55 s on a 2-core AVX2 EPYC and bought 1.04-1.18x per
+# update (framework/bench/README.md#against-the-published-revalued-update-avx2-epyc-2026-12-23); a
+# DecQN_N update of the default networks took about 65 ms there, so 20k updates save about a minute
+# at the smallest gain measured (compiling repaid) and four at the largest.
 AUTO_COMPILE_MIN_UPDATES = 20_000
 
 
