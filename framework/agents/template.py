@@ -84,14 +84,18 @@ class Agent:
         self.rule = rule_class(cfg, self)
         self.greedy = CriticGreedy(cfg, self, self.critic)  # the critic's greedy joint action (rules/greedy.py)
         self.loss_mode = c.loss_mode
-        if cfg.compile:
-            compile_modules(self.critic, self.critic_target, self.actor)
+        if cfg.compile is True:  # compile=auto: the training run decides (framework.nets.precision.run_compile)
+            self.compile()
         self._polyak_pairs = (list(self.critic_target.parameters()), list(self.critic.parameters()))
         self.updates = 0
         # A growing grid (resolution.levels): its level's mask in every network's outputs; None: fixed grid.
         self.resolution = growing_resolution(cfg, self.bins)
         self.active_bins: torch.Tensor | None = None  # bool [bins] on the device, the loss terms' (UpdateContext)
         self._install_level()
+
+    def compile(self) -> None:
+        """torch.compile the critic, target critic and actor in place (framework.nets.precision)."""
+        compile_modules(self.critic, self.critic_target, self.actor)
 
     def autocast(self):
         """bf16 autocast for `precision=bf16`, else a no-op (see framework.nets.precision)."""
