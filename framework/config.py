@@ -5,9 +5,11 @@ values (framework.build.check_buildable then builds the env and the strategy's c
 """
 from __future__ import annotations
 
+import copy
 import difflib
 import threading
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -17,7 +19,8 @@ from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf.errors import OmegaConfBaseException
 
 # Importing the pieces registers them and declares their keys, for the checks and the `pieces` config.
 import framework.agents  # noqa: F401  (the agents, their rules, loss terms and critic backbones)
@@ -79,10 +82,15 @@ def unknown_key_error(key: str, known: list[str], otherwise: str = "see framewor
     return ConfigError(f"unknown key '{key}'; {hint}")
 
 
+_PARSER = OverridesParser.create()  # made once: a parse of its own costs a few ms
+
+
 def parse_overrides(overrides: Sequence[str]) -> list:
     """Hydra's parsed overrides, or a one-line ConfigError."""
+    if not overrides:
+        return []
     try:
-        return OverridesParser.create().parse_overrides(list(overrides))
+        return _PARSER.parse_overrides(list(overrides))
     except HydraException as e:
         raise ConfigError(f"cannot parse the command line: {str(e).splitlines()[0]}") from None
 
@@ -155,10 +163,16 @@ def with_added_defaults(saved: DictConfig) -> DictConfig:
     return saved
 
 
-def compose(overrides: Sequence[str]) -> DictConfig:
-    """The config `python -m framework <overrides>` would run (one job, no sweeps), its keys checked.
+@dataclass
+class _Job:
+    """One job's overrides, parsed and checked for what needs no composition (sweeps, group choices)."""
+    parsed: list
+    overrides: list[str]        # what Hydra composes: the job's own, the dataset's env, out_dir=null
+    group_overrides: list[str]  # algo=, env=, strategy=
+    adds_or_deletes: bool       # a +key or ~key: Hydra's own composition, every key checked first
 
-    `out_dir` stays unset (None) unless an override names it: outside Hydra nothing provides it."""
+
+def _job(overrides: Sequence[str]) -> _Job:
     parsed = parse_overrides(overrides)
     parsed += parse_overrides(dataset_env_overrides(parsed))
     for o in parsed:
@@ -166,28 +180,94 @@ def compose(overrides: Sequence[str]) -> DictConfig:
             raise ConfigError(f"'{o.input_line}' is a sweep; pass one value per job")
         if o.key_or_group in GROUPS:
             check_group_choice(o.key_or_group, str(o.value()))
-    overrides = [o.input_line for o in parsed]
+    lines = [o.input_line for o in parsed]
     if not any(o.key_or_group == "out_dir" for o in parsed):
-        overrides.append("out_dir=null")
-    adds_or_deletes = any(o.input_line.startswith(("+", "~")) for o in parsed)
-    group_overrides = [o.input_line for o in parsed if o.key_or_group in GROUPS]
+        lines.append("out_dir=null")
+    return _Job(parsed, lines, [o.input_line for o in parsed if o.key_or_group in GROUPS],
+                any(o.input_line.startswith(("+", "~")) for o in parsed))
 
+
+def _compose_job(job: _Job) -> DictConfig:
+    """Hydra's composition of one job (inside _hydra_on_our_configs), a key it lacks a ConfigError."""
     def compose_checking_keys() -> DictConfig:
         # Keys are checked against the config the chosen pieces compose, so a misspelt key gets a
         # suggestion instead of Hydra's "Could not override", and an added key must be one they read.
-        _check_keys(hydra_compose("config", overrides=group_overrides), parsed)
-        return hydra_compose("config", overrides=overrides)
+        _check_keys(hydra_compose("config", overrides=job.group_overrides), job.parsed)
+        return hydra_compose("config", overrides=job.overrides)
 
+    try:
+        if job.adds_or_deletes:
+            return compose_checking_keys()
+        try:  # Hydra itself refuses a key the config lacks: one compose suffices when all is well
+            return hydra_compose("config", overrides=job.overrides)
+        except HydraException:
+            return compose_checking_keys()  # the did-you-mean, or Hydra's own error again
+    except HydraException as e:
+        raise ConfigError(str(e).strip().splitlines()[0]) from None
+
+
+def compose(overrides: Sequence[str]) -> DictConfig:
+    """The config `python -m framework <overrides>` would run (one job, no sweeps), its keys checked.
+
+    `out_dir` stays unset (None) unless an override names it: outside Hydra nothing provides it."""
+    job = _job(overrides)
     with _hydra_on_our_configs():
-        try:
-            if adds_or_deletes:
-                return compose_checking_keys()
-            try:  # Hydra itself refuses a key the config lacks: one compose suffices when all is well
-                return hydra_compose("config", overrides=overrides)
-            except HydraException:
-                return compose_checking_keys()  # the did-you-mean, or Hydra's own error again
-        except HydraException as e:
-            raise ConfigError(str(e).strip().splitlines()[0]) from None
+        return _compose_job(job)
+
+
+def _env_node_is_the_env_files() -> bool:
+    """True where only the env group writes the `env` node: no preset or strategy file sets env keys
+    or chooses an env, and no piece declares env keys. Then a job's `env` node is the one its env
+    choice composes to whatever the other groups are (config.yaml and `pieces` are in every job)."""
+    if "env" in keys.declared_defaults():
+        return False
+    for group in ("algo", "strategy"):
+        for path in (CONF_DIR / group).glob("*.yaml"):
+            loaded = OmegaConf.load(path)
+            if "env" in loaded or any("env" in str(entry) for entry in loaded.get("defaults", [])):
+                return False
+    return True
+
+
+def compose_all(jobs: Sequence[Sequence[str]]) -> list[DictConfig]:
+    """`compose` of every job, at the cost of one Hydra composition per distinct choice of the other
+    groups (algo=, strategy=) and one per distinct env= (a paper-scale figure's 390 jobs: 19), where
+    the env node is the env file's alone (_env_node_is_the_env_files). Each job's values are then set
+    as Hydra sets them (OmegaConf.update, in order); a job whose values do not apply that way (a key
+    the config lacks, +key, ~key, hydra.*) is composed on its own, which also words its error."""
+    prepared = [_job(job) for job in jobs]
+    if not _env_node_is_the_env_files():
+        with _hydra_on_our_configs():
+            return [_compose_job(job) for job in prepared]
+    bases: dict[tuple[str, ...], DictConfig] = {}
+    env_nodes: dict[str, DictConfig] = {}
+    cfgs = []
+    with _hydra_on_our_configs():
+        for job in prepared:
+            groups = [o.key_or_group for o in job.parsed if o.key_or_group in GROUPS]
+            values = [o for o in job.parsed if o.key_or_group not in GROUPS]
+            if job.adds_or_deletes or len(set(groups)) < len(groups) or any(
+                    o.key_or_group.startswith("hydra") or o.package is not None for o in values):
+                cfgs.append(_compose_job(job))
+                continue
+            others = tuple(line for line in job.group_overrides if not line.startswith("env="))
+            env = next((line for line in job.group_overrides if line.startswith("env=")), "")
+            try:
+                if others not in bases:
+                    bases[others] = hydra_compose("config", overrides=list(others))
+                if env not in env_nodes:
+                    env_nodes[env] = hydra_compose("config", overrides=[env] if env else []).env
+                cfg = copy.deepcopy(bases[others])
+                with open_dict(cfg):
+                    cfg.env = copy.deepcopy(env_nodes[env])
+                for o in values:
+                    OmegaConf.update(cfg, o.key_or_group, o.value(), merge=True)
+                if not any(o.key_or_group == "out_dir" for o in values):
+                    cfg.out_dir = None
+            except (HydraException, OmegaConfBaseException):
+                cfg = _compose_job(job)  # Hydra's own composition says what is wrong
+            cfgs.append(cfg)
+    return cfgs
 
 
 def get(cfg: DictConfig, key: str):

@@ -27,7 +27,10 @@ class RunResult:
 
 def compose(overrides: Sequence[str] = ()) -> DictConfig:
     """The config `python -m framework <overrides>` would run, checked: keys, values, env, strategy fit."""
-    cfg = _config.compose(overrides)
+    return _checked(_config.compose(overrides))
+
+
+def _checked(cfg: DictConfig) -> DictConfig:
     _config.validate(cfg)
     _build.check_buildable(cfg)
     return cfg
@@ -64,8 +67,9 @@ def coordination_summary(cfg: DictConfig) -> dict[str, float]:
 
 
 def compose_all(jobs: Iterable[Sequence[str]]) -> list[DictConfig]:
-    """`compose` for every job (a list of overrides each), all checked before the caller runs any."""
-    return [compose(job) for job in jobs]
+    """`compose` for every job (a list of overrides each), all checked before the caller runs any
+    (composed together: framework.config.compose_all)."""
+    return [_checked(cfg) for cfg in _config.compose_all([list(job) for job in jobs])]
 
 
 def default_run_dir(cfg: DictConfig) -> Path:
