@@ -9,7 +9,7 @@ import optuna
 from ablations import _framework, driver, plots, report
 from ablations.spec import build
 from ablations.storage import HeartbeatJournalStorage
-from framework.api import ConfigError
+from framework.api import ConfigError, print_error
 
 USAGE = "usage: python -m ablations study=<name> [key=value ...]  |  python -m ablations show <study dir>"
 
@@ -46,13 +46,13 @@ def main(argv: list[str]) -> int:
             return 0 if args else 2
         path = driver.run(build(args, check=not worker), args, worker=worker)
     except ConfigError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print_error(e)
         return 2
     except driver.Interrupted:
         print("interrupted; rerun the same command to resume the study", file=sys.stderr)
         return 130
     except driver.WorkersFailed as e:
-        print(f"error: {e}", file=sys.stderr)
+        print_error(e)
         return 1
     except _framework.Preempted as e:  # a worker's run was checkpointed on a scheduler's signal
         requeued = _framework.slurm.requeue_if_warned(e.signal)

@@ -88,10 +88,13 @@ _built_envs: dict[str, object] = {}  # checking only: one env per distinct env c
 
 
 def built_env(cfg):
-    """The env the config names, built once per distinct env config in this process."""
-    key = OmegaConf.to_yaml(cfg.env) + cfg.action_space
+    """The env the config names (its shapes, structure and task: for checks, never stepped), built
+    once per distinct env config in this process. Built with bin-index actions whatever the
+    action_space: the continuous variant is the same env with actions rescaled (make_env), which
+    cannot fail, so one build checks both."""
+    key = str(OmegaConf.to_container(cfg.env))
     if key not in _built_envs:
-        _built_envs[key] = make_env(cfg.env, 0, cfg.action_space)
+        _built_envs[key] = make_env(cfg.env, 0)
     return _built_envs[key]
 
 

@@ -18,7 +18,7 @@ from framework import api
 from framework.allocator import tune_allocator
 from framework.build import describe_conditioning, run_config
 from framework.config import CONF_DIR, GROUPS, check_group_choice, dataset_env_overrides, parse_overrides
-from framework.errors import ConfigError
+from framework.errors import ConfigError, print_error
 from framework.naming import run_label
 from framework.results import RunDir, WriteFailed, check_writable
 
@@ -109,13 +109,13 @@ def hydra_entry(cfg: DictConfig) -> None:
         else:
             api.run(cfg, out_dir=cfg.out_dir)
     except ConfigError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print_error(e)
         sys.exit(2)
     except api.Stop as e:
         print(str(e), file=sys.stderr)
         sys.exit(e.code)
     except WriteFailed as e:  # a full disk, say: the files written before are intact
-        print(f"error: {e}", file=sys.stderr)
+        print_error(e)
         sys.exit(1)
 
 
@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> None:
         if single and out_dirs and _hydra_dir(argv, "hydra.run.dir") is None:
             argv.append(f"hydra.run.dir={out_dirs[-1]}")  # Hydra's .hydra/ and log beside the results, not in runs/
     except ConfigError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print_error(e)
         sys.exit(2)
     # Hydra's parser wants its flags before the overrides; accept `... algo=decqn -m seed=0,1` as typed.
     multirun = [a for a in argv if a in ("-m", "--multirun")]

@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import copy
 import difflib
+import pickle
 import threading
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Sequence
 
@@ -31,7 +33,7 @@ from framework import keys, naming
 from framework.agents import needed_action_space
 from framework.datasets.load import recorded_env
 from framework.envs import ACTION_SPACES
-from framework.errors import ConfigError
+from framework.errors import ConfigError, Problems
 from framework.hardware import resolve_device
 from framework.loggers import check_logger
 from framework.nets import check_precision
@@ -82,15 +84,19 @@ def unknown_key_error(key: str, known: list[str], otherwise: str = "see framewor
     return ConfigError(f"unknown key '{key}'; {hint}")
 
 
-_PARSER = OverridesParser.create()  # made once: a parse of its own costs a few ms
+_PARSER = OverridesParser.create()
+
+
+@lru_cache(maxsize=4096)
+def _parsed(override: str):
+    """One override parsed (Hydra parses each on its own): a few ms each, and a sweep's jobs repeat them."""
+    return _PARSER.parse_overrides([override])[0]
 
 
 def parse_overrides(overrides: Sequence[str]) -> list:
     """Hydra's parsed overrides, or a one-line ConfigError."""
-    if not overrides:
-        return []
     try:
-        return _PARSER.parse_overrides(list(overrides))
+        return [_parsed(o) for o in overrides]
     except HydraException as e:
         raise ConfigError(f"cannot parse the command line: {str(e).splitlines()[0]}") from None
 
@@ -101,17 +107,40 @@ def check_group_choice(group: str, value: str) -> None:
         raise ConfigError(f"unknown {group} '{value}'; allowed: {', '.join(allowed)}")
 
 
+def owners_of(key: str) -> list[str]:
+    """The options of the group a key `<group>.<rest>` names whose files hold <rest> (strategy.measure:
+    adaptive, adaptive_weights); [] for any other key."""
+    group, _, rest = key.partition(".")
+    if group not in GROUPS or not rest:
+        return []
+    return [name for name in group_options(group)
+            if rest in leaf_keys(OmegaConf.load(CONF_DIR / group / f"{name}.yaml"))]
+
+
 def _check_keys(pieces: DictConfig, parsed) -> None:
-    """Every key the overrides set, add (+) or delete (~) is one the chosen pieces read."""
+    """Every key the overrides set, add (+) or delete (~) is one the chosen pieces read: one problem
+    per key. A key of another option of its group (strategy.measure without strategy=adaptive) is
+    said to be that option's, not matched to a key of the chosen one."""
+    choices = pieces.hydra.runtime.choices
+    with open_dict(pieces):
+        del pieces["hydra"]
     known = leaf_keys(pieces)
+    problems = Problems()
     for o in parsed:
         key = o.key_or_group
         if key in GROUPS or key.startswith("hydra"):
             continue
-        if key not in known:
-            raise unknown_key_error(key, known)
-        if o.input_line.startswith("~"):
-            raise ConfigError(f"cannot delete '{key}' (~{key}): every key is read by the framework; set it instead")
+        with problems.check():
+            owners = owners_of(key) if key not in known else []
+            if owners:
+                group = key.split(".")[0]
+                raise ConfigError(f"{key} is a key of {group}={' or '.join(owners)}, not of {group}={choices[group]} "
+                                  f"(the one this command line composes): add {group}={owners[0]}")
+            if key not in known:
+                raise unknown_key_error(key, known)
+            if o.input_line.startswith("~"):
+                raise ConfigError(f"cannot delete '{key}' (~{key}): every key is read by the framework; set it instead")
+    problems.raise_any()
 
 
 @contextmanager
@@ -175,11 +204,14 @@ class _Job:
 def _job(overrides: Sequence[str]) -> _Job:
     parsed = parse_overrides(overrides)
     parsed += parse_overrides(dataset_env_overrides(parsed))
+    problems = Problems()
     for o in parsed:
-        if o.is_sweep_override():
-            raise ConfigError(f"'{o.input_line}' is a sweep; pass one value per job")
-        if o.key_or_group in GROUPS:
-            check_group_choice(o.key_or_group, str(o.value()))
+        with problems.check():
+            if o.is_sweep_override():
+                raise ConfigError(f"'{o.input_line}' is a sweep; pass one value per job")
+            if o.key_or_group in GROUPS:
+                check_group_choice(o.key_or_group, str(o.value()))
+    problems.raise_any()
     lines = [o.input_line for o in parsed]
     if not any(o.key_or_group == "out_dir" for o in parsed):
         lines.append("out_dir=null")
@@ -192,7 +224,8 @@ def _compose_job(job: _Job) -> DictConfig:
     def compose_checking_keys() -> DictConfig:
         # Keys are checked against the config the chosen pieces compose, so a misspelt key gets a
         # suggestion instead of Hydra's "Could not override", and an added key must be one they read.
-        _check_keys(hydra_compose("config", overrides=job.group_overrides), job.parsed)
+        _check_keys(hydra_compose("config", overrides=job.group_overrides, return_hydra_config=True),
+                    job.parsed)
         return hydra_compose("config", overrides=job.overrides)
 
     try:
@@ -241,6 +274,7 @@ def compose_all(jobs: Sequence[Sequence[str]]) -> list[DictConfig]:
             return [_compose_job(job) for job in prepared]
     bases: dict[tuple[str, ...], DictConfig] = {}
     env_nodes: dict[str, DictConfig] = {}
+    templates: dict[tuple, bytes] = {}  # a group combination's config, pickled: loads copies it fastest
     cfgs = []
     with _hydra_on_our_configs():
         for job in prepared:
@@ -257,9 +291,12 @@ def compose_all(jobs: Sequence[Sequence[str]]) -> list[DictConfig]:
                     bases[others] = hydra_compose("config", overrides=list(others))
                 if env not in env_nodes:
                     env_nodes[env] = hydra_compose("config", overrides=[env] if env else []).env
-                cfg = copy.deepcopy(bases[others])
-                with open_dict(cfg):
-                    cfg.env = copy.deepcopy(env_nodes[env])
+                if (others, env) not in templates:
+                    template = copy.deepcopy(bases[others])
+                    with open_dict(template):
+                        template.env = env_nodes[env]
+                    templates[others, env] = pickle.dumps(template)
+                cfg = pickle.loads(templates[others, env])
                 for o in values:
                     OmegaConf.update(cfg, o.key_or_group, o.value(), merge=True)
                 if not any(o.key_or_group == "out_dir" for o in values):
@@ -357,24 +394,40 @@ def _check_offline(cfg: DictConfig) -> None:
 
 
 def validate(cfg: DictConfig) -> None:
-    """Value checks that Hydra's schema-free composition cannot make: each key's, then across pieces."""
+    """Value checks that Hydra's schema-free composition cannot make: each key's, then across pieces.
+    Every problem found in a stage is reported together (one line each); the checks across pieces
+    read the keys' values, so they run once every key's own check has passed."""
+    keys_ok = Problems()
     for key_path, check in CORE_KEYS.items():
-        check(key_path, get(cfg, key_path))
-    keys.check_declared(cfg)
-    if cfg.threads is not None and (not isinstance(cfg.threads, int) or isinstance(cfg.threads, bool)
-                                    or cfg.threads <= 0):
-        raise ConfigError(f"threads must be a positive integer or null, got {cfg.threads!r}")
-    check_precision(cfg, resolve_device(cfg.device))  # bf16 only where native, unless precision_force
-    if cfg.batch_size > cfg.replay_capacity:
-        raise ConfigError(f"batch_size ({cfg.batch_size}) must not exceed replay_capacity ({cfg.replay_capacity})")
-    if (not OmegaConf.is_interpolation(cfg, "out_dir") and cfg.out_dir is not None  # Hydra's own dir is fine
-            and (not isinstance(cfg.out_dir, str) or not cfg.out_dir)):
-        raise ConfigError(f"out_dir must be a directory path or null, got {cfg.out_dir!r}")
-    STRATEGIES.get(cfg.strategy.name)
-    ACTOR_RULES.get(cfg.actor.rule)
+        with keys_ok.check():
+            check(key_path, get(cfg, key_path))
+    with keys_ok.check():
+        keys.check_declared(cfg)
+    with keys_ok.check():
+        if cfg.threads is not None and (not isinstance(cfg.threads, int) or isinstance(cfg.threads, bool)
+                                        or cfg.threads <= 0):
+            raise ConfigError(f"threads must be a positive integer or null, got {cfg.threads!r}")
+    with keys_ok.check():
+        if (not OmegaConf.is_interpolation(cfg, "out_dir") and cfg.out_dir is not None  # Hydra's own dir is fine
+                and (not isinstance(cfg.out_dir, str) or not cfg.out_dir)):
+            raise ConfigError(f"out_dir must be a directory path or null, got {cfg.out_dir!r}")
+    with keys_ok.check():
+        STRATEGIES.get(cfg.strategy.name)
+    with keys_ok.check():
+        ACTOR_RULES.get(cfg.actor.rule)
     for name in cfg.extra_losses:
-        EXTRA_LOSSES.get(name)
-    _check_offline(cfg)
-    _check_action_space(cfg)
-    check_resolution(cfg)
-    resolve_device(cfg.device)
+        with keys_ok.check():
+            EXTRA_LOSSES.get(name)
+    with keys_ok.check():
+        resolve_device(cfg.device)
+    keys_ok.raise_any()
+    together = Problems()
+    with together.check():
+        check_precision(cfg, resolve_device(cfg.device))  # bf16 only where native, unless precision_force
+    with together.check():
+        if cfg.batch_size > cfg.replay_capacity:
+            raise ConfigError(f"batch_size ({cfg.batch_size}) must not exceed replay_capacity ({cfg.replay_capacity})")
+    for check in (_check_offline, _check_action_space, check_resolution):
+        with together.check():
+            check(cfg)
+    together.raise_any()

@@ -8,7 +8,7 @@
 declares `revalued.beta` (default 0.5): the composed config holds it (framework.config stores every
 declared node in Hydra's ConfigStore as the config `pieces`, which conf/config.yaml lists in its
 defaults), and `check_declared(cfg)` checks it with every other declared key, one ConfigError line
-per problem. Several pieces may declare keys of one node (the actor-update rules all add to
+per problem (all of them at once). Several pieces may declare keys of one node (the actor-update rules all add to
 `actor`); a key is declared once. The same checks serve the core keys in framework/config.py.
 """
 from __future__ import annotations
@@ -17,7 +17,7 @@ import dataclasses
 import math
 from typing import Any, Callable
 
-from framework.errors import ConfigError
+from framework.errors import ConfigError, Problems
 
 INF = math.inf
 Check = Callable[[str, Any], None]  # (key path, value) -> None, or a one-line ConfigError
@@ -108,9 +108,15 @@ def declared_defaults() -> dict[str, dict]:
 def check_declared(cfg) -> None:
     """Every declared key's check on its value in `cfg`, then each dataclass's `check_together(node)`
     (a check across its keys), where it has one."""
+    problems = Problems()
     for node, classes in _NODES.items():
         for c in classes:
+            node_ok = Problems()
             for f in dataclasses.fields(c):
-                f.metadata["check"](f"{node}.{f.name}", cfg[node][f.name])
-            if hasattr(c, "check_together"):
-                c.check_together(cfg[node])
+                with node_ok.check():
+                    f.metadata["check"](f"{node}.{f.name}", cfg[node][f.name])
+            with problems.check():
+                node_ok.raise_any()
+                if hasattr(c, "check_together"):  # across the keys it has just checked
+                    c.check_together(cfg[node])
+    problems.raise_any()

@@ -13,7 +13,7 @@ from framework import build as _build
 from framework import config as _config
 from framework.analysis import config_differences
 from framework.naming import run_label
-from framework.errors import ConfigError
+from framework.errors import ConfigError, Problems
 from framework.results import OUTPUT_KEYS, RESUME_OVERRIDABLE, RUNTIME_KEYS
 from framework.train import Callback, Trainer
 
@@ -68,8 +68,14 @@ def coordination_summary(cfg: DictConfig) -> dict[str, float]:
 
 def compose_all(jobs: Iterable[Sequence[str]]) -> list[DictConfig]:
     """`compose` for every job (a list of overrides each), all checked before the caller runs any
-    (composed together: framework.config.compose_all)."""
-    return [_checked(cfg) for cfg in _config.compose_all([list(job) for job in jobs])]
+    (composed together: framework.config.compose_all); the problems of every job, each said once."""
+    cfgs = _config.compose_all([list(job) for job in jobs])
+    problems = Problems()
+    for cfg in cfgs:
+        with problems.check():
+            _checked(cfg)
+    problems.raise_any()
+    return cfgs
 
 
 def default_run_dir(cfg: DictConfig) -> Path:

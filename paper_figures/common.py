@@ -121,10 +121,10 @@ def main_guard(main) -> None:
     try:
         sys.exit(main(sys.argv[1:]))
     except (FigureError, api.ConfigError) as e:
-        print(f"error: {e}", file=sys.stderr)
+        api.print_error(e)
         sys.exit(2)
     except JobsFailed as e:
-        print(f"error: {e}", file=sys.stderr)
+        api.print_error(e)
         sys.exit(1)
     except PlanOnly:
         sys.exit(0)

@@ -24,11 +24,11 @@ def main(argv: list[str]) -> int:
     try:
         common.ensure_run(Path(job["run_dir"]), api.compose(job["overrides"]))
     except api.ConfigError as e:
-        print(f"error: {e}", file=sys.stderr)
+        api.print_error(e)
         return 2
     except api.Stop as e:
         if e.code != api.EXIT_PREEMPTED:
-            print(f"error: {e}", file=sys.stderr)
+            api.print_error(e)
             return e.code
         requeued = api.slurm.requeue_if_warned(e.signal)
         print(f"{e}{'; job requeued' if requeued else ''}", file=sys.stderr)

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from framework.errors import ConfigError
+from framework.errors import ConfigError, Problems
 from framework.registry import STRATEGIES
 from strategies._neighbours import check_k, nearest_mask
 from strategies.show import recovery
@@ -199,19 +199,32 @@ def check_settle(cfg) -> tuple[int, Settle]:
 
 def check(cfg, n_dims: int) -> tuple[int, int, int | None, Settle | None]:
     """k, the (latest) selection step, reselect_every and the settled rule checked against the run:
-    one ConfigError line each."""
+    one ConfigError line each, every independent problem at once."""
     s = cfg.strategy
-    k = check_k(cfg.k, n_dims)
-    if k == 0:
-        raise ConfigError("strategy=adaptive selects the k most influential dimensions: k=0 leaves nothing to "
-                          "select (give k >= 1, or strategy=empty)")
-    if s.measure not in MEASURES:
-        raise ConfigError(f"strategy.measure must be one of {', '.join(MEASURES)}, got {s.measure!r}")
-    if s.start not in FIXED_STARTS:
-        raise ConfigError(f"strategy.start must be one of {', '.join(FIXED_STARTS)} (a fixed strategy), got {s.start!r}")
+    problems = Problems()  # the keys' own problems, all of them; then those of the selection step
+    with problems.check():
+        k = check_k(cfg.k, n_dims)
+        if k == 0:
+            raise ConfigError("strategy=adaptive selects the k most influential dimensions: k=0 leaves nothing to "
+                              "select (give k >= 1, or strategy=empty)")
+    with problems.check():
+        if s.measure not in MEASURES:
+            raise ConfigError(f"strategy.measure must be one of {', '.join(MEASURES)}, got {s.measure!r}")
+    with problems.check():
+        if s.start not in FIXED_STARTS:
+            raise ConfigError(f"strategy.start must be one of {', '.join(FIXED_STARTS)} (a fixed strategy), "
+                              f"got {s.start!r}")
+    with problems.check():
+        if cfg.critic.backbone == "shared":
+            raise ConfigError("strategy=adaptive changes C_i during training: critic.backbone=shared cannot read a "
+                              "changed mask; use per_dimension, torso_heads or auto")
+    with problems.check():
+        every = _steps(s.reselect_every, "reselect_every")
     when = s.get("select_when", "fixed")
-    if when not in WHEN:
-        raise ConfigError(f"strategy.select_when must be one of {', '.join(WHEN)}, got {when!r}")
+    with problems.check():
+        if when not in WHEN:
+            raise ConfigError(f"strategy.select_when must be one of {', '.join(WHEN)}, got {when!r}")
+    problems.raise_any()
     settle = None
     if when == "settled":
         select_at, settle = check_settle(cfg)
@@ -225,10 +238,6 @@ def check(cfg, n_dims: int) -> tuple[int, int, int | None, Settle | None]:
     if cfg.get("dataset") is None and select_at < cfg.warmup_steps:
         raise ConfigError(f"strategy.select_at={select_at} comes before warmup_steps={cfg.warmup_steps} ends: "
                           "the critic has learned nothing to select from yet")
-    every = _steps(s.reselect_every, "reselect_every")
-    if cfg.critic.backbone == "shared":
-        raise ConfigError("strategy=adaptive changes C_i during training: critic.backbone=shared cannot read a "
-                          "changed mask; use per_dimension, torso_heads or auto")
     return k, select_at, every, settle
 
 

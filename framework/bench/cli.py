@@ -14,6 +14,7 @@ from framework.bench.run import run_benchmark
 from framework.bench.settings import (DEFAULT_ALGOS, DEFAULT_SHAPES, QUICK_SHAPES, BenchSettings, parse_algo,
                                       parse_shape, quick_settings)
 from framework.config import compose, validate
+from framework.errors import print_error
 from framework.hardware import resolve_device
 
 DESCRIPTION = ("Update-throughput benchmark: every configuration, side by side with a straightforward\n"
@@ -124,7 +125,7 @@ def main(argv=None) -> int:
         for text in settings.shapes:
             parse_shape(text)
     except ValueError as e:  # ConfigError is one
-        print(f"error: {e}", file=sys.stderr)
+        print_error(e)
         return 2
     if settings.thp and os.environ.get(allocator.THP_ENV) != "1":
         if argv is not None:

@@ -122,7 +122,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         frame = api.load_runs(args.dirs)
     except FileNotFoundError as e:
-        print(f"error: {e}", file=sys.stderr)
+        api.print_error(e)
         sys.exit(2)
     runs = blank_unread_keys(run_scores(frame, args.last))
     if args.grid and args.grid not in runs:

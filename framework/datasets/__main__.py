@@ -9,7 +9,7 @@ import sys
 from framework import arguments, keys
 from framework.datasets import store
 from framework.datasets.make import make, parse_args
-from framework.errors import ConfigError
+from framework.errors import ConfigError, print_error
 
 USAGE = __doc__.split("\n\n")[0]
 
@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             make(*parse_args(argv[1:]))
     except ConfigError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print_error(e)
         return 2
     return 0
 
