@@ -26,7 +26,7 @@ from tests.helpers import ROOT, assert_one_line_error, run_cli
     (["actor.hidden=0"], "actor.hidden"),
     (["precision=fp16"], "precision"),
     (["compile=maybe"], "compile"),
-    (["algo=td3", "precision=bf16"], "precision=bf16"),
+    (["algo=td3", "precision=bf16", "precision_force=true"], "precision=bf16"),
     (["-m", "seed=0,-1"], "seed"),  # every point of a sweep is checked before the first runs
     (["critic.backbone=nope"], "critic.backbone must be one of auto"),  # was found only when the agent was built
     (["critic.head_hidden=0"], "critic.head_hidden must be a positive integer or auto, got 0"),
