@@ -7,6 +7,7 @@ key, an unknown piece or a bad value stops at once with one line and exit code 2
 from __future__ import annotations
 
 import itertools
+import shutil
 import sys
 from pathlib import Path
 
@@ -57,10 +58,11 @@ def _sweep_subdir(number: int, job: list[str], cfg: DictConfig) -> str:
     return f"{number}_{run_label(cfg, strategy=strategy)}"
 
 
-def check_command_line(argv: list[str]) -> None:
+def check_command_line(argv: list[str]) -> list[DictConfig]:
     """Compose and validate every job of this command line (all points of a sweep) before any runs,
     and the directories they will write: writable, not held by a live run, and (fresh runs) holding
-    no earlier results unless overwrite=true. All before Hydra writes its .hydra/ folder anywhere."""
+    no earlier results unless overwrite=true. All before Hydra writes its .hydra/ folder anywhere.
+    Returns the fresh jobs' configs ([] for resumes)."""
     jobs = expand_sweeps(argv)
     resumes = [job for job in jobs if any(a.startswith("resume=") for a in job)]
     if resumes:
@@ -68,8 +70,13 @@ def check_command_line(argv: list[str]) -> None:
             run_dir = Path(next(a for a in job if a.startswith("resume=")).split("=", 1)[1])
             RunDir(run_dir).check_available(fresh=False, key="resume")
             api.resume_config(run_dir, [a for a in job if not a.startswith("resume=")])
-        return
+        return []
     cfgs = api.compose_all(jobs)
+    if any(cfg.show_mask for cfg in cfgs):
+        if not all(cfg.show_mask for cfg in cfgs):
+            raise ConfigError("show_mask=true prints the sets and runs nothing: sweep it with the other jobs "
+                              "out (show_mask=true for every job, or none)")
+        return cfgs  # nothing is written: the directories below are not checked
     multirun = any(a in ("-m", "--multirun") for a in argv)
     owners: dict[Path, int] = {}
     for number, cfg in enumerate(cfgs):
@@ -95,20 +102,47 @@ def check_command_line(argv: list[str]) -> None:
             check_writable(Path("runs"), "out_dir")
         else:
             RunDir(run_dir).check_available(fresh=True, overwrite=cfgs[0].overwrite, key="hydra.run.dir")
+    return cfgs
+
+
+# What the run directory held before Hydra started (main), by absolute path, where the command line
+# names it; a directory Hydra names itself (runs/<time>_..., a sweep's job) did not exist. And the
+# folders Hydra's naming puts it in that did not exist either (runs/ on a first run).
+_held_before: dict[Path, set[str]] = {}
+_absent_before: set[Path] = set()
+
+
+def _remove_what_hydra_made() -> None:
+    """After a job that stopped before training (a bad dataset, say): Hydra's files for it (its
+    .hydra/ and <job>.log) removed where this call made them, and the directory too where Hydra
+    made it and it holds nothing else, so runs/ keeps only directories of runs."""
+    hydra_cfg = HydraConfig.get()
+    run_dir = Path(hydra_cfg.runtime.output_dir).absolute()
+    held = _held_before.get(run_dir)
+    made = {".hydra", f"{hydra_cfg.job.name}.log"} - (held or set())
+    present = {p.name for p in run_dir.iterdir()} if run_dir.is_dir() else set()
+    if held is None and not present <= made:
+        return  # a directory of Hydra's naming that something else writes into: left as it is
+    for name in made & present:
+        path = run_dir / name
+        shutil.rmtree(path) if path.is_dir() else path.unlink()
+    if held is None:
+        run_dir.rmdir()
+        if run_dir.parent in _absent_before and not any(run_dir.parent.iterdir()):
+            run_dir.parent.rmdir()
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base=None)
 def hydra_entry(cfg: DictConfig) -> None:
     tune_allocator()  # keep freed update buffers for reuse instead of page-faulting them in again
     try:
-        if cfg.show_mask:
-            print(describe_conditioning(cfg))
-        elif cfg.resume:
+        if cfg.resume:
             overrides = [o for o in HydraConfig.get().overrides.task if not o.startswith("resume=")]
             api.resume(cfg.resume, overrides)
         else:
             api.run(cfg, out_dir=cfg.out_dir)
-    except ConfigError as e:
+    except ConfigError as e:  # found before training started
+        _remove_what_hydra_made()
         print_error(e)
         sys.exit(2)
     except api.Stop as e:
@@ -126,7 +160,10 @@ def main(argv: list[str] | None = None) -> None:
         if given.get("resume") and given.get("show_mask") is True:  # a run's final sets; nothing runs
             print(describe_conditioning(run_config(given["resume"]), run_dir=given["resume"]))
             return
-        check_command_line(argv)
+        cfgs = check_command_line(argv)
+        if cfgs and cfgs[0].show_mask:  # each job's C_i printed, and nothing else: no run directory
+            print("\n\n".join(describe_conditioning(cfg) for cfg in cfgs))
+            return
         # `dataset=` without an env: the env the dataset was made on, as compose takes it.
         argv += dataset_env_overrides(parse_overrides([a for a in argv if not a.startswith("-")]))
         for arg in argv:
@@ -137,6 +174,11 @@ def main(argv: list[str] | None = None) -> None:
         out_dirs = [a.split("=", 1)[1] for a in argv if a.startswith("out_dir=")]
         if single and out_dirs and _hydra_dir(argv, "hydra.run.dir") is None:
             argv.append(f"hydra.run.dir={out_dirs[-1]}")  # Hydra's .hydra/ and log beside the results, not in runs/
+        run_dir = _hydra_dir(argv, "hydra.run.dir")
+        if single and run_dir is not None and Path(run_dir).is_dir():
+            _held_before[Path(run_dir).absolute()] = {p.name for p in Path(run_dir).iterdir()}
+        if single and run_dir is None and not Path("runs").exists():  # conf/config.yaml's hydra.run.dir
+            _absent_before.add(Path("runs").absolute())
     except ConfigError as e:
         print_error(e)
         sys.exit(2)

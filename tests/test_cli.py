@@ -51,6 +51,43 @@ def test_misspelt_key_suggests_the_right_one():
         check_command_line(["critc.lr=0.1"])
 
 
+def test_every_independent_problem_is_reported_at_once():
+    with pytest.raises(ConfigError) as info:
+        check_command_line(["strategy=adaptive", "strategy.measure=interactions"])
+    assert info.value.problems == (
+        "strategy=adaptive selects the k most influential dimensions: k=0 leaves nothing to select "
+        "(give k >= 1, or strategy=empty)",
+        "strategy.measure must be one of sensitivity, interaction, weights, got 'interactions'")
+    with pytest.raises(ConfigError) as info:
+        check_command_line(["total_steps=-1", "gamma=3", "critic.backbone=nope"])
+    assert [p.split(" must")[0] for p in info.value.problems] == ["total_steps", "gamma", "critic.backbone"]
+    with pytest.raises(ConfigError) as info:
+        check_command_line(["critc.lr=0.1", "actr.lr=0.1"])
+    assert info.value.problems == ("unknown key 'critc.lr'; did you mean 'critic.lr'?",
+                                   "unknown key 'actr.lr'; did you mean 'actor.lr'?")
+    with pytest.raises(ConfigError) as info:  # two jobs of a sweep with the same problem: said once
+        check_command_line(["-m", "gamma=2,3", "total_steps=0"])
+    assert info.value.problems == ("total_steps must be a positive integer, got 0",
+                                   "gamma must be a number in (0.0, 1.0], got 2", "gamma must be a number in (0.0, 1.0], got 3")
+
+
+def test_a_key_of_another_option_of_its_group_names_that_option():
+    with pytest.raises(ConfigError) as info:
+        check_command_line(["algo=decqn", "strategy.measure=interaction"])
+    assert str(info.value) == ("strategy.measure is a key of strategy=adaptive or adaptive_weights, not of "
+                               "strategy=empty (the one this command line composes): add strategy=adaptive")
+    with pytest.raises(ConfigError, match="env.id is a key of env=gym, not of env=finger_spin"):
+        check_command_line(["env.id=Hopper-v5"])
+
+
+@pytest.mark.slow
+def test_several_problems_are_a_line_each_and_exit_2(tmp_path):
+    result = run_cli("strategy=adaptive", "strategy.measure=interactions", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert [line.split(":")[0] for line in result.stderr.splitlines()] == ["error", "error"]
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_unknown_group_option_lists_allowed():
     with pytest.raises(ConfigError, match="allowed: .*decqn.*revalued"):
         check_command_line(["algo=dqn"])
@@ -116,7 +153,30 @@ def test_show_mask_prints_each_conditioning_set_and_trains_nothing(tmp_path):
     assert lines[1].split() == ["i", "actuator", "0", "1", "2", "3", "4", "5", "|C_i|"]
     assert lines[2].split() == ["0", "bthigh", ".", "x", ".", ".", ".", ".", "1"]  # nearest to 0: 1
     assert lines[4].split() == ["2", "bfoot", ".", "x", ".", ".", ".", ".", "1"]   # a tie of 1 and 3: lower index
-    assert not list(tmp_path.rglob("metrics.csv"))
+    assert list(tmp_path.iterdir()) == []  # no run directory: nothing ran
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("args", [
+    ["algo=dac_ac_bc", "dataset=nope"],                     # found when the dataset source is built
+    ["algo=dac_ac_bc", "dataset=nope", "out_dir=mine"],
+    ["-m", "strategy=knn", "k=1,2", "env=cheetah_run", "show_mask=true"],
+])
+def test_a_command_that_stops_before_training_leaves_no_directory(args, tmp_path):
+    result = run_cli(*args, cwd=tmp_path)
+    assert result.returncode in (0, 2) and "Traceback" not in result.stderr, result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_a_stopped_run_removes_only_what_it_wrote_into_a_directory_it_was_given(tmp_path):
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("mine\n")
+    assert_one_line_error(run_cli("algo=dac_ac_bc", "dataset=nope", "out_dir=mine", cwd=tmp_path), "dataset=nope")
+    assert_one_line_error(run_cli("algo=dac_ac_bc", "dataset=nope", cwd=tmp_path), "dataset=nope")
+    assert [p.name for p in (tmp_path / "mine").iterdir()] == ["notes.txt"]
+    assert list((tmp_path / "runs").iterdir()) == []  # runs/ was there before: kept
 
 
 @pytest.mark.slow
