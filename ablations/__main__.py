@@ -9,7 +9,7 @@ import optuna
 from ablations import _framework, driver, plots, report
 from ablations.spec import build
 from ablations.storage import HeartbeatJournalStorage
-from framework.api import ConfigError, print_error
+from framework.api import ConfigError, asks_for_help, print_error
 
 USAGE = "usage: python -m ablations study=<name> [key=value ...]  |  python -m ablations show <study dir>"
 
@@ -36,14 +36,14 @@ def main(argv: list[str]) -> int:
     worker = "--worker" in argv  # a process started by workers=N: join the study its parent checked, and work
     args = [a for a in argv if a != "--worker"]
     try:
+        if not args or asks_for_help(args):
+            print(USAGE)
+            return 0 if args else 2
         if args[:1] == ["show"]:
             if len(args) != 2:
                 raise ConfigError(USAGE)
             show(Path(args[1]))
             return 0
-        if not args or args[0] in ("-h", "--help"):
-            print(USAGE)
-            return 0 if args else 2
         path = driver.run(build(args, check=not worker), args, worker=worker)
     except ConfigError as e:
         print_error(e)

@@ -28,7 +28,7 @@ from framework.datasets.make import parse_args as parse_make_args
 from framework.datasets.naming import dataset_id, parse_dataset_id
 from framework.datasets.references import PUBLISHED, normalised_score
 from framework.datasets.store import data_root, list_datasets, read, read_metadata, resolve
-from framework.errors import ConfigError, print_error
+from framework.errors import ConfigError, asks_for_help, print_error
 from framework.results import OUTPUT_KEYS, RESUME_OVERRIDABLE, RUNTIME_KEYS, WriteFailed, atomic_write, atomic_write_text
 from framework.runner import (EnvSpec, RunResult, compose, compose_all, coordination_summary, ensure_run, env_spec,
                               resume, resume_config, run, run_state)
@@ -48,5 +48,5 @@ __all__ = [
     "make_dataset", "parse_make_args", "list_datasets", "data_root", "resolve", "read", "read_metadata",
     "dataset_id", "parse_dataset_id", "PUBLISHED", "normalised_score",
     # the command lines' one grammar and checks, and errors
-    "parse_value", "arguments", "keys", "ConfigError", "print_error",
+    "parse_value", "arguments", "keys", "ConfigError", "print_error", "asks_for_help",
 ]

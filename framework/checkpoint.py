@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from framework.errors import ConfigError
+from framework.errors import ConfigError, asks_for_help
 from framework.results import atomic_write
 
 FORMAT = 3
@@ -176,6 +176,9 @@ USAGE = f"usage: {CONVERT} <run dir>"
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if asks_for_help(argv):
+        print(f"{USAGE}\n\n{__doc__.strip()}")
+        return 0
     try:
         if len(argv) != 2 or argv[0] != "convert":
             raise ConfigError(USAGE)

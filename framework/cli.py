@@ -19,7 +19,7 @@ from framework import api
 from framework.allocator import tune_allocator
 from framework.build import describe_conditioning, run_config
 from framework.config import CONF_DIR, GROUPS, check_group_choice, dataset_env_overrides, parse_overrides
-from framework.errors import ConfigError, print_error
+from framework.errors import ConfigError, asks_for_help, print_error
 from framework.naming import run_label
 from framework.results import RunDir, WriteFailed, check_writable
 
@@ -155,6 +155,10 @@ def hydra_entry(cfg: DictConfig) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if asks_for_help(argv):  # Hydra's help: the config groups, their options and the default config
+        sys.argv = [sys.argv[0], "--help"]
+        hydra_entry()
+        return
     try:
         given = {o.key_or_group: o.value() for o in parse_overrides([a for a in argv if not a.startswith("-")])}
         if given.get("resume") and given.get("show_mask") is True:  # a run's final sets; nothing runs

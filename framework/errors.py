@@ -1,4 +1,5 @@
-"""The one exception the command line turns into one line per problem, and the gathering of several."""
+"""What every command does with its input: bad input is one `error:` line per problem (ConfigError,
+exit code 2; Problems gathers several), and -h or --help prints its usage (exit code 0)."""
 from __future__ import annotations
 
 import sys
@@ -37,3 +38,8 @@ def print_error(error: Exception) -> None:
     """`error: <problem>` on stderr, a line per problem."""
     for line in str(error).splitlines() or [""]:
         print(f"error: {line}", file=sys.stderr)
+
+
+def asks_for_help(argv) -> bool:
+    """-h or --help among a command's arguments: it prints its usage and exits 0, whatever else is given."""
+    return any(arg in ("-h", "--help") for arg in argv)

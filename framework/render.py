@@ -25,7 +25,7 @@ from omegaconf import OmegaConf
 from framework import api
 from framework.arguments import parse
 from framework.envs import make_env
-from framework.errors import ConfigError
+from framework.errors import ConfigError, asks_for_help
 from framework.keys import one_of, positive_int, text
 from framework.sources import EVAL_EPISODES, episode_seed
 from framework.train import Trainer, evaluate, greedy_policy
@@ -86,6 +86,9 @@ def render(run_dir: str | Path, episodes: int = 1, format: str | None = None, po
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if asks_for_help(argv):
+        print(f"{USAGE}\n\n{__doc__.strip()}")
+        return 0
     try:
         if not argv or "=" in argv[0]:
             raise ConfigError(f"the first argument is the run directory; {USAGE}")

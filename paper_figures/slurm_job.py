@@ -16,9 +16,15 @@ from framework import api
 from paper_figures import common
 
 
+USAGE = "usage: python -m paper_figures.slurm_job <jobs file>, as a task of an sbatch array"
+
+
 def main(argv: list[str]) -> int:
+    if api.asks_for_help(argv):
+        print(f"{USAGE}\n\n{__doc__.strip()}")
+        return 0
     if len(argv) != 1 or "SLURM_ARRAY_TASK_ID" not in os.environ:
-        print("usage: python -m paper_figures.slurm_job <jobs file>, as a task of an sbatch array", file=sys.stderr)
+        print(USAGE, file=sys.stderr)
         return 2
     job = json.loads(Path(argv[0]).read_text())[int(os.environ["SLURM_ARRAY_TASK_ID"])]
     try:

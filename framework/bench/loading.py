@@ -25,7 +25,7 @@ import numpy as np
 
 from framework import arguments, keys
 from framework.datasets import store
-from framework.errors import ConfigError
+from framework.errors import ConfigError, asks_for_help
 from framework.datasets.load import fill_replay, load
 from framework.replay import ReplayBuffer
 
@@ -95,6 +95,9 @@ def measure(root: str, transitions: int, n_step: int, fill: str) -> dict:
 
 
 def main(argv: list[str]) -> int:
+    if asks_for_help(argv):
+        print(__doc__.strip())
+        return 0
     try:
         settings = {**DEFAULTS, **arguments.parse(argv, KEYS)[0]}
     except ConfigError as e:

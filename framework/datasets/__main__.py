@@ -9,7 +9,7 @@ import sys
 from framework import arguments, keys
 from framework.datasets import store
 from framework.datasets.make import make, parse_args
-from framework.errors import ConfigError, print_error
+from framework.errors import ConfigError, asks_for_help, print_error
 
 USAGE = __doc__.split("\n\n")[0]
 
@@ -37,6 +37,9 @@ def list_command(argv: list[str]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if asks_for_help(argv):
+        print(__doc__.strip())
+        return 0
     try:
         if not argv or argv[0] not in ("list", "make"):
             raise ConfigError(f"usage: {USAGE.splitlines()[0]} | ... make env=<task> level=<level> ...")
