@@ -5,12 +5,18 @@ gymnasium's HalfCheetah-v5 as it goes unstable). `route_mujoco_warnings` replace
 with the `framework.envs.mujoco` logger, which reaches the run's log through Hydra's job logging
 (`<run dir>/cli.log`) and stderr. dm_control installs a logging handler of its own when imported;
 ours replaces it the same way, so both suites log alike.
+
+PyOpenGL (imported where frames are drawn) logs at INFO that its optional C speed-up is absent,
+which Hydra's INFO-level job logging would print in every filmed run: that logger is set to
+WARNING here, so a run prints the framework's own lines.
 """
 from __future__ import annotations
 
 import logging
 
 MUJOCO_LOG = logging.getLogger("framework.envs.mujoco")
+# "No OpenGL_accelerate module loaded": frames are drawn by MuJoCo's renderer, not by PyOpenGL's calls.
+logging.getLogger("OpenGL.acceleratesupport").setLevel(logging.WARNING)
 
 
 class DropDeprecatedSettotalmass(logging.Filter):

@@ -39,3 +39,19 @@ def test_building_a_dm_control_env_keeps_the_warnings_in_our_log(tmp_path, monke
     with caplog.at_level(logging.WARNING, logger=LOGGER):
         mujoco.mj_step(model, data)
     assert logged(caplog, "QVEL") and not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_pyopengl_says_nothing_at_info_level_in_a_run(tmp_path):
+    """A filmed run's log (Hydra's root logger at INFO) holds no "No OpenGL_accelerate module loaded"."""
+    import os
+    import subprocess
+    import sys
+
+    from tests.helpers import ROOT
+    code = ("import logging; logging.basicConfig(level=logging.INFO); {} import OpenGL.GL")
+    env = {**os.environ, "PYTHONPATH": ROOT, "PYOPENGL_PLATFORM": "egl"}
+    bare, framework = (subprocess.run([sys.executable, "-c", code.format(first)], capture_output=True, text=True,
+                                      cwd=tmp_path, env=env, timeout=120)
+                       for first in ("", "import framework.envs;"))
+    assert "OpenGL_accelerate" in bare.stderr  # PyOpenGL's own line, without the framework
+    assert "OpenGL_accelerate" not in framework.stderr and framework.returncode == 0, framework.stderr
