@@ -8,9 +8,12 @@ A finished or unfinished run (a live one too: its checkpoint is replaced atomica
 actions, or the critic's for agents without an actor) | critic (the critic's own greedy actions, of an
 agent with an actor: the actor's lag seen, not only read in eval_return_critic_greedy), `out` (the file;
 default `<run dir>/videos/render_step_<step>_<policy>.<format>`), `device` (auto), and the run's
-`video.*` keys (framework/video.py; the run's own values by default). Episode e starts where the
-run's evaluation episodes start (the seeds of its first evaluation), so the returns printed are those
-a run evaluated at this checkpoint would see. Prints the file and the returns. Bad input (no
+`video.*` keys (framework/video.py; the run's own values by default). The episodes are those of the
+evaluation at the checkpoint's step (its seeds: episode e starts where that evaluation's episode e
+started), so `episodes=<eval_episodes>` reproduces that row of metrics.csv, eval_return_mean and (with
+policy=critic) eval_return_critic_greedy; episodes beyond eval_episodes go on with the next
+evaluation's seeds. A checkpoint between evaluations (checkpoint_every) plays the next evaluation's
+episodes. Prints the file and the returns. Bad input (no
 checkpoint, a run of another version, an env that cannot render) is one line, exit code 2.
 """
 from __future__ import annotations
@@ -49,6 +52,13 @@ def load(run_dir: Path, device: str) -> Trainer:
     return trainer
 
 
+def evaluation_index(state) -> int:
+    """The index of the evaluation at the checkpoint's step (the last metrics row, where it is that
+    step's), else of the next one (framework.train.evaluate's `eval_index`)."""
+    evaluated_here = bool(state.metrics) and state.metrics[-1]["step"] == state.step
+    return len(state.metrics) - 1 if evaluated_here else len(state.metrics)
+
+
 def render(run_dir: str | Path, episodes: int = 1, format: str | None = None, policy: str = "greedy",
            out: str | Path | None = None, device: str = "auto", video: dict | None = None) -> tuple[Path, list[float]]:
     """Play the run's latest checkpoint for `episodes` episodes into one video; (its path, the returns).
@@ -72,11 +82,12 @@ def render(run_dir: str | Path, episodes: int = 1, format: str | None = None, po
     frames = env.frames(size["width"], size["height"], size["camera"])
     stride = frame_stride(env.steps_per_second, size["fps"])
     fps = env.steps_per_second / stride if env.steps_per_second else float(size["fps"])
-    one = OmegaConf.merge(cfg, {"eval_episodes": 1})  # episode e: the seed of evaluation episode e
+    one = OmegaConf.merge(cfg, {"eval_episodes": 1})  # episode e: the seed of that evaluation's episode e
+    first = evaluation_index(trainer.state) * cfg.eval_episodes
     films, returns = [], []
     for e in range(episodes):
         filmed = FilmedEnv(env, frames.frame, stride)
-        returns.append(float(evaluate(act, filmed, one, e, trainer.source.eval_obs)[0]))
+        returns.append(float(evaluate(act, filmed, one, first + e, trainer.source.eval_obs)[0]))
         films.append(np.stack(filmed.frames))
     frames.close()
     step = trainer.state.step

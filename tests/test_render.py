@@ -34,6 +34,17 @@ def test_the_greedy_policy_replays_the_runs_first_evaluation(run_dir, capsys):
     assert frames.shape == (2 * 26, 48, 64, 3)  # two 125-step episodes, every 5th step and each start
 
 
+def test_a_render_at_a_checkpoint_reproduces_that_steps_evaluation(tmp_path):
+    # Evaluated at 125 and 250 with two episodes each: the checkpoint (step 250) plays the second
+    # evaluation's episodes (seeds 2 and 3 of the stream), not the first's.
+    Trainer(make_cfg(*TINY_RUN, "algo=decqn", "total_steps=250", "eval_episodes=2"), tmp_path).train()
+    _, returns = render(tmp_path, episodes=2, video=SMALL)
+    evaluated = pd.read_csv(tmp_path / "metrics.csv")
+    assert list(evaluated["step"]) == [125, 250]
+    assert np.mean(returns) == pytest.approx(evaluated["eval_return_mean"].iloc[1], abs=1e-9)
+    assert np.std(returns) == pytest.approx(evaluated["eval_return_std"].iloc[1], abs=1e-9)
+
+
 def test_policy_critic_plays_the_critics_own_greedy_actions(run_dir):
     _, returns = render(run_dir, episodes=1, policy="critic", video=SMALL)
     critic = pd.read_csv(run_dir / "metrics.csv")["eval_return_critic_greedy"].iloc[0]

@@ -1,12 +1,16 @@
 """MuJoCo's warnings go to the run's log (the `framework.envs.mujoco` logger), never to a
 MUJOCO_LOG.TXT in the working directory."""
 import logging
+import os
+import subprocess
+import sys
 
 import mujoco
 import numpy as np
 from omegaconf import OmegaConf
 
 from framework.envs import make_env
+from tests.helpers import ROOT
 
 LOGGER = "framework.envs.mujoco"
 
@@ -43,11 +47,6 @@ def test_building_a_dm_control_env_keeps_the_warnings_in_our_log(tmp_path, monke
 
 def test_pyopengl_says_nothing_at_info_level_in_a_run(tmp_path):
     """A filmed run's log (Hydra's root logger at INFO) holds no "No OpenGL_accelerate module loaded"."""
-    import os
-    import subprocess
-    import sys
-
-    from tests.helpers import ROOT
     code = ("import logging; logging.basicConfig(level=logging.INFO); {} import OpenGL.GL")
     env = {**os.environ, "PYTHONPATH": ROOT, "PYOPENGL_PLATFORM": "egl"}
     bare, framework = (subprocess.run([sys.executable, "-c", code.format(first)], capture_output=True, text=True,
