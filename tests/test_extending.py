@@ -51,8 +51,17 @@ def test_the_new_strategy_shows_its_sets(project):
     result = framework(project, "strategy=previous", "env=cheetah_run", "show_mask=true")
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
-    assert lines[0] == "strategy=previous on cheetah_run: C_i per row, N=6"
+    assert lines[0] == "strategy=previous strategy.lag=1 on cheetah_run: C_i per row, N=6"
     assert [line.split()[2:-1] for line in lines[2:4]] == [["."] * 6, ["x"] + ["."] * 5]  # C_0 = {}, C_1 = {0}
+
+
+@pytest.mark.slow
+def test_a_bad_value_of_the_new_strategys_own_key_is_one_line(project):
+    result = framework(project, "strategy=previous", "strategy.lag=0", "env=cheetah_run", "show_mask=true")
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert result.stderr.splitlines() == ["error: strategy.lag must be a positive integer, got 0"]
+    lag_2 = framework(project, "strategy=previous", "strategy.lag=2", "env=cheetah_run", "show_mask=true")
+    assert [line.split()[2:-1] for line in lag_2.stdout.splitlines()[3:5]] == [["."] * 6, ["x"] + ["."] * 5]
 
 
 @pytest.mark.slow
