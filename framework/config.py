@@ -32,7 +32,7 @@ import strategies  # noqa: F401  (the strategies)
 from framework import keys, naming
 from framework.agents import needed_action_space
 from framework.datasets.load import recorded_env
-from framework.envs import ACTION_SPACES
+from framework.envs import ACTION_SPACES, env_bins
 from framework.errors import ConfigError, Problems
 from framework.hardware import resolve_device
 from framework.loggers import check_logger
@@ -427,7 +427,7 @@ def validate(cfg: DictConfig) -> None:
     with together.check():
         if cfg.batch_size > cfg.replay_capacity:
             raise ConfigError(f"batch_size ({cfg.batch_size}) must not exceed replay_capacity ({cfg.replay_capacity})")
-    for check in (_check_offline, _check_action_space, check_resolution):
+    for check in (_check_offline, _check_action_space, lambda cfg: check_resolution(cfg, env_bins(cfg.env))):
         with together.check():
             check(cfg)
     together.raise_any()

@@ -26,7 +26,7 @@ from framework.keys import key, one_of, piece_keys
 from framework.nets import adam, autocast, compile_modules
 from framework.registry import ACTOR_RULES, AGENTS, EXTRA_LOSSES
 from framework.resolution import growing_resolution
-from framework.rules.greedy import critic_greedy
+from framework.rules.greedy import CriticGreedy, critic_greedy
 
 LOSS_MODES = ("joint", "per_dimension")
 
@@ -82,6 +82,7 @@ class Agent:
                 self.critic_params += list(self.term_modules[t.name].parameters())
         self.critic_opt = adam(self.critic_params, c.lr)
         self.rule = rule_class(cfg, self)
+        self.greedy = CriticGreedy(cfg, self, self.critic)  # the critic's greedy joint action (rules/greedy.py)
         self.loss_mode = c.loss_mode
         if cfg.compile:
             compile_modules(self.critic, self.critic_target, self.actor)
@@ -89,6 +90,7 @@ class Agent:
         self.updates = 0
         # A growing grid (resolution.levels): its level's mask in every network's outputs; None: fixed grid.
         self.resolution = growing_resolution(cfg, self.bins)
+        self.active_bins: torch.Tensor | None = None  # bool [bins] on the device, the loss terms' (UpdateContext)
         self._install_level()
 
     def autocast(self):
@@ -111,12 +113,12 @@ class Agent:
         if evaluate:
             return self.rule.greedy_actions(obs_t)[0].cpu().numpy()
         return with_epsilon_noise(self.rule.behaviour_actions(obs_t)[0].cpu().numpy(), epsilon, rng, self.bins,
-                                  None if self.resolution is None else self.resolution.active_indices())
+                                  self.resolution)
 
     @torch.inference_mode()
     def act_critic_greedy(self, obs: np.ndarray) -> np.ndarray:
-        """Greedy on the critic alone (best responses, as actor.rule=none acts), for an agent with an
-        actor: evaluating both shows how far the actor lags its critic."""
+        """Greedy on the critic alone (its greedy joint action, as actor.rule=none acts), for an agent with
+        an actor: evaluating both shows how far the actor lags its critic."""
         obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
         return critic_greedy(self, obs_t)[0].cpu().numpy()
 
@@ -149,7 +151,7 @@ class Agent:
                 td_loss = F.huber_loss(q_taken.mean(-1), joint_targets.expand(K, -1))
             else:
                 td_loss = F.huber_loss(q_taken, per_dimension_targets.expand(K, -1, -1))
-            ctx = UpdateContext(b, action_values, q, q_taken, per_dimension_targets)
+            ctx = UpdateContext(b, action_values, q, q_taken, per_dimension_targets, active_bins=self.active_bins)
             extra = [term(ctx) for term in self.critic_terms]
             critic_loss = td_loss + sum(extra) if extra else td_loss
 
@@ -204,10 +206,10 @@ class Agent:
         applied, framework/resolution.py)."""
         if self.resolution is None:
             return
-        active = self.resolution.active_mask().to(self.device)
+        self.active_bins = self.resolution.active_bins().to(self.device)
         for network in (self.critic, self.critic_target, self.actor):
             if network is not None:
-                network.set_active_bins(active)
+                network.set_active_bins(self.active_bins)
 
     def grow_resolution(self, step: int) -> None:
         """The next level of the grid from `step` on; its new bins start from what the networks output there."""
