@@ -5,9 +5,13 @@ values (framework.build.check_buildable then builds the env and the strategy's c
 """
 from __future__ import annotations
 
+import copy
 import difflib
+import pickle
 import threading
 from contextlib import contextmanager
+from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Sequence
 
@@ -17,7 +21,8 @@ from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf.errors import OmegaConfBaseException
 
 # Importing the pieces registers them and declares their keys, for the checks and the `pieces` config.
 import framework.agents  # noqa: F401  (the agents, their rules, loss terms and critic backbones)
@@ -28,7 +33,7 @@ from framework import keys, naming
 from framework.agents import needed_action_space
 from framework.datasets.load import recorded_env
 from framework.envs import ACTION_SPACES, env_bins
-from framework.errors import ConfigError
+from framework.errors import ConfigError, Problems
 from framework.hardware import resolve_device
 from framework.loggers import check_logger
 from framework.nets import check_precision
@@ -79,10 +84,19 @@ def unknown_key_error(key: str, known: list[str], otherwise: str = "see framewor
     return ConfigError(f"unknown key '{key}'; {hint}")
 
 
+_PARSER = OverridesParser.create()
+
+
+@lru_cache(maxsize=4096)
+def _parsed(override: str):
+    """One override parsed (Hydra parses each on its own): a few ms each, and a sweep's jobs repeat them."""
+    return _PARSER.parse_overrides([override])[0]
+
+
 def parse_overrides(overrides: Sequence[str]) -> list:
     """Hydra's parsed overrides, or a one-line ConfigError."""
     try:
-        return OverridesParser.create().parse_overrides(list(overrides))
+        return [_parsed(o) for o in overrides]
     except HydraException as e:
         raise ConfigError(f"cannot parse the command line: {str(e).splitlines()[0]}") from None
 
@@ -93,17 +107,40 @@ def check_group_choice(group: str, value: str) -> None:
         raise ConfigError(f"unknown {group} '{value}'; allowed: {', '.join(allowed)}")
 
 
+def owners_of(key: str) -> list[str]:
+    """The options of the group a key `<group>.<rest>` names whose files hold <rest> (strategy.measure:
+    adaptive, adaptive_weights); [] for any other key."""
+    group, _, rest = key.partition(".")
+    if group not in GROUPS or not rest:
+        return []
+    return [name for name in group_options(group)
+            if rest in leaf_keys(OmegaConf.load(CONF_DIR / group / f"{name}.yaml"))]
+
+
 def _check_keys(pieces: DictConfig, parsed) -> None:
-    """Every key the overrides set, add (+) or delete (~) is one the chosen pieces read."""
+    """Every key the overrides set, add (+) or delete (~) is one the chosen pieces read: one problem
+    per key. A key of another option of its group (strategy.measure without strategy=adaptive) is
+    said to be that option's, not matched to a key of the chosen one."""
+    choices = pieces.hydra.runtime.choices
+    with open_dict(pieces):
+        del pieces["hydra"]
     known = leaf_keys(pieces)
+    problems = Problems()
     for o in parsed:
         key = o.key_or_group
         if key in GROUPS or key.startswith("hydra"):
             continue
-        if key not in known:
-            raise unknown_key_error(key, known)
-        if o.input_line.startswith("~"):
-            raise ConfigError(f"cannot delete '{key}' (~{key}): every key is read by the framework; set it instead")
+        with problems.check():
+            owners = owners_of(key) if key not in known else []
+            if owners:
+                group = key.split(".")[0]
+                raise ConfigError(f"{key} is a key of {group}={' or '.join(owners)}, not of {group}={choices[group]} "
+                                  f"(the one this command line composes): add {group}={owners[0]}")
+            if key not in known:
+                raise unknown_key_error(key, known)
+            if o.input_line.startswith("~"):
+                raise ConfigError(f"cannot delete '{key}' (~{key}): every key is read by the framework; set it instead")
+    problems.raise_any()
 
 
 @contextmanager
@@ -155,39 +192,119 @@ def with_added_defaults(saved: DictConfig) -> DictConfig:
     return saved
 
 
+@dataclass
+class _Job:
+    """One job's overrides, parsed and checked for what needs no composition (sweeps, group choices)."""
+    parsed: list
+    overrides: list[str]        # what Hydra composes: the job's own, the dataset's env, out_dir=null
+    group_overrides: list[str]  # algo=, env=, strategy=
+    adds_or_deletes: bool       # a +key or ~key: Hydra's own composition, every key checked first
+
+
+def _job(overrides: Sequence[str]) -> _Job:
+    parsed = parse_overrides(overrides)
+    parsed += parse_overrides(dataset_env_overrides(parsed))
+    problems = Problems()
+    for o in parsed:
+        with problems.check():
+            if o.is_sweep_override():
+                raise ConfigError(f"'{o.input_line}' is a sweep; pass one value per job")
+            if o.key_or_group in GROUPS:
+                check_group_choice(o.key_or_group, str(o.value()))
+    problems.raise_any()
+    lines = [o.input_line for o in parsed]
+    if not any(o.key_or_group == "out_dir" for o in parsed):
+        lines.append("out_dir=null")
+    return _Job(parsed, lines, [o.input_line for o in parsed if o.key_or_group in GROUPS],
+                any(o.input_line.startswith(("+", "~")) for o in parsed))
+
+
+def _compose_job(job: _Job) -> DictConfig:
+    """Hydra's composition of one job (inside _hydra_on_our_configs), a key it lacks a ConfigError."""
+    def compose_checking_keys() -> DictConfig:
+        # Keys are checked against the config the chosen pieces compose, so a misspelt key gets a
+        # suggestion instead of Hydra's "Could not override", and an added key must be one they read.
+        _check_keys(hydra_compose("config", overrides=job.group_overrides, return_hydra_config=True),
+                    job.parsed)
+        return hydra_compose("config", overrides=job.overrides)
+
+    try:
+        if job.adds_or_deletes:
+            return compose_checking_keys()
+        try:  # Hydra itself refuses a key the config lacks: one compose suffices when all is well
+            return hydra_compose("config", overrides=job.overrides)
+        except HydraException:
+            return compose_checking_keys()  # the did-you-mean, or Hydra's own error again
+    except HydraException as e:
+        raise ConfigError(str(e).strip().splitlines()[0]) from None
+
+
 def compose(overrides: Sequence[str]) -> DictConfig:
     """The config `python -m framework <overrides>` would run (one job, no sweeps), its keys checked.
 
     `out_dir` stays unset (None) unless an override names it: outside Hydra nothing provides it."""
-    parsed = parse_overrides(overrides)
-    parsed += parse_overrides(dataset_env_overrides(parsed))
-    for o in parsed:
-        if o.is_sweep_override():
-            raise ConfigError(f"'{o.input_line}' is a sweep; pass one value per job")
-        if o.key_or_group in GROUPS:
-            check_group_choice(o.key_or_group, str(o.value()))
-    overrides = [o.input_line for o in parsed]
-    if not any(o.key_or_group == "out_dir" for o in parsed):
-        overrides.append("out_dir=null")
-    adds_or_deletes = any(o.input_line.startswith(("+", "~")) for o in parsed)
-    group_overrides = [o.input_line for o in parsed if o.key_or_group in GROUPS]
-
-    def compose_checking_keys() -> DictConfig:
-        # Keys are checked against the config the chosen pieces compose, so a misspelt key gets a
-        # suggestion instead of Hydra's "Could not override", and an added key must be one they read.
-        _check_keys(hydra_compose("config", overrides=group_overrides), parsed)
-        return hydra_compose("config", overrides=overrides)
-
+    job = _job(overrides)
     with _hydra_on_our_configs():
-        try:
-            if adds_or_deletes:
-                return compose_checking_keys()
-            try:  # Hydra itself refuses a key the config lacks: one compose suffices when all is well
-                return hydra_compose("config", overrides=overrides)
-            except HydraException:
-                return compose_checking_keys()  # the did-you-mean, or Hydra's own error again
-        except HydraException as e:
-            raise ConfigError(str(e).strip().splitlines()[0]) from None
+        return _compose_job(job)
+
+
+def _env_node_is_the_env_files() -> bool:
+    """True where only the env group writes the `env` node: no preset or strategy file sets env keys
+    or chooses an env, and no piece declares env keys. Then a job's `env` node is the one its env
+    choice composes to whatever the other groups are (config.yaml and `pieces` are in every job)."""
+    if "env" in keys.declared_defaults():
+        return False
+    for group in ("algo", "strategy"):
+        for path in (CONF_DIR / group).glob("*.yaml"):
+            loaded = OmegaConf.load(path)
+            if "env" in loaded or any("env" in str(entry) for entry in loaded.get("defaults", [])):
+                return False
+    return True
+
+
+def compose_all(jobs: Sequence[Sequence[str]]) -> list[DictConfig]:
+    """`compose` of every job, at the cost of one Hydra composition per distinct choice of the other
+    groups (algo=, strategy=) and one per distinct env= (a paper-scale figure's 390 jobs: 19), where
+    the env node is the env file's alone (_env_node_is_the_env_files). Each job's values are then set
+    as Hydra sets them (OmegaConf.update, in order); a job whose values do not apply that way (a key
+    the config lacks, +key, ~key, hydra.*) is composed on its own, which also words its error."""
+    prepared = [_job(job) for job in jobs]
+    if not _env_node_is_the_env_files():
+        with _hydra_on_our_configs():
+            return [_compose_job(job) for job in prepared]
+    bases: dict[tuple[str, ...], DictConfig] = {}
+    env_nodes: dict[str, DictConfig] = {}
+    templates: dict[tuple, bytes] = {}  # a group combination's config, pickled: loads copies it fastest
+    cfgs = []
+    with _hydra_on_our_configs():
+        for job in prepared:
+            groups = [o.key_or_group for o in job.parsed if o.key_or_group in GROUPS]
+            values = [o for o in job.parsed if o.key_or_group not in GROUPS]
+            if job.adds_or_deletes or len(set(groups)) < len(groups) or any(
+                    o.key_or_group.startswith("hydra") or o.package is not None for o in values):
+                cfgs.append(_compose_job(job))
+                continue
+            others = tuple(line for line in job.group_overrides if not line.startswith("env="))
+            env = next((line for line in job.group_overrides if line.startswith("env=")), "")
+            try:
+                if others not in bases:
+                    bases[others] = hydra_compose("config", overrides=list(others))
+                if env not in env_nodes:
+                    env_nodes[env] = hydra_compose("config", overrides=[env] if env else []).env
+                if (others, env) not in templates:
+                    template = copy.deepcopy(bases[others])
+                    with open_dict(template):
+                        template.env = env_nodes[env]
+                    templates[others, env] = pickle.dumps(template)
+                cfg = pickle.loads(templates[others, env])
+                for o in values:
+                    OmegaConf.update(cfg, o.key_or_group, o.value(), merge=True)
+                if not any(o.key_or_group == "out_dir" for o in values):
+                    cfg.out_dir = None
+            except (HydraException, OmegaConfBaseException):
+                cfg = _compose_job(job)  # Hydra's own composition says what is wrong
+            cfgs.append(cfg)
+    return cfgs
 
 
 def get(cfg: DictConfig, key: str):
@@ -278,24 +395,40 @@ def _check_offline(cfg: DictConfig) -> None:
 
 
 def validate(cfg: DictConfig) -> None:
-    """Value checks that Hydra's schema-free composition cannot make: each key's, then across pieces."""
+    """Value checks that Hydra's schema-free composition cannot make: each key's, then across pieces.
+    Every problem found in a stage is reported together (one line each); the checks across pieces
+    read the keys' values, so they run once every key's own check has passed."""
+    keys_ok = Problems()
     for key_path, check in CORE_KEYS.items():
-        check(key_path, get(cfg, key_path))
-    keys.check_declared(cfg)
-    if cfg.threads is not None and (not isinstance(cfg.threads, int) or isinstance(cfg.threads, bool)
-                                    or cfg.threads <= 0):
-        raise ConfigError(f"threads must be a positive integer or null, got {cfg.threads!r}")
-    check_precision(cfg, resolve_device(cfg.device))  # bf16 only where native, unless precision_force
-    if cfg.batch_size > cfg.replay_capacity:
-        raise ConfigError(f"batch_size ({cfg.batch_size}) must not exceed replay_capacity ({cfg.replay_capacity})")
-    if (not OmegaConf.is_interpolation(cfg, "out_dir") and cfg.out_dir is not None  # Hydra's own dir is fine
-            and (not isinstance(cfg.out_dir, str) or not cfg.out_dir)):
-        raise ConfigError(f"out_dir must be a directory path or null, got {cfg.out_dir!r}")
-    STRATEGIES.get(cfg.strategy.name)
-    ACTOR_RULES.get(cfg.actor.rule)
+        with keys_ok.check():
+            check(key_path, get(cfg, key_path))
+    with keys_ok.check():
+        keys.check_declared(cfg)
+    with keys_ok.check():
+        if cfg.threads is not None and (not isinstance(cfg.threads, int) or isinstance(cfg.threads, bool)
+                                        or cfg.threads <= 0):
+            raise ConfigError(f"threads must be a positive integer or null, got {cfg.threads!r}")
+    with keys_ok.check():
+        if (not OmegaConf.is_interpolation(cfg, "out_dir") and cfg.out_dir is not None  # Hydra's own dir is fine
+                and (not isinstance(cfg.out_dir, str) or not cfg.out_dir)):
+            raise ConfigError(f"out_dir must be a directory path or null, got {cfg.out_dir!r}")
+    with keys_ok.check():
+        STRATEGIES.get(cfg.strategy.name)
+    with keys_ok.check():
+        ACTOR_RULES.get(cfg.actor.rule)
     for name in cfg.extra_losses:
-        EXTRA_LOSSES.get(name)
-    _check_offline(cfg)
-    _check_action_space(cfg)
-    check_resolution(cfg, env_bins(cfg.env))
-    resolve_device(cfg.device)
+        with keys_ok.check():
+            EXTRA_LOSSES.get(name)
+    with keys_ok.check():
+        resolve_device(cfg.device)
+    keys_ok.raise_any()
+    together = Problems()
+    with together.check():
+        check_precision(cfg, resolve_device(cfg.device))  # bf16 only where native, unless precision_force
+    with together.check():
+        if cfg.batch_size > cfg.replay_capacity:
+            raise ConfigError(f"batch_size ({cfg.batch_size}) must not exceed replay_capacity ({cfg.replay_capacity})")
+    for check in (_check_offline, _check_action_space, lambda cfg: check_resolution(cfg, env_bins(cfg.env))):
+        with together.check():
+            check(cfg)
+    together.raise_any()

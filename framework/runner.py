@@ -15,7 +15,7 @@ from framework import config as _config
 from framework.analysis import config_differences
 from framework.envs import env_label, make_env
 from framework.naming import run_label
-from framework.errors import ConfigError
+from framework.errors import ConfigError, Problems
 from framework.results import OUTPUT_KEYS, RESUME_OVERRIDABLE, RUNTIME_KEYS, RunDir
 from framework.train import Callback, Trainer
 
@@ -30,7 +30,10 @@ class RunResult:
 
 def compose(overrides: Sequence[str] = ()) -> DictConfig:
     """The config `python -m framework <overrides>` would run, checked: keys, values, env, strategy fit."""
-    cfg = _config.compose(overrides)
+    return _checked(_config.compose(overrides))
+
+
+def _checked(cfg: DictConfig) -> DictConfig:
     _config.validate(cfg)
     _build.check_buildable(cfg)
     return cfg
@@ -75,8 +78,15 @@ def coordination_summary(cfg: DictConfig) -> dict:
 
 
 def compose_all(jobs: Iterable[Sequence[str]]) -> list[DictConfig]:
-    """`compose` for every job (a list of overrides each), all checked before the caller runs any."""
-    return [compose(job) for job in jobs]
+    """`compose` for every job (a list of overrides each), all checked before the caller runs any
+    (composed together: framework.config.compose_all); the problems of every job, each said once."""
+    cfgs = _config.compose_all([list(job) for job in jobs])
+    problems = Problems()
+    for cfg in cfgs:
+        with problems.check():
+            _checked(cfg)
+    problems.raise_any()
+    return cfgs
 
 
 def default_run_dir(cfg: DictConfig) -> Path:
