@@ -32,10 +32,11 @@ from pathlib import Path
 from typing import Iterable
 
 from framework.errors import ConfigError
+from framework.value_accuracy import COLUMNS as VALUE_COLUMNS
 
 METRIC_COLUMNS = ("step", "episodes", "eval_return_mean", "eval_return_std", "eval_return_critic_greedy",
                   "normalised_score", "q_mean", "critic_loss", "actor_loss", "bins_active", "eval_action_abs",
-                  "eval_action_change", "updates_per_s", "env_steps_per_s", "wall_s")
+                  "eval_action_change", *VALUE_COLUMNS, "updates_per_s", "env_steps_per_s", "wall_s")
 # Columns that measure the machine, not the learning: they differ between identical runs.
 TIMING_COLUMNS = ("updates_per_s", "env_steps_per_s", "wall_s")
 # Config keys that change neither what a run computes nor what its checkpoint holds: a run's saved

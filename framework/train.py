@@ -50,6 +50,7 @@ from framework.resolution import bins_active, grow_if_due
 from framework.results import (RUNTIME_KEYS, RunDir, append_jsonl, atomic_write_text, read_jsonl,
                                write_jsonl, write_metrics)
 from framework.sources import EVAL_EPISODES, TRAIN_EPISODES, episode_seed
+from framework.value_accuracy import EpisodeTrace, value_accuracy
 from framework.video import EvaluationVideos
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
@@ -110,17 +111,29 @@ Callback = Callable[[EvalEvent], "bool | None"]
 
 
 def evaluate(policy: Callable[[np.ndarray], np.ndarray], env, cfg, eval_index: int,
-             observe: Callable[[np.ndarray], np.ndarray] = lambda obs: obs) -> np.ndarray:
+             observe: Callable[[np.ndarray], np.ndarray] = lambda obs: obs,
+             traces: list[EpisodeTrace] | None = None) -> np.ndarray:
     """Returns of `cfg.eval_episodes` episodes of `policy(observe(obs))`; evaluation `eval_index`'s
-    episode seeds, so two policies evaluated at one index start from the same states."""
+    episode seeds, so two policies evaluated at one index start from the same states. `traces`: a
+    list that gets each episode's observations, actions and rewards (framework/value_accuracy.py)."""
     returns = np.zeros(cfg.eval_episodes)
     for ep in range(cfg.eval_episodes):
         obs, _ = env.reset(seed=episode_seed(cfg.seed, EVAL_EPISODES, eval_index * cfg.eval_episodes + ep))
+        seen, actions, rewards = [], [], []
         done = False
         while not done:
-            obs, reward, terminated, truncated, _ = env.step(policy(observe(obs)))
+            observed = observe(obs)
+            action = policy(observed)
+            obs, reward, terminated, truncated, _ = env.step(action)
             returns[ep] += reward
             done = terminated or truncated
+            if traces is not None:
+                seen.append(observed)
+                actions.append(action)
+                rewards.append(reward)
+        if traces is not None:
+            traces.append(EpisodeTrace(np.stack(seen), np.stack(actions), np.asarray(rewards, dtype=np.float64),
+                                       observe(obs), bool(terminated)))
     return returns
 
 
@@ -367,8 +380,9 @@ class Trainer:
     def _evaluate(self, window: dict) -> None:
         s, index, observe = self.state, len(self.state.metrics), self.source.eval_obs
         self.eval_env.reset_action_stats()
+        traces: list[EpisodeTrace] = []
         returns = evaluate(greedy_policy(self.agent), self.videos.env_for(self.eval_env, index), self.cfg, index,
-                           observe)
+                           observe, traces)
         actions = self.eval_env.action_stats()  # the greedy episodes' mean |a| and |a_t - a_(t-1)|
         # An agent with both an actor and a critic is also evaluated greedily on its critic, from the
         # same start states: the gap between the two returns is the actor's lag behind its critic.
@@ -383,6 +397,7 @@ class Trainer:
                "q_mean": s.eval_window.get("q_mean"), "critic_loss": s.eval_window.get("critic_loss"),
                "actor_loss": s.eval_window.get("actor_loss"), "bins_active": bins_active(self.agent),
                "eval_action_abs": actions["action_abs"], "eval_action_change": actions["action_change"],
+               **value_accuracy(self.agent, traces, self.cfg.gamma),
                "updates_per_s": window["updates"] / window["update_s"] if window["update_s"] else math.nan,
                "env_steps_per_s": window["steps"] / elapsed, "wall_s": s.wall_s}
         s.metrics.append(row)

@@ -44,6 +44,22 @@ def test_run_writes_every_output(full_run):
     assert runs["algo"].unique().tolist() == ["revalued"] and runs["critic.ensemble"].iloc[0] == 2
 
 
+def test_metrics_carry_the_critics_value_against_the_return_that_followed(full_run):
+    frame = pd.read_csv(full_run / "metrics.csv")
+    columns = ["eval_q_mean", "eval_return_discounted", "eval_q_bias", "eval_q_abs_error"]
+    assert frame[columns].notna().all().all()
+    assert frame["eval_q_bias"].to_numpy() == pytest.approx(
+        (frame["eval_q_mean"] - frame["eval_return_discounted"]).to_numpy())
+    assert (frame["eval_q_abs_error"] >= frame["eval_q_bias"].abs() - 1e-9).all()
+    assert frame[["eval_q_bias_dim_min", "eval_q_bias_dim_max"]].isna().all().all()  # the joint loss: one estimate
+
+
+def test_per_dimension_critics_report_their_dimensions_bias_range(tmp_path):
+    train(tmp_path / "run", "total_steps=125", "algo=dac_ac", "actor.hidden=32")
+    row = pd.read_csv(tmp_path / "run" / "metrics.csv").iloc[-1]
+    assert row["eval_q_bias_dim_min"] <= row["eval_q_bias"] <= row["eval_q_bias_dim_max"]
+
+
 def test_resume_from_episode_boundary_equals_uninterrupted_run(tmp_path, full_run):
     part = tmp_path / "part"
     train(part, "total_steps=250", "algo=revalued")

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import copy
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -83,6 +84,15 @@ class ContinuousAgent:
         """Q_k(s, a) [K, B] with the critics frozen, so the actor's loss moves only the actor."""
         with frozen(self.critic):
             return self.critic(obs, action)
+
+    @torch.inference_mode()
+    def q_of(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """The critics' mean value of the actions `action` [B, N] (in [-1, 1]) at `obs` [B, obs_dim]:
+        [B, 1] (framework/value_accuracy.py). SAC's critics hold soft values, so theirs include the
+        entropy bonus that the return does not."""
+        obs_t = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
+        action_t = torch.as_tensor(np.asarray(action, dtype=np.float32), device=self.device)
+        return self.critic(obs_t, action_t).mean(0).unsqueeze(-1).cpu().numpy()
 
     def diagnostics(self, values: dict[str, torch.Tensor]) -> dict[str, float]:
         """Scalars for the loop (one device sync); raises NonFiniteLoss on a non-finite loss."""

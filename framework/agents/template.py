@@ -120,6 +120,20 @@ class Agent:
         obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
         return critic_greedy(self, obs_t)[0].cpu().numpy()
 
+    @torch.inference_mode()
+    def q_of(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """The ensemble-mean value of taking bin indices `action` [B, N] at `obs` [B, obs_dim]: [B, 1],
+        the joint Q = mean_i Q_i, under the joint loss; [B, N], each dimension's Q_i (each a full Q),
+        under the per-dimension loss (framework/value_accuracy.py)."""
+        obs_t = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
+        action_t = torch.as_tensor(np.asarray(action), dtype=torch.long, device=self.device)
+        with self.autocast():
+            q = self.critic(obs_t, self.action_values(action_t) if self.critic.needs_actions else None)
+        q_taken = q.float().mean(0).gather(-1, action_t.unsqueeze(-1)).squeeze(-1)  # [B, N]
+        if self.loss_mode == "joint":
+            q_taken = q_taken.mean(-1, keepdim=True)
+        return q_taken.cpu().numpy()
+
     # -- learning --------------------------------------------------------------------------------
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         b = {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}

@@ -122,6 +122,17 @@ def test_act_evaluation_is_mu_and_training_adds_noise_from_the_given_rng(device)
 
 
 @pytest.mark.parametrize("algo", ["td3", "sac"])
+def test_q_of_is_the_critics_mean(algo, device):
+    from framework.registry import AGENTS
+
+    agent = AGENTS.get(algo)(make_cfg(f"algo={algo}", "critic.hidden=8", "actor.hidden=8"), 1, 2, device)
+    obs, action = np.array([[0.3], [-0.2]], np.float32), np.array([[0.5, -1.0], [0.0, 1.0]], np.float32)
+    with torch.no_grad():
+        members = agent.critic(torch.tensor(obs, device=device), torch.tensor(action, device=device))  # [K, B]
+    assert agent.q_of(obs, action) == pytest.approx(members.mean(0).unsqueeze(-1).cpu().numpy())
+
+
+@pytest.mark.parametrize("algo", ["td3", "sac"])
 def test_state_dict_round_trip(algo, device):
     from framework.registry import AGENTS
 

@@ -73,6 +73,14 @@ def test_per_dimension_loss_regresses_each_dimension_on_its_own_target(device):
     assert d["td_loss"] == pytest.approx(expected) == pytest.approx(0.65625)
 
 
+@pytest.mark.parametrize("loss_mode, expected", [("joint", [[(0.75 + 1.5) / 2]]), ("per_dimension", [[0.75, 1.5]])])
+def test_q_of_the_taken_action_is_the_ensemble_mean_joint_or_per_dimension(device, loss_mode, expected):
+    # At OBS, bins [2, 0]: member 0 holds Q_0 = 1, Q_1 = 3, member 1 holds 0.5, 0; the ensemble means are
+    # Q_0 = 0.75, Q_1 = 1.5, and the joint Q is their mean.
+    agent, _ = agent_with_tables(device, "algo=decqn", f"critic.loss_mode={loss_mode}")
+    assert agent.q_of(np.array([[OBS]], np.float32), np.array([[2, 0]])).tolist() == expected
+
+
 def test_only_taken_bins_get_gradient_and_termination_removes_bootstrap(device):
     agent, batch = agent_with_tables(device, "algo=decqn")
     batch["discount"] = torch.tensor([0.0])
