@@ -16,9 +16,10 @@ last step's error is a one-step TD error.
 
 The columns (metrics.csv, every logger): eval_q_mean (mean Q_t), eval_return_discounted (mean G_t),
 eval_q_bias (mean Q_t - G_t: positive is over-estimation), eval_q_abs_error (mean |Q_t - G_t|), each
-averaged over an episode's steps and then over the episodes; under the per-dimension loss also the
-smallest and the largest dimension's bias (eval_q_bias_dim_min, _max). An agent without a critic
-(`q_of` absent) leaves them NaN.
+averaged over an episode's steps and then over the episodes; and the smallest and the largest bias of
+one estimate (eval_q_bias_dim_min, _max): under the per-dimension loss the dimensions' Q_i, under the
+joint loss the one joint Q (so both equal eval_q_bias). An agent without a critic (`q_of` absent)
+leaves them NaN.
 """
 from __future__ import annotations
 
@@ -64,9 +65,8 @@ def episode_errors(q: np.ndarray, rewards: np.ndarray, gamma: float, tail: float
 
 def value_accuracy(agent, traces: list[EpisodeTrace], gamma: float) -> dict[str, float]:
     """The columns (COLUMNS) over the evaluation episodes `traces`."""
-    nan = dict.fromkeys(COLUMNS, math.nan)
     if not hasattr(agent, "q_of") or not traces:
-        return nan
+        return dict.fromkeys(COLUMNS, math.nan)
     episodes = []
     for trace in traces:
         tail = 0.0
@@ -78,7 +78,6 @@ def value_accuracy(agent, traces: list[EpisodeTrace], gamma: float) -> dict[str,
     out = {"eval_q_mean": np.mean([e["q"] for e in episodes]),
            "eval_return_discounted": np.mean([e["g"] for e in episodes]),
            "eval_q_bias": np.mean([e["bias"] for e in episodes]),
-           "eval_q_abs_error": np.mean([e["abs"] for e in episodes])}
-    if len(per_estimate) > 1:
-        out |= {"eval_q_bias_dim_min": per_estimate.min(), "eval_q_bias_dim_max": per_estimate.max()}
-    return nan | {k: float(v) for k, v in out.items()}
+           "eval_q_abs_error": np.mean([e["abs"] for e in episodes]),
+           "eval_q_bias_dim_min": per_estimate.min(), "eval_q_bias_dim_max": per_estimate.max()}
+    return {k: float(v) for k, v in out.items()}

@@ -51,13 +51,15 @@ def test_metrics_carry_the_critics_value_against_the_return_that_followed(full_r
     assert frame["eval_q_bias"].to_numpy() == pytest.approx(
         (frame["eval_q_mean"] - frame["eval_return_discounted"]).to_numpy())
     assert (frame["eval_q_abs_error"] >= frame["eval_q_bias"].abs() - 1e-9).all()
-    assert frame[["eval_q_bias_dim_min", "eval_q_bias_dim_max"]].isna().all().all()  # the joint loss: one estimate
+    # the joint loss: one estimate, so its range is the bias itself
+    assert frame["eval_q_bias_dim_min"].to_numpy() == pytest.approx(frame["eval_q_bias"].to_numpy())
 
 
 def test_per_dimension_critics_report_their_dimensions_bias_range(tmp_path):
-    train(tmp_path / "run", "total_steps=125", "algo=dac_ac", "actor.hidden=32")
+    train(tmp_path / "run", "total_steps=125", "algo=dac_ac", "actor.hidden=32", "env=coord_pairs", "env.dims=4",
+          "env.horizon=25", "eval_every=125", "env.action_repeat=1")
     row = pd.read_csv(tmp_path / "run" / "metrics.csv").iloc[-1]
-    assert row["eval_q_bias_dim_min"] <= row["eval_q_bias"] <= row["eval_q_bias_dim_max"]
+    assert row["eval_q_bias_dim_min"] < row["eval_q_bias"] < row["eval_q_bias_dim_max"]
 
 
 def test_resume_from_episode_boundary_equals_uninterrupted_run(tmp_path, full_run):

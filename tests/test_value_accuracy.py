@@ -43,7 +43,7 @@ def test_bias_by_hand_terminated_and_truncated_episodes():
     assert out["eval_q_abs_error"] == pytest.approx((0.5 + 0.25) / 2)
     assert out["eval_q_mean"] == pytest.approx((4 / 3 + 3) / 2)
     assert out["eval_return_discounted"] == pytest.approx((1.5 + 2.75) / 2)
-    assert math.isnan(out["eval_q_bias_dim_min"]) and math.isnan(out["eval_q_bias_dim_max"])  # one joint estimate
+    assert out["eval_q_bias_dim_min"] == out["eval_q_bias_dim_max"] == out["eval_q_bias"]  # one joint estimate
 
 
 def test_per_dimension_estimates_each_and_their_mean():
