@@ -1,7 +1,9 @@
 """Aggregate statistics over figure 2's runs (not in the paper; after Agarwal et al. 2021, "Deep RL
-at the edge of the statistical precipice"): per algorithm, the interquartile mean (IQM) and the
-mean of normalised final returns across tasks and seeds with stratified bootstrap 95% intervals,
-and performance profiles (the fraction of runs scoring above tau) with their intervals.
+at the edge of the statistical precipice"): per algorithm, the interquartile mean (IQM), the mean
+and the optimality gap of normalised final returns across tasks and seeds with stratified bootstrap
+95% intervals, performance profiles (the fraction of runs scoring above tau) with their intervals,
+and the probability of improvement P(X > Y) of DAC-AC over DecQN_N (--improvement X Y), per task
+and over all tasks, with its interval.
 
     python -m paper_figures.aggregate                      # smoke: figure 2's smoke runs
     python -m paper_figures.aggregate --scale paper        # the 13 tasks x 6 algorithms x 5 seeds
@@ -17,7 +19,11 @@ which fails to import under pandas 3 (arch 7.2: "deprecate_kwarg() missing 1 req
 argument"), so the few functions are written here with numpy and scipy. The IQM is rliable's
 definition (scipy's trim_mean cutting 25% from each end of all runs pooled), the bootstrap
 resamples the runs of each task with replacement (stratified by task), and intervals are percentile
-intervals, as rliable's defaults are.
+intervals, as rliable's defaults are. The optimality gap is mean(1 - min(score, 1)): how far the
+runs fall short of the reference, lower is better. P(X > Y) is rliable's too: on each task the
+fraction of (X run, Y run) pairs in which X's final return is higher, a tie counting 1/2, averaged
+over the tasks; its bootstrap resamples X's and Y's runs of each task separately. With 5 seeds a
+task has 25 pairs, so one task's P(X > Y) moves in steps of 0.02 and its interval is wide.
 """
 from __future__ import annotations
 
@@ -32,6 +38,8 @@ from paper_figures import common, fig2_online, online
 NAME = "aggregate"
 DMC_MAX_RETURN = 1000.0
 NORMALISATIONS = ("best", "dmc")
+# The claim the paper makes of its method: DAC-AC improves on DecQN_N.
+IMPROVEMENT = ("DAC-AC", "DecQN_N")
 
 
 # -- the statistics (each takes runs along the last axis) ----------------------------------------
@@ -42,6 +50,39 @@ def iqm(scores: np.ndarray, axis: int = -1):
 
 def mean(scores: np.ndarray, axis: int = -1):
     return np.mean(scores, axis=axis)
+
+
+def optimality_gap(scores: np.ndarray, axis: int = -1, threshold: float = 1.0):
+    """How far the runs fall short of `threshold` on average: mean(threshold - min(score, threshold)),
+    rliable's definition (a score above the threshold counts as reaching it; lower is better)."""
+    return np.mean(threshold - np.minimum(scores, threshold), axis=axis)
+
+
+def pair_improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """P(X > Y) on one task from runs x [..., n] and y [..., m]: the fraction of the n * m run pairs in
+    which X's run scores higher, a tie counting one half (the Mann-Whitney U statistic over n * m)."""
+    diff = x[..., :, None] - y[..., None, :]
+    return np.mean((diff > 0) + 0.5 * (diff == 0), axis=(-2, -1))
+
+
+def probability_of_improvement(x_per_task: list[np.ndarray], y_per_task: list[np.ndarray]) -> float:
+    """P(X > Y) as rliable defines it: the average over tasks of each task's pair_improvement."""
+    return float(np.mean([pair_improvement(x, y) for x, y in zip(x_per_task, y_per_task)]))
+
+
+def improvement_interval(x_per_task: list[np.ndarray], y_per_task: list[np.ndarray], reps: int = 2000,
+                         confidence: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
+    """(P(X > Y), lower, upper): the percentile interval of a stratified bootstrap that resamples, within
+    each task, X's runs and Y's runs with replacement, each keeping its number of runs."""
+    rng = np.random.default_rng(seed)
+    replicates = np.zeros(reps)
+    for x, y in zip(x_per_task, y_per_task):
+        xs = x[rng.integers(0, len(x), size=(reps, len(x)))]
+        ys = y[rng.integers(0, len(y), size=(reps, len(y)))]
+        replicates += pair_improvement(xs, ys) / len(x_per_task)
+    tail = 100 * (1 - confidence) / 2
+    low, high = np.percentile(replicates, [tail, 100 - tail])
+    return probability_of_improvement(x_per_task, y_per_task), float(low), float(high)
 
 
 def stratified_bootstrap(per_task: list[np.ndarray], statistic, reps: int, rng: np.random.Generator) -> np.ndarray:
@@ -79,6 +120,10 @@ def performance_profile(per_task: list[np.ndarray], taus: np.ndarray, reps: int 
     return point, low, high
 
 
+# The interval table's statistics, in its order (rliable's three aggregates).
+METRICS = {"IQM": iqm, "Mean": mean, "Optimality gap": optimality_gap}
+
+
 # -- from runs to scores ----------------------------------------------------------------------------
 def final_scores(curves, normalise: str):
     """One row per run: task, algorithm, seed, final_return (its last evaluation), reference, score, run.
@@ -112,6 +157,25 @@ def per_task(scores, algorithm: str) -> list[np.ndarray]:
     return [group["score"].to_numpy() for _, group in rows.groupby("task")]
 
 
+def improvement(scores, x: str, y: str, reps: int):
+    """P(x > y) with its 95% interval per task and over all tasks (the last row): columns task, x, y,
+    runs_x, runs_y, estimate, low, high. Scores compare within a task only, so the normalisation
+    does not change them."""
+    import pandas as pd
+
+    rows = []
+    tasks = sorted(set(scores["task"]))
+    xs, ys = per_task(scores, x), per_task(scores, y)
+    for task, xt, yt in zip(tasks, xs, ys):
+        point, low, high = improvement_interval([xt], [yt], reps)
+        rows.append({"task": task, "x": x, "y": y, "runs_x": len(xt), "runs_y": len(yt), "estimate": point,
+                     "low": low, "high": high})
+    point, low, high = improvement_interval(xs, ys, reps)
+    rows.append({"task": "all tasks", "x": x, "y": y, "runs_x": sum(map(len, xs)), "runs_y": sum(map(len, ys)),
+                 "estimate": point, "low": low, "high": high})
+    return pd.DataFrame(rows)
+
+
 def summarise(scores, reps: int, taus: np.ndarray):
     """The interval table (algorithm, metric, estimate, low, high) and the profile table
     (algorithm, tau, fraction, low, high), algorithms in the paper's order."""
@@ -120,7 +184,7 @@ def summarise(scores, reps: int, taus: np.ndarray):
     intervals, profiles = [], []
     for algorithm in [a for a in common.ALGORITHMS.values() if a in set(scores["algorithm"])]:
         runs = per_task(scores, algorithm)
-        for metric, statistic in (("IQM", iqm), ("Mean", mean)):
+        for metric, statistic in METRICS.items():
             point, low, high = interval(runs, statistic, reps)
             intervals.append({"algorithm": algorithm, "metric": metric, "estimate": point, "low": low, "high": high})
         point, low, high = performance_profile(runs, taus, reps)
@@ -139,18 +203,18 @@ def plot(intervals, profiles, normalise: str):
     sns.set_theme(style="whitegrid", context="paper", font_scale=1.1)
     palette = common.algorithm_palette()
     algorithms = list(dict.fromkeys(intervals["algorithm"]))
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.2), gridspec_kw={"width_ratios": [1, 1, 1.4]})
+    fig, axes = plt.subplots(1, 4, figsize=(15, 3.2), gridspec_kw={"width_ratios": [1, 1, 1, 1.4]})
     unit = "normalised score" + (" (/ best mean on the task)" if normalise == "best" else " (/ 1000)")
-    for ax, metric in zip(axes[:2], ("IQM", "Mean")):
+    for ax, metric in zip(axes[:3], METRICS):
         rows = intervals[intervals["metric"] == metric].set_index("algorithm").loc[algorithms]
         for y, (algorithm, r) in enumerate(rows.iterrows()):
             ax.barh(y, r["high"] - r["low"], left=r["low"], height=0.6, color=palette[algorithm], alpha=0.75)
             ax.plot([r["estimate"]] * 2, [y - 0.3, y + 0.3], color="black", lw=1.5)
         ax.set_yticks(range(len(algorithms)), algorithms if metric == "IQM" else [""] * len(algorithms))
         ax.invert_yaxis()
-        ax.set_title(metric)
+        ax.set_title(metric + (" (lower is better)" if metric == "Optimality gap" else ""))
         ax.set_xlabel(unit if metric == "IQM" else "")
-    ax = axes[2]
+    ax = axes[3]
     for algorithm in algorithms:
         rows = profiles[profiles["algorithm"] == algorithm]
         ax.plot(rows["tau"], rows["fraction"], color=palette[algorithm], label=algorithm, lw=1.6)
@@ -168,20 +232,50 @@ def main(argv=None) -> int:
                    help="per-task reference: best = the best mean final return of any algorithm on the task, "
                         "dmc = 1000 (default %(default)s)")
     p.add_argument("--reps", type=int, default=2000, help="bootstrap replicates (default %(default)s)")
+    p.add_argument("--improvement", nargs=2, default=list(IMPROVEMENT), metavar=("X", "Y"),
+                   help="the probability of improvement P(X > Y) of algorithm X over Y, by their labels "
+                        f"({', '.join(common.ALGORITHMS.values())}; default %(default)s)")
     args = p.parse_args(argv)
     if args.reps < 1:
         raise common.FigureError(f"--reps must be a positive integer, got {args.reps}")
+    unknown = [a for a in args.improvement if a not in common.ALGORITHMS.values()]
+    if unknown or args.improvement[0] == args.improvement[1]:
+        raise common.FigureError(f"--improvement takes two different algorithms of {', '.join(common.ALGORITHMS.values())}, "
+                                 f"got {' '.join(args.improvement)}")
     curves, _ = online.curves(args, fig2_online.TASKS, any_task=True)
     scores = final_scores(curves, args.normalise)
     taus = np.linspace(0.0, max(1.0, float(scores["score"].max())), 101)
     intervals, profiles = summarise(scores, args.reps, taus)
     common.write_figure(plot(intervals, profiles, args.normalise), intervals, args.out, NAME)
-    for suffix, frame in (("profile", profiles), ("scores", scores)):
+    frames = {"profile": profiles, "scores": scores}
+    missing = [a for a in args.improvement if a not in set(scores["algorithm"])]
+    if not missing:
+        frames["improvement"] = improvement(scores, *args.improvement, args.reps)
+    for suffix, frame in frames.items():
         path = args.out / f"{NAME}_{suffix}.csv"
         api.atomic_write_text(path, frame.to_csv(index=False))
         print(f"wrote {path}", file=sys.stderr)
-    print(intervals.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+    print(report(intervals, frames.get("improvement"), scores, args.reps, args.improvement, missing))
     return 0
+
+
+def report(intervals, improvements, scores, reps: int, pair, missing) -> str:
+    """The printed tables: the aggregates with their 95% intervals, then P(X > Y) per task and overall."""
+    number = lambda x: f"{x:.3f}"  # noqa: E731
+    runs = scores.groupby("algorithm").size()
+    lines = [f"95% stratified bootstrap intervals (percentile, {reps} replicates) over "
+             f"{scores['task'].nunique()} tasks; runs per algorithm: "
+             + ", ".join(f"{a} {runs[a]}" for a in intervals["algorithm"].unique()),
+             intervals.rename(columns={"low": "95% low", "high": "95% high"}).to_string(index=False,
+                                                                                      float_format=number), ""]
+    if missing:
+        lines.append(f"P({pair[0]} > {pair[1]}): no runs of {', '.join(missing)}; pass --improvement X Y")
+    else:
+        lines += [f"probability of improvement P({pair[0]} > {pair[1]}) (rliable's: over run pairs, ties 1/2, "
+                  "averaged over tasks), 95% stratified bootstrap intervals",
+                  improvements.drop(columns=["x", "y"]).rename(columns={"low": "95% low", "high": "95% high"})
+                  .to_string(index=False, float_format=number)]
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -48,6 +48,42 @@ def test_performance_profile_counts_runs_strictly_above_tau():
     assert low[1] == high[1] == 0.5
 
 
+def test_optimality_gap_counts_only_the_shortfall_below_one():
+    # shortfalls 1 - 0.2 = 0.8, 0.5, 0 and 0 (a score above the threshold counts as reaching it)
+    assert aggregate.optimality_gap(np.array([0.2, 0.5, 1.0, 1.7])) == pytest.approx(1.3 / 4)
+
+
+def test_optimality_gap_agrees_with_rliable():
+    metrics = pytest.importorskip("rliable.metrics")
+    scores = np.random.default_rng(2).uniform(0, 1.5, size=(5, 4))
+    assert aggregate.optimality_gap(scores.ravel()) == pytest.approx(metrics.aggregate_optimality_gap(scores))
+
+
+def test_probability_of_improvement_by_hand():
+    # Task A: x = {1, 3} against y = {2, 2}: of the 4 pairs X wins the two with 3, so 0.5.
+    # Task B: x = {1} against y = {1, 0}: a tie (1/2) and a win, so 0.75. Over the tasks: 0.625.
+    x, y = [np.array([1.0, 3.0]), np.array([1.0])], [np.array([2.0, 2.0]), np.array([1.0, 0.0])]
+    assert aggregate.probability_of_improvement(x, y) == pytest.approx(0.625)
+    assert aggregate.probability_of_improvement(y, x) == pytest.approx(0.375)  # P(Y > X) = 1 - P(X > Y)
+
+
+def test_probability_of_improvement_agrees_with_rliable():
+    metrics = pytest.importorskip("rliable.metrics")
+    rng = np.random.default_rng(3)
+    x, y = rng.integers(0, 4, size=(5, 3)).astype(float), rng.integers(0, 4, size=(4, 3)).astype(float)  # ties
+    ours = aggregate.probability_of_improvement(list(x.T), list(y.T))
+    assert ours == pytest.approx(metrics.probability_of_improvement(x, y))
+
+
+def test_improvement_interval_is_a_stratified_bootstrap_of_both_algorithms():
+    # Every X run beats every Y run on both tasks: every replicate is 1.
+    assert aggregate.improvement_interval([np.array([2.0, 3]), np.array([5.0])],
+                                          [np.array([0.0, 1]), np.array([4.0, 4])], reps=300) == (1.0, 1.0, 1.0)
+    # One task, x = {0, 1} against y = {0.5}: a replicate holds 0, 1 or 2 copies of the winning run,
+    # so it is 0, 0.5 or 1 with probabilities 1/4, 1/2, 1/4: the interval spans [0, 1].
+    assert aggregate.improvement_interval([np.array([0.0, 1.0])], [np.array([0.5])], reps=4000) == (0.5, 0.0, 1.0)
+
+
 def curves_frame(rows):
     return pd.DataFrame(rows, columns=["task", "algorithm", "seed", "env_steps", "return", "run"])
 
@@ -85,7 +121,7 @@ def test_the_script_writes_intervals_profiles_and_scores(runs, tmp_path):
         assert (tmp_path / name).stat().st_size > 0, name
     intervals = pd.read_csv(tmp_path / "aggregate.csv")
     assert set(zip(intervals.algorithm, intervals.metric)) == {(a, m) for a in ("DecQN_N", "REValueD")
-                                                              for m in ("IQM", "Mean")}
+                                                              for m in ("IQM", "Mean", "Optimality gap")}
     scores = pd.read_csv(tmp_path / "aggregate_scores.csv")
     assert len(scores) == 2  # 2 algorithms x 1 seed, one final score each
     final = pd.read_csv(runs / "decqn" / "s0" / "metrics.csv")["eval_return_mean"].iloc[-1]
@@ -98,3 +134,23 @@ def test_the_script_writes_intervals_profiles_and_scores(runs, tmp_path):
     profile = pd.read_csv(tmp_path / "aggregate_profile.csv")
     assert len(profile) == 2 * 101 and profile.groupby("algorithm")["fraction"].apply(
         lambda f: f.is_monotonic_decreasing).all()
+
+
+def test_the_script_prints_the_probability_of_improvement_with_its_interval(runs, tmp_path, capsys):
+    argv = ["--runs", str(runs), "--out", str(tmp_path), "--reps", "200", "--normalise", "dmc"]
+    assert aggregate.main([*argv, "--improvement", "REValueD", "DecQN_N"]) == 0
+    printed = capsys.readouterr().out
+    assert "P(REValueD > DecQN_N)" in printed and "95% low" in printed
+    table = pd.read_csv(tmp_path / "aggregate_improvement.csv")
+    scores = pd.read_csv(tmp_path / "aggregate_scores.csv").set_index("algorithm")["score"]
+    # one seed each on one task: P is 1, 1/2 or 0 as REValueD's final score beats, ties or trails DecQN_N's
+    expected = float(np.sign(scores["REValueD"] - scores["DecQN_N"]) / 2 + 0.5)
+    assert table["task"].tolist() == ["Cartpole-Swingup", "all tasks"]
+    assert table["estimate"].tolist() == [expected, expected] and (table["runs_x"] == 1).all()
+    assert aggregate.main(argv) == 0  # the default pair, DAC-AC over DecQN_N, has no DAC-AC runs here
+    assert "no runs of DAC-AC" in capsys.readouterr().out
+
+
+def test_improvement_names_two_known_algorithms(tmp_path):
+    with pytest.raises(common.FigureError, match="--improvement takes two different algorithms"):
+        aggregate.main(["--runs", str(tmp_path), "--improvement", "DAC-AC", "DQN"])
