@@ -14,7 +14,8 @@ directory, the agent) and stops the run by returning True: Optuna's `trial.repor
 `should_prune` go through one. `run` works in-process, several times in one process and off the
 main thread. A non-finite loss or an interruption raises `Stop` (its `code` is the exit status
 the command line uses; EXIT_PREEMPTED after SIGTERM, SIGUSR1 or SIGUSR2, with a checkpoint).
-Result files are written with `atomic_write` / `atomic_write_text`. `slurm` and `plan` are what
+Result files are written with `atomic_write` / `atomic_write_text`; a results table's cell over seeds
+is `interval_cell` (mean +- the 95% t-interval's half-width, with n; framework/intervals.py). `slurm` and `plan` are what
 the launchers of figures and studies share: requeueing a job after a time-limit warning, submitting
 and watching sbatch arrays; a dry run's compute estimate. `arguments` is the one key=value front end
 (the grammar, did-you-mean over a command's own keys and the framework's) that `python -m ablations` uses.
@@ -29,6 +30,8 @@ from framework.datasets.naming import dataset_id, parse_dataset_id
 from framework.datasets.references import PUBLISHED, normalised_score
 from framework.datasets.store import data_root, list_datasets, read, read_metadata, resolve
 from framework.errors import ConfigError
+from framework.intervals import KINDS as INTERVAL_KINDS
+from framework.intervals import interval_cell, t_band, t_interval
 from framework.results import OUTPUT_KEYS, RESUME_OVERRIDABLE, RUNTIME_KEYS, WriteFailed, atomic_write, atomic_write_text
 from framework.runner import (EnvSpec, RunResult, compose, compose_all, coordination_summary, ensure_run, env_spec,
                               resume, resume_config, run, run_state)
@@ -44,6 +47,8 @@ __all__ = [
     "slurm", "plan",
     # reading and writing results
     "load_runs", "config_differences", "atomic_write", "atomic_write_text", "WriteFailed",
+    # intervals over seeds: the results tables' cell
+    "interval_cell", "t_interval", "t_band", "INTERVAL_KINDS",
     # offline datasets
     "make_dataset", "parse_make_args", "list_datasets", "data_root", "resolve", "read", "read_metadata",
     "dataset_id", "parse_dataset_id", "PUBLISHED", "normalised_score",

@@ -1,13 +1,14 @@
 """Conditioning sets chosen from data (strategy=adaptive) beside the fixed rules and the kinematic tree.
 
-Per task, left: the final return by |C_i| = k of each strategy (mean +- 1 std over seeds; `others`,
+Per task, left: the final return by |C_i| = k of each strategy (mean with its 95% t-interval over seeds,
+--spread std: +-1 std; `others`,
 the wide set adaptive selects from, as a dashed line); middle: the influence of a_j on dimension
 i's critic that the selection measured (the first selection's matrix, mean over the runs of one
 measure); right: the kinematic-tree distance between the actuators' bodies. A panel title gives
 how many members of the adaptive sets are among the k kinematically nearest dimensions (ties at
 the k-th distance included), per k, for each measure, beside what uniformly drawn sets would score.
 
-    python -m paper_figures.adaptive_sets                  # smoke: the adaptive study on cheetah-run
+    python -m paper_figures.adaptive_sets                  # smoke: the adaptive study on cheetah-run, 2 seeds
     python -m paper_figures.adaptive_sets --scale paper    # cheetah-run and quadruped-walk, 3 seeds
     python -m paper_figures.adaptive_sets --study-arg scale=200k --tasks cheetah_run   # the 200k setting
     python -m paper_figures.adaptive_sets --runs studies/adaptive_cheetah_run_smoke
@@ -88,12 +89,12 @@ def selections(runs: pd.DataFrame, distances: np.ndarray | None) -> tuple[pd.Dat
     return pd.DataFrame(rows, columns=["run", "overlap"]), {m: np.mean(v, axis=0) for m, v in influence.items()}
 
 
-def draw_task(axes, runs: pd.DataFrame, spec, influence: dict, task_label: str) -> None:
+def draw_task(axes, runs: pd.DataFrame, spec, influence: dict, task_label: str, spread: str = "ci") -> None:
     left, middle, right = axes
     varying = runs[runs["strategy"] != "others"]
     order = [s for s in ("adaptive (sensitivity)", "adaptive (weights)", *FIXED) if s in set(varying["strategy"])]
     sns.lineplot(data=varying, x="k", y="final_return", hue="strategy", hue_order=order, marker="o",
-                 estimator="mean", errorbar="sd", err_style="bars", ax=left)
+                 estimator="mean", errorbar=common.errorbar_of(spread), err_style="bars", ax=left)
     wide = runs[runs["strategy"] == "others"]["final_return"]
     if len(wide):
         left.axhline(wide.mean(), color="grey", linestyle="--", label="others (all N-1)")
@@ -133,7 +134,7 @@ def main(argv=None) -> int:
         distances = np.asarray(spec.tree_distances) if spec.tree_distances is not None else None
         overlap, influence = selections(task_runs, distances)
         task_runs = task_runs.merge(overlap, on="run", how="left")
-        draw_task(axes[row], task_runs, spec, influence, task_label)
+        draw_task(axes[row], task_runs, spec, influence, task_label, args.spread)
         by_k = task_runs.dropna(subset=["overlap"]).groupby(["strategy", "k"])["overlap"].mean()
         chance = {int(k): chance_overlap(distances, int(k)) for k in task_runs["k"].unique() if k > 0} \
             if distances is not None else {}

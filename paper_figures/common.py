@@ -110,6 +110,9 @@ def parser(description: str) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="where the figure files go (default %(default)s)")
     p.add_argument("--dry-run", action="store_true",
                    help="print the runs it would launch and their estimated compute, and launch nothing")
+    p.add_argument("--spread", choices=api.INTERVAL_KINDS, default="ci",
+                   help="over seeds, bands and table cells show: ci = the 95%% t-interval of the mean (default), "
+                        "std = +-1 sample std")
     p.add_argument("--bench", type=Path, default=None,
                    help="the bench.json (python -m framework.bench) whose update rates --dry-run estimates from "
                         "(default: ./bench.json, this machine's, if there is one)")
@@ -292,12 +295,13 @@ def task_of(frame):
     return dmc.where(frame["env.suite"] != "gym", frame.get("env.id", missing)).where(frame["env.suite"] != "coord", coord)
 
 
-def load_curves(paths, algorithms=ALGORITHMS, tasks=None, keys=()):
+def load_curves(paths, algorithms=ALGORITHMS, tasks=None, keys=(), metrics=()):
     """A tidy frame of the runs under `paths`: one row per (run, evaluation) with columns task,
-    algorithm (its label), seed, env_steps (logged step x action repeat), return, q_mean and the
-    config `keys` asked for. Only runs of `algorithms` and, if given, `tasks` are kept."""
+    algorithm (its label), seed, env_steps (logged step x action repeat), return, q_mean, the
+    config `keys` asked for and the metrics.csv columns `metrics` (NaN for runs written before the
+    column was). Only runs of `algorithms` and, if given, `tasks` are kept."""
     frame = api.load_runs([Path(p) for p in paths])
-    frame = frame.assign(task=task_of(frame))
+    frame = frame.assign(task=task_of(frame), **{m: float("nan") for m in metrics if m not in frame})
     keep = frame["algo"].isin(list(algorithms))
     if tasks is not None:
         keep &= frame["task"].isin(list(tasks))
@@ -308,7 +312,8 @@ def load_curves(paths, algorithms=ALGORITHMS, tasks=None, keys=()):
     repeat = frame["env.action_repeat"] if "env.action_repeat" in frame else 1
     tidy = frame.assign(algorithm=frame["algo"].map(dict(algorithms)), env_steps=frame["step"] * repeat,
                         **{"return": frame["eval_return_mean"]})
-    return tidy[["task", "algorithm", *keys, "seed", "env_steps", "return", "q_mean", "run"]].reset_index(drop=True)
+    return tidy[["task", "algorithm", *keys, "seed", "env_steps", "return", "q_mean", *metrics, "run"]].reset_index(
+        drop=True)
 
 
 def order_tasks(found, preferred) -> list[str]:
@@ -319,9 +324,11 @@ def order_tasks(found, preferred) -> list[str]:
 
 def curve_grid(frame, y: str, hue: str, hue_order, palette, col: str = "task", col_order=None, col_wrap=None,
                row: str | None = None, row_order=None, style: str | None = None, style_order=None,
-               x: str = "env_steps"):
-    """One panel per `col` (and `row`) value: the mean over seeds as a line, +-1 std as a band, against
-    `x` (env steps unless asked). A lone panel is drawn larger, so it reads at the width of a grid of several."""
+               x: str = "env_steps", spread: str = "ci"):
+    """One panel per `col` (and `row`) value: the mean over seeds as a line and a band, against `x`
+    (env steps unless asked). The band (`spread`, errorbar_of) is the 95% t-interval of the mean
+    over seeds, or +-1 sample std. A lone panel is drawn larger, so it reads at the width of a grid
+    of several."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -332,7 +339,7 @@ def curve_grid(frame, y: str, hue: str, hue_order, palette, col: str = "task", c
     height = 3.4 if panels == 1 else 2.6
     grid = sns.relplot(data=frame, kind="line", x=x, y=y, hue=hue, hue_order=hue_order, palette=palette,
                        style=style, style_order=style_order, col=col, col_order=col_order, col_wrap=col_wrap,
-                       row=row, row_order=row_order, estimator="mean", errorbar="sd",
+                       row=row, row_order=row_order, estimator="mean", errorbar=errorbar_of(spread),
                        height=height, aspect=1.25, facet_kws={"sharey": False, "sharex": False},
                        err_kws={"alpha": 0.2}, linewidth=1.6)
     grid.set_xlabels("environment steps" if x == "env_steps" else x)
@@ -350,16 +357,29 @@ def curve_grid(frame, y: str, hue: str, hue_order, palette, col: str = "task", c
     return grid
 
 
-def spread(values: pd.Series, digits: int = 1, seeds: bool = True) -> str:
-    """A results page's cell: mean +- sample std over seeds, then each seed's value in the order given
-    (`seeds=False`: without them); a lone seed's value as it is; '-' where no run reached the point."""
-    values = values.dropna()
-    if values.empty:
-        return "-"
-    each = ", ".join(f"{v:.{digits}f}" for v in values)
-    if len(values) == 1:
-        return each
-    return f"{values.mean():.{digits}f} +- {values.std():.{digits}f}" + (f" ({each})" if seeds else "")
+def errorbar_of(spread: str):
+    """Seaborn's `errorbar` for --spread: the t-interval's band (framework.api.t_band, the tables' interval:
+    seaborn's own ("ci", 95) is a bootstrap, narrower than the t-interval with 3 to 5 seeds), or "sd"."""
+    return api.t_band if spread == "ci" else "sd"
+
+
+# A results page's cell over seeds: mean +- the 95% t-interval's half-width with n (fewer than 3 seeds
+# said in the cell) and each seed's value in the order given (`seeds=False`: without them); kind="std"
+# (--spread std) mean +- sample std; '-' where no run reached the point (framework/intervals.py).
+spread = api.interval_cell
+
+
+def cell_description(kind: str) -> str:
+    """What a cell over seeds shows, for a table's caption."""
+    if kind == "std":
+        return "mean +- sample std over the n seeds"
+    return ("mean +- the half-width of the 95% t-interval over the n seeds, t_{0.975,n-1} s / sqrt(n) "
+            "(2.48 s with 3 seeds, 1.24 s with 5)")
+
+
+def cell_note(kind: str) -> str:
+    """The line under a printed table that says what its cells are."""
+    return f"Cells: {cell_description(kind)}."
 
 
 def markdown(table) -> str:

@@ -1,7 +1,7 @@
 """Conditioning on the coordination tasks, where the right C_i is known (framework/envs/COORDINATION.md).
 
-Per task, left: the final return of each strategy at k = the task's degree (mean +- 1 std over seeds,
-one dot per seed; the task's optimum and uniform random play as lines); middle: the influence of a_j
+Per task, left: the final return of each strategy at k = the task's degree (mean with its 95%
+t-interval over seeds, --spread std: +-1 std; one dot per seed; the task's optimum and uniform random play as lines); middle: the influence of a_j
 on dimension i's critic at the selection (the first selection's matrix, mean over the runs of one
 measure: the settled interaction runs where there are such, else the interaction runs); right: the
 coupling graph G. The left panel's title gives each adaptive measure's recovery at the selection step: the share of chosen members in G_i
@@ -10,7 +10,7 @@ precision and recall. A second table, coordination_checks.csv (also printed), ho
 the sets each check of a settled run would have chosen, by step: what a fixed selection at that
 step would have found on the same critic (up to the replay batch the measure drew).
 
-    python -m paper_figures.coordination                  # smoke: the coordination study on coord_pairs
+    python -m paper_figures.coordination                  # smoke: the coordination study on coord_pairs, 3 seeds
     python -m paper_figures.coordination --tasks coord_pairs coord_chain coord_hub coord_blocks   # the suite
     python -m paper_figures.coordination --scale paper    # the suite at 100k steps
     python -m paper_figures.coordination --runs studies   # runs made anywhere (every study directory below)
@@ -99,10 +99,10 @@ def check_recovery(runs: pd.DataFrame, graph: np.ndarray) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["task", "seed", "step", "precision", "selected"])
 
 
-def recovered(group: pd.DataFrame) -> str:
+def recovered(group: pd.DataFrame, kind: str = "ci") -> str:
     """An adaptive arm's precision at its selection over seeds, in percent, with the selection steps."""
     steps = ", ".join(str(int(v)) for v in group["selection_step"])
-    return f"{common.spread(group['selection_precision'] * 100, 0)} % at steps {steps}"
+    return f"{common.spread(group['selection_precision'] * 100, 0, kind=kind)} % at steps {steps}"
 
 
 def chance(graph: np.ndarray) -> float:
@@ -110,7 +110,8 @@ def chance(graph: np.ndarray) -> float:
     return float(graph.sum(1).mean() / (len(graph) - 1))
 
 
-def summary_tables(runs: pd.DataFrame, order: list[str], graphs: dict[str, np.ndarray]) -> tuple[pd.DataFrame, pd.DataFrame]:
+def summary_tables(runs: pd.DataFrame, order: list[str], graphs: dict[str, np.ndarray],
+                   kind: str = "ci") -> tuple[pd.DataFrame, pd.DataFrame]:
     """The returns (strategy by task) and the adaptive arms' recovery at their selection (by task;
     the last row what uniformly drawn sets score), for the results page."""
     runs = runs.sort_values("seed")
@@ -119,8 +120,9 @@ def summary_tables(runs: pd.DataFrame, order: list[str], graphs: dict[str, np.nd
     recovery = pd.DataFrame({"strategy": [s for s in strategies if s.startswith("adaptive")]})
     for task in order:
         groups = dict(tuple(runs[runs["task"] == task].groupby("strategy")))
-        returns[task] = [common.spread(groups[s]["final_return"]) if s in groups else "-" for s in returns["strategy"]]
-        recovery[task] = [recovered(groups[s]) if s in groups else "-" for s in recovery["strategy"]]
+        returns[task] = [common.spread(groups[s]["final_return"], kind=kind) if s in groups else "-"
+                         for s in returns["strategy"]]
+        recovery[task] = [recovered(groups[s], kind) if s in groups else "-" for s in recovery["strategy"]]
     recovery.loc[len(recovery)] = ["uniformly drawn sets"] + [f"{chance(graphs[task]):.0%}" for task in order]
     return returns, recovery
 
@@ -135,10 +137,12 @@ def mean_influence(runs: pd.DataFrame) -> dict[str, np.ndarray]:
     return out
 
 
-def draw_task(axes, runs: pd.DataFrame, graph: np.ndarray, influence: dict, summary: dict, title: str) -> None:
+def draw_task(axes, runs: pd.DataFrame, graph: np.ndarray, influence: dict, summary: dict, title: str,
+              spread: str = "ci") -> None:
     left, middle, right = axes
     order = strategy_order(runs["strategy"])
-    sns.barplot(data=runs, y="strategy", x="final_return", order=order, errorbar="sd", color="#9ecae1", ax=left)
+    sns.barplot(data=runs, y="strategy", x="final_return", order=order, errorbar=common.errorbar_of(spread),
+                color="#9ecae1", ax=left)
     sns.stripplot(data=runs, y="strategy", x="final_return", order=order, color="black", size=3, ax=left)
     left.axvline(summary["optimum"], color="green", linestyle="--", linewidth=1, label="optimum")
     left.axvline(summary["random"], color="grey", linestyle=":", linewidth=1, label="uniform random")
@@ -180,16 +184,17 @@ def main(argv=None) -> int:
         lines = ",\n".join(", ".join(items[i:i + 3]) for i in range(0, len(items), 3))  # three to a line
         title = f"{task_label} (additive share {summary['additive_share']:.2f})" + (
             f"\nchosen members in G_i at the selection:\n{lines}" if lines else "")
-        draw_task(axes[row], task_runs, np.array(spec.coupling), mean_influence(task_runs), summary, title)
+        draw_task(axes[row], task_runs, np.array(spec.coupling), mean_influence(task_runs), summary, title,
+                  args.spread)
         graphs[task_label] = np.array(spec.coupling)
         checks.append(check_recovery(task_runs, graphs[task_label]))
     fig.tight_layout()
     table = runs.drop(columns=["run"]).sort_values(["task", "strategy", "seed"]).reset_index(drop=True)
     common.write_figure(fig, table, args.out, NAME)
     plt.close(fig)
-    returns, recovery = summary_tables(runs, order, graphs)
+    returns, recovery = summary_tables(runs, order, graphs, args.spread)
     print(f"### final return\n\n{common.markdown(returns)}\n\n### chosen members in G_i at the selection\n\n"
-          f"{common.markdown(recovery)}\n")
+          f"{common.markdown(recovery)}\n\n{common.cell_note(args.spread)}\n")
     checks = pd.concat(checks, ignore_index=True)
     api.atomic_write_text(args.out / f"{NAME}_checks.csv", checks.to_csv(index=False))
     if len(checks):

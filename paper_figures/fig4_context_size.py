@@ -1,7 +1,7 @@
 """Figure 4: DAC-AC by context size |C_i| (the k dimensions nearest to i by index): evaluation
-returns (top) and critic values (bottom) per task, mean +- 1 std over seeds.
+returns (top) and critic values (bottom) per task, the mean over seeds with its 95% t-interval as a band (--spread std: +-1 std).
 
-    python -m paper_figures.fig4_context_size                # smoke: the context_size study on cheetah-run
+    python -m paper_figures.fig4_context_size                # smoke: the context_size study on cheetah-run, 2 seeds
     python -m paper_figures.fig4_context_size --scale paper  # Quadruped-Walk, Quadruped-Run, Dog-Walk, 3 seeds
     python -m paper_figures.fig4_context_size --runs studies/context_size_quadruped_walk
 
@@ -33,7 +33,8 @@ def main(argv=None) -> int:
     labels = [f"|C_i| = {k}" for k in sizes]
     grid = common.curve_grid(data, y="value", hue="context", hue_order=labels,
                              palette=common.sequential_palette(labels),
-                             col="task", col_order=order, row="metric", row_order=list(studies.METRICS.values()))
+                             col="task", col_order=order, row="metric", row_order=list(studies.METRICS.values()),
+                             spread=args.spread)
     grid.set_titles("{col_name}")
     for (row, col, _), _data in grid.facet_data():
         grid.axes[row, col].set_ylabel(list(studies.METRICS.values())[row] if col == 0 else "")

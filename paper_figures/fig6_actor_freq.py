@@ -1,7 +1,7 @@
 """Figure 6: DAC-AC by actor-update frequency (critic updates per actor update), evaluation
-returns per task, mean +- 1 std over seeds.
+returns per task, the mean over seeds with its 95% t-interval as a band (--spread std: +-1 std).
 
-    python -m paper_figures.fig6_actor_freq                  # smoke: the actor_freq study on cheetah-run
+    python -m paper_figures.fig6_actor_freq                  # smoke: the actor_freq study on cheetah-run, 2 seeds
     python -m paper_figures.fig6_actor_freq --scale paper    # Quadruped-Walk (the study's task), 5 seeds
     python -m paper_figures.fig6_actor_freq --runs studies/actor_freq_quadruped_walk
 """
@@ -24,7 +24,7 @@ def main(argv=None) -> int:
     data = table.assign(actor=table["actor_freq"].map(labels))
     grid = common.curve_grid(data, y="return", hue="actor", hue_order=list(labels.values()),
                              palette=common.sequential_palette(labels.values()),
-                             col_order=order, col_wrap=min(3, len(order)))
+                             col_order=order, col_wrap=min(3, len(order)), spread=args.spread)
     grid.set_titles("{col_name}")
     grid.set_ylabels("evaluation return")
     common.write_figure(grid.figure, table, args.out, NAME)

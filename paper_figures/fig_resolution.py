@@ -1,12 +1,12 @@
 """Growing action resolution: evaluation return and smoothness against environment steps, per task,
 for DecQN_N and DAC-AC at a fixed 3-bin grid, a fixed 9-bin grid and grown 2 -> 3 -> 5 -> 9 (the
-`resolution` study, with an action cost); mean +- 1 std over seeds. Rows: the return, the greedy
-episodes' mean |a_t - a_(t-1)| (smoothness) and mean |a| (effort), in [-1, 1] action units. Dotted
-lines mark the first evaluation at each level after the first of the grown runs, labelled with its bins.
-It prints the results page's table: each arm's score (the mean of a run's last four evaluations) and
+`resolution` study, with an action cost); the mean over seeds with its 95% t-interval as a band
+(--spread std: +-1 std). Rows: the return, the greedy episodes' mean |a_t - a_(t-1)| (smoothness)
+and mean |a| (effort), in [-1, 1] action units. Dotted lines mark the first evaluation at each level
+after the first of the grown runs, labelled with its bins. It prints the results page's table: each arm's score (the mean of a run's last four evaluations) and
 its action measures over the same evaluations.
 
-    python -m paper_figures.fig_resolution                   # smoke: the resolution study on cheetah-run
+    python -m paper_figures.fig_resolution                   # smoke: the resolution study on cheetah-run, 2 seeds
     python -m paper_figures.fig_resolution --scale paper     # cheetah-run and walker-walk, 3 seeds, 1M steps
     python -m paper_figures.fig_resolution --study-arg scale=100k --tasks cheetah_run walker_walk   # RESULTS.md's
     python -m paper_figures.fig_resolution --runs studies/resolution_cheetah_run_smoke
@@ -61,7 +61,7 @@ def level_changes(table: pd.DataFrame) -> dict[str, list[tuple[int, int]]]:
     return changes
 
 
-def scores(table: pd.DataFrame, last: int = 4) -> pd.DataFrame:
+def scores(table: pd.DataFrame, last: int = 4, kind: str = "ci") -> pd.DataFrame:
     """The results page's table: per task, algorithm and arm, each run's mean over its `last`
     evaluations (the pages' score) of the return and of the two action measures, over seeds."""
     tail = table.sort_values("env_steps").groupby("run").tail(last)
@@ -69,8 +69,8 @@ def scores(table: pd.DataFrame, last: int = 4) -> pd.DataFrame:
     rows = []
     for (task, algorithm, arm), runs in per_run.groupby(["task", "algorithm", "arm"], sort=False):
         runs = runs.sort_values("seed")
-        rows.append({"task": task, "algorithm": algorithm, "arm": arm, "score": common.spread(runs["return"]),
-                     **{METRICS[m]: common.spread(runs[m], 3, seeds=False) for m in ("eval_action_change",
+        rows.append({"task": task, "algorithm": algorithm, "arm": arm, "score": common.spread(runs["return"], kind=kind),
+                     **{METRICS[m]: common.spread(runs[m], 3, seeds=False, kind=kind) for m in ("eval_action_change",
                                                                                      "eval_action_abs")}})
     return pd.DataFrame(rows)
 
@@ -85,7 +85,8 @@ def main(argv=None) -> int:
     grid = common.curve_grid(data, y="value", hue="arm", hue_order=arms, palette=common.sequential_palette(arms),
                              style="algorithm", style_order=[a for a in ALGORITHMS.values()
                                                              if a in set(table["algorithm"])],
-                             col="task", col_order=order, row="metric", row_order=list(METRICS.values()))
+                             col="task", col_order=order, row="metric", row_order=list(METRICS.values()),
+                             spread=args.spread)
     grid.set_titles("{col_name}: {row_name}")
     for (row, col, _), _data in grid.facet_data():
         ax = grid.axes[row, col]
@@ -96,7 +97,7 @@ def main(argv=None) -> int:
                             fontsize=8, color="grey")
     grid.set_ylabels("")
     common.write_figure(grid.figure, table.drop(columns=["run"]), args.out, NAME)
-    print(common.markdown(scores(table)))
+    print(common.markdown(scores(table, kind=args.spread)) + "\n\n" + common.cell_note(args.spread))
     return 0
 
 

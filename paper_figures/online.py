@@ -1,5 +1,5 @@
 """The online learning-curve figures (2 and 5): the six algorithms' evaluation returns per task,
-mean +- 1 std over seeds. Both read one run set, `online_<scale>`, laid out <task>/<algo>/s<seed>,
+the mean over seeds with its 95% t-interval as a band (--spread std: +-1 std). Both read one run set, `online_<scale>`, laid out <task>/<algo>/s<seed>,
 so figure 5's Walker-Run runs at paper scale are figure 2's."""
 from __future__ import annotations
 
@@ -35,11 +35,11 @@ def curves(args, tasks: dict[str, tuple], any_task: bool):
     return frame, [common.task_label(t) for t in order]
 
 
-def plot_returns(frame, task_order, col_wrap: int):
+def plot_returns(frame, task_order, col_wrap: int, spread: str = "ci"):
     palette = common.algorithm_palette()
     hue_order = [a for a in common.ALGORITHMS.values() if a in set(frame["algorithm"])]
     grid = common.curve_grid(frame, y="return", hue="algorithm", hue_order=hue_order, palette=palette,
-                             col_order=task_order, col_wrap=min(col_wrap, len(task_order)))
+                             col_order=task_order, col_wrap=min(col_wrap, len(task_order)), spread=spread)
     grid.set_titles("{col_name}")
     grid.set_ylabels("evaluation return")
     return grid.figure

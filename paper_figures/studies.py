@@ -9,6 +9,9 @@ import ablations
 from paper_figures import common
 
 METRICS = {"return": "evaluation return", "q_mean": "critic value (mean Q)"}
+# The critic's value of the greedy evaluation actions minus the discounted return that followed
+# (framework/value_accuracy.py): positive is over-estimation.
+BIAS = {"eval_q_bias": "critic bias (Q - discounted return)"}
 
 
 def parser(description: str):
@@ -44,10 +47,10 @@ def study_runs(args, study: str, tasks: dict[str, tuple], task_args: dict[str, l
 
 
 def curves(args, study: str, tasks: dict[str, tuple], algorithms, keys, paper_order,
-           task_args: dict[str, list[str]] | None = None):
+           task_args: dict[str, list[str]] | None = None, metrics=()):
     """The tidy frame of the study runs (task labels in the paper's order) and that order."""
     paths = study_runs(args, study, tasks, task_args)
-    frame = common.load_curves(paths, algorithms=algorithms, tasks=args.tasks, keys=keys)
+    frame = common.load_curves(paths, algorithms=algorithms, tasks=args.tasks, keys=keys, metrics=metrics)
     order = [common.task_label(t) for t in common.order_tasks(frame["task"].unique(), paper_order)]
     frame["task"] = frame["task"].map(common.task_label)
     return frame, order
@@ -59,10 +62,10 @@ def long_metrics(frame, ids, metrics=METRICS):
                       value_name="value").assign(metric=lambda f: f["metric"].map(metrics))
 
 
-def log_critic_axes(grid, metric_label=METRICS["q_mean"]) -> None:
-    """Critic values on a log axis, as the paper plots them; symmetric-log where some are not positive."""
+def log_critic_axes(grid, metric_labels=(METRICS["q_mean"], BIAS["eval_q_bias"])) -> None:
+    """Critic values (and their bias) on a log axis, as the paper plots Q; symmetric-log where some are not positive."""
     for (row, col, _), data in grid.facet_data():
-        if not len(data) or not (data["metric"] == metric_label).all():
+        if not len(data) or not data["metric"].isin(list(metric_labels)).all():
             continue
         values = data["value"].dropna()
         ax = grid.axes[row, col]

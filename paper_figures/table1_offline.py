@@ -1,5 +1,5 @@
 """Table 1 (offline): normalised returns of BC, DecQN-CQL, DecQN-IQL, DAC-DDPG-BC and DAC-AC-BC per
-task and dataset level, our mean +- standard error over seeds beside the paper's numbers.
+task and dataset level, our mean with its 95% t-interval over seeds beside the paper's numbers.
 
     python paper_figures/table1_offline.py --scale smoke --workers 2     # datasets made here, ~40 min on 2 cores
     python paper_figures/table1_offline.py --scale paper --launcher slurm --partition gpu   # the paper's grid
@@ -10,8 +10,10 @@ work); the datasets the table needs are made where missing (`framework.datasets 
 DecQN_N behaviour run per task, then the levels from its snapshots); the runs are launched where
 missing (finished runs skipped, unfinished ones resumed: rerunning it finishes a partial table);
 then the table is written. A run's score is the normalised score of its final evaluation
-(100 (R - random) / (expert - random)); a cell is the mean over seeds +- the standard error
-(sample std / sqrt(seeds)). `--reference dataset` uses the reference returns measured when each
+(100 (R - random) / (expert - random)); a cell is the mean over seeds +- the half-width of the 95%
+t-interval, with its n (framework/intervals.py; `--spread std`: the sample std), the paper's mean
++- standard error (sample std / sqrt(seeds)) in brackets; the CSV holds both our standard error and
+the interval. `--reference dataset` uses the reference returns measured when each
 dataset was made (the runs' own `normalised_score`; the smoke default: its datasets are small and
 their experts are what a short run reaches), `--reference published` Beeson et al.'s pair for the
 task (the paper default, the pair the paper's numbers use). The table says which.
@@ -264,8 +266,9 @@ def dataset_scores(runs) -> dict:
     return out
 
 
-def summarise(runs, levels_order, tasks_order):
-    """One row per (task, level, algorithm): seeds, mean, standard error, the paper's mean and error."""
+def summarise(runs, levels_order, tasks_order, kind: str = "ci"):
+    """One row per (task, level, algorithm): seeds, mean, standard error, the 95% t-interval's
+    half-width (ci95), the cell (`kind`: interval or std), the paper's mean and error."""
     rows = []
     for (task, level, label), group in runs.groupby(["task", "level", "algorithm"]):
         scores = group["score"].to_numpy()
@@ -273,6 +276,7 @@ def summarise(runs, levels_order, tasks_order):
         rows.append({"task": task, "level": level, "algorithm": label, "seeds": len(scores),
                      "mean": float(scores.mean()),
                      "se": float(scores.std(ddof=1) / np.sqrt(len(scores))) if len(scores) > 1 else math.nan,
+                     "ci95": api.t_interval(scores)[1], "cell": api.interval_cell(scores, seeds=False, kind=kind),
                      "paper_mean": paper[0], "paper_se": paper[1],
                      "ref_min": float(group["ref_min"].iloc[0]), "ref_max": float(group["ref_max"].iloc[0])})
     table = pd.DataFrame(rows)
@@ -288,15 +292,16 @@ def fmt(mean: float, se: float) -> str:
     return f"{mean:.1f}" if math.isnan(se) else f"{mean:.1f} +- {se:.1f}"
 
 
-def markdown(table, behaviour: dict, reference: str, runs) -> str:
+def markdown(table, behaviour: dict, reference: str, runs, kind: str = "ci") -> str:
     """The paper's layout: a row per task-level, per algorithm `ours (paper)`; the dataset's own
     normalised return and the reference pair beside them."""
     labels = [a for a in ALGORITHMS.values() if a in set(table["algorithm"])]
     pair = ("the reference returns measured when each dataset was made (ref_min_score / ref_max_score)"
             if reference == "dataset" else "Beeson et al.'s published reference returns")
     seeds = sorted(set(table["seeds"]))
-    lines = [f"Normalised score of the final evaluation, mean +- standard error over {'/'.join(map(str, seeds))} "
-             f"seeds (the paper's number in brackets); references: {pair}.", "",
+    lines = [f"Normalised score of the final evaluation over {'/'.join(map(str, seeds))} seeds, "
+             f"{common.cell_description(kind)} (the paper's mean +- standard error over 5 seeds in "
+             f"brackets); references: {pair}.", "",
              "| task-level | " + " | ".join(labels) + " | dataset | references (random / expert) |",
              "|---" * (len(labels) + 3) + "|"]
     for (task, level), group in table.groupby(["task", "level"], sort=False):
@@ -308,7 +313,7 @@ def markdown(table, behaviour: dict, reference: str, runs) -> str:
                 continue
             r = row.iloc[0]
             paper = "" if math.isnan(r["paper_mean"]) else f" ({fmt(r['paper_mean'], r['paper_se'])})"
-            cells.append(fmt(r["mean"], r["se"]) + paper)
+            cells.append(r["cell"] + paper)
         data = behaviour.get((task, level), math.nan)
         refs = f"{group['ref_min'].iloc[0]:.1f} / {group['ref_max'].iloc[0]:.1f}"
         lines.append(f"| {task.replace('_', '-')} {level} | " + " | ".join(cells) +
@@ -359,11 +364,11 @@ def main(argv=None) -> int:
         runs = runs[runs["task"].isin(args.task_filter)]
         if runs.empty:
             raise common.FigureError(f"no offline runs on {', '.join(args.task_filter)} under {args.runs}")
-    table = summarise(runs, LEVELS, TASKS["paper"])
+    table = summarise(runs, LEVELS, TASKS["paper"], args.spread)
     behaviour = dataset_scores(runs)
     table["dataset_score"] = [behaviour.get((t, lv), math.nan) for t, lv in zip(table["task"], table["level"])]
     table["reference"] = args.reference
-    text = markdown(table, behaviour, args.reference, runs)
+    text = markdown(table, behaviour, args.reference, runs, args.spread)
     checks = ordering(table, behaviour)
     text += "\n" + "\n".join(f"- {c}" for c in checks) + "\n" if checks else ""
     args.out.mkdir(parents=True, exist_ok=True)

@@ -74,17 +74,17 @@ def load(args) -> pd.DataFrame:
                         lag=frame["eval_return_critic_greedy"] - frame["return"])
 
 
-def at_steps(frame: pd.DataFrame, steps) -> pd.DataFrame:
+def at_steps(frame: pd.DataFrame, steps, kind: str = "ci") -> pd.DataFrame:
     """Table 1: the return at each of `steps`, per task, algorithm and ratio."""
     rows = []
     for (task, algo, ratio), g in frame.groupby(["task", "algorithm", "ratio"], sort=True):
         rows.append({"task": task, "algorithm": algo, "ratio": ratio,
                      **{f"{s // 1000}k" if s >= 1000 else str(s):
-                        common.spread(g[g["env_steps"] == s].sort_values("seed")["return"]) for s in steps}})
+                        common.spread(g[g["env_steps"] == s].sort_values("seed")["return"], kind=kind) for s in steps}})
     return pd.DataFrame(rows)
 
 
-def at_updates(frame: pd.DataFrame, updates: int) -> pd.DataFrame:
+def at_updates(frame: pd.DataFrame, updates: int, kind: str = "ci") -> pd.DataFrame:
     """Table 2: each run's evaluation nearest to `updates` updates (its step and count named), per
     task, algorithm and ratio: what the ratio alone changes for about the same number of gradient steps."""
     distance = (frame["updates"] - updates).abs()
@@ -95,19 +95,20 @@ def at_updates(frame: pd.DataFrame, updates: int) -> pd.DataFrame:
         rows.append({"task": task, "algorithm": algo, "ratio": ratio,
                      "env steps": ", ".join(sorted({f"{s // 1000}k" for s in g["env_steps"]})),
                      "updates": ", ".join(sorted({str(u) for u in g["updates"]})),
-                     "return": common.spread(g["return"]), "critic greedy": common.spread(g["eval_return_critic_greedy"])})
+                     "return": common.spread(g["return"], kind=kind),
+                     "critic greedy": common.spread(g["eval_return_critic_greedy"], kind=kind)})
     return pd.DataFrame(rows)
 
 
-def lag_table(frame: pd.DataFrame) -> pd.DataFrame:
-    """Table 3: the actor's lag (critic greedy - return) at each evaluation, mean +- std over seeds,
+def lag_table(frame: pd.DataFrame, kind: str = "ci") -> pd.DataFrame:
+    """Table 3: the actor's lag (critic greedy - return) at each evaluation, over seeds (`kind`: interval or std),
     per task and ratio, for the algorithms with an actor; a column per update count (thousands)."""
     with_actor = frame.dropna(subset=["lag"])
     rows = []
     for (task, algo, ratio), g in with_actor.groupby(["task", "algorithm", "ratio"], sort=True):
         by_updates = g.groupby((g["updates"] / 1000).round().astype(int))["lag"]
         rows.append({"task": task, "algorithm": algo, "ratio": ratio,
-                     **{f"{k}k upd": common.spread(v, seeds=False) for k, v in by_updates if k > 0}})
+                     **{f"{k}k upd": common.spread(v, seeds=False, kind=kind) for k, v in by_updates if k > 0}})
     table = pd.DataFrame(rows).fillna("-")
     by_count = sorted((c for c in table.columns if c.endswith("k upd")), key=lambda c: int(c.split("k")[0]))
     return table[["task", "algorithm", "ratio", *by_count]] if rows else table
@@ -119,17 +120,18 @@ def main(argv=None) -> int:
     order = [common.task_label(t) for t in common.order_tasks(frame["task"].unique(), TASKS["paper"])]
     frame["task"] = frame["task"].map(common.task_label)
     scale = args.scale
-    for title, table in (("at equal env steps", at_steps(frame, AT_STEPS[scale])),
-                         (f"at equal updates ({AT_UPDATES[scale]})", at_updates(frame, AT_UPDATES[scale])),
-                         ("the actor's lag (critic greedy - return) by updates", lag_table(frame))):
-        print(f"\n### {title}\n\n{common.markdown(table)}")
+    kind = args.spread
+    for title, table in (("at equal env steps", at_steps(frame, AT_STEPS[scale], kind)),
+                         (f"at equal updates ({AT_UPDATES[scale]})", at_updates(frame, AT_UPDATES[scale], kind)),
+                         ("the actor's lag (critic greedy - return) by updates", lag_table(frame, kind))):
+        print(f"\n### {title}\n\n{common.markdown(table)}\n\n{common.cell_note(kind)}")
     ratios = list(frame.sort_values("updates_per_step", ascending=False)["ratio"].unique())  # 1 first, then 1/8
     shown = frame.assign(ratio=frame["ratio"].map(ratio_legend))
     legends = [ratio_legend(r) for r in ratios]
     palette = common.algorithm_palette()
     returns = common.curve_grid(shown, y="return", hue="algorithm", hue_order=list(ALGORITHMS.values()),
                                 palette=palette, style="ratio", style_order=legends, col_order=order,
-                                col_wrap=min(2, len(order)))
+                                col_wrap=min(2, len(order)), spread=args.spread)
     returns.set_titles("{col_name}")
     returns.set_ylabels("evaluation return")
     columns = ["task", "algorithm", "ratio", "seed", "env_steps", "updates", "return", "eval_return_critic_greedy",
@@ -140,8 +142,7 @@ def main(argv=None) -> int:
     if not lagging.empty:
         lag = common.curve_grid(lagging.assign(ratio=lagging["ratio"].map(ratio_legend)), y="lag", x="updates",
                                 hue="ratio", hue_order=legends, palette=common.sequential_palette(legends),
-                                col_order=order,
-                                col_wrap=min(2, len(order)))
+                                col_order=order, col_wrap=min(2, len(order)), spread=args.spread)
         lag.set_titles("{col_name}: DAC-AC")
         lag.set_xlabels("updates")
         lag.set_ylabels("critic greedy - return")

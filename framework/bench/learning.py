@@ -1,7 +1,8 @@
 """Learning tables from run directories: `python -m framework.bench.learning DIR [DIR ...]`.
 
 One row per configuration (the config keys that differ between the runs found, seed excluded),
-with the number of seeds and, over seeds, the mean +- std of each run's score: the mean of its
+with the number of seeds and, over seeds, the mean +- the half-width of the 95% t-interval
+(framework/intervals.py; `--spread std`: the sample std) of each run's score: the mean of its
 last `--last` evaluations (default 4) of the actor's greedy return and, where recorded, of the
 return greedy on the critic alone (`eval_return_critic_greedy`; the gap is the actor's lag), and
 the actor's diagnostics at the end of the run (`actor_entropy`, nats per dimension, and
@@ -20,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from framework import api
+from framework.intervals import KINDS, interval_cell
 
 # Keys that differ between identical runs or only name where a run lives, and the seed (a row's runs
 # are its seeds); total_steps stays a column: runs of another budget are another row.
@@ -73,20 +75,14 @@ def varying_keys(runs: pd.DataFrame) -> list[str]:
     return sorted(c for c in config if c not in IGNORED and runs[c].map(str).nunique(dropna=False) > 1)
 
 
-def mean_std(values: pd.Series, digits: int = 1) -> str:
-    values = values.dropna()
-    if values.empty:
-        return "-"
-    return f"{values.mean():.{digits}f} +- {values.std(ddof=0):.{digits}f}"
-
-
 def with_env(runs: pd.DataFrame) -> pd.DataFrame:
     env = runs["env.domain"].astype(str) + "_" + runs["env.task"].astype(str) if "env.domain" in runs \
         else runs.get("env.id", pd.Series(["env"] * len(runs)))
     return runs.assign(env=env)
 
 
-def table(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+def table(runs: pd.DataFrame, keys: list[str], kind: str = "ci") -> pd.DataFrame:
+    cell = lambda values, digits=1: interval_cell(values, digits, seeds=False, kind=kind)  # noqa: E731
     runs = with_env(runs)
     group = ["env", *[k for k in keys if not k.startswith("env.")]]
     runs = runs.assign(**{k: runs[k].map(lambda v: "-" if pd.isna(v) else str(v)) for k in group[1:]})
@@ -94,18 +90,18 @@ def table(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
     for values, g in runs.groupby(group, sort=True, dropna=False):
         values = values if isinstance(values, tuple) else (values,)
         out.append({**dict(zip(group, values)), "seeds": len(g), "steps": int(g["final_step"].max()),
-                    "return": mean_std(g["score"]), "critic greedy": mean_std(g["score_critic_greedy"]),
-                    "actor entropy (end)": mean_std(g["actor_entropy"], 2),
-                    "agreement (end)": mean_std(g["actor_agreement"], 2),
+                    "return": cell(g["score"]), "critic greedy": cell(g["score_critic_greedy"]),
+                    "actor entropy (end)": cell(g["actor_entropy"], 2),
+                    "agreement (end)": cell(g["actor_agreement"], 2),
                     "per seed": ", ".join(f"{v:.1f}" for v in g.sort_values("seed")["score"]),
                     "wall min/run": f"{g['wall_s'].mean() / 60:.1f}"})
     return pd.DataFrame(out)
 
 
-def grid(runs: pd.DataFrame, key: str) -> pd.DataFrame:
-    """Scores as a grid: a row per env, a column per value of `key`, cells `mean +- std (seeds)`."""
+def grid(runs: pd.DataFrame, key: str, kind: str = "ci") -> pd.DataFrame:
+    """Scores as a grid: a row per env, a column per value of `key`, cells `mean +- h (95% t, n=seeds)`."""
     runs = with_env(runs).assign(**{key: runs[key].map(str)})
-    cells = runs.groupby(["env", key], sort=True)["score"].agg(lambda g: f"{mean_std(g)} ({g.count()})")
+    cells = runs.groupby(["env", key], sort=True)["score"].agg(lambda g: interval_cell(g, seeds=False, kind=kind))
     return cells.unstack(key).fillna("-").reset_index().rename_axis(columns=None)
 
 
@@ -115,7 +111,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--last", type=int, default=4, help="evaluations averaged per run (default 4)")
     parser.add_argument("--csv", help="also write the table as CSV here")
     parser.add_argument("--grid", metavar="KEY", help="print the scores as a grid instead: a row per env, a "
-                                                     "column per value of KEY (e.g. algo), cells mean +- std (seeds)")
+                                                     "column per value of KEY (e.g. algo)")
+    parser.add_argument("--spread", choices=KINDS, default="ci",
+                        help="cells over seeds: ci = mean +- the 95%% t-interval's half-width (default), "
+                             "std = mean +- sample std")
     args = parser.parse_args(argv)
     if args.last < 1:
         parser.error("--last must be a positive integer")
@@ -129,8 +128,9 @@ def main(argv: list[str] | None = None) -> None:
         print(f"error: --grid {args.grid}: no such key in the runs' configs (e.g. algo, critic.backbone)",
               file=sys.stderr)
         sys.exit(2)
-    result = grid(runs, args.grid) if args.grid else table(runs, varying_keys(runs))
+    result = grid(runs, args.grid, args.spread) if args.grid else table(runs, varying_keys(runs), args.spread)
     print(markdown(result))
+    print(f"\n{'95% t-interval of the mean' if args.spread == 'ci' else 'sample std'} over the n seeds of a cell")
     if args.csv:
         result.to_csv(args.csv, index=False)
 

@@ -22,7 +22,12 @@ def fake_run(path, algo, seed, returns, critic_greedy=None, train_rows=(), **key
     (path / "train.jsonl").write_text("".join(json.dumps(r) + "\n" for r in train_rows))
 
 
-def test_scores_are_the_mean_of_the_last_evaluations_then_mean_and_std_over_seeds(tmp_path, capsys):
+def rows_of(out):
+    """The Markdown table's lines (the note under it left out)."""
+    return [line for line in out.splitlines() if line.startswith("|")]
+
+
+def test_scores_are_the_mean_of_the_last_evaluations_then_their_interval_over_seeds(tmp_path, capsys):
     fake_run(tmp_path / "a0", "decqn", 0, [0, 10, 20, 30, 40])         # last four: 25
     fake_run(tmp_path / "a1", "decqn", 1, [0, 20, 30, 40, 50])         # 35
     fake_run(tmp_path / "b0", "dac_ac", 0, [0, 1, 2, 3, 4], critic_greedy=[9, 9, 9, 9, 9],
@@ -30,19 +35,21 @@ def test_scores_are_the_mean_of_the_last_evaluations_then_mean_and_std_over_seed
                          {"step": 2, "actor_entropy": 0.25, "actor_agreement": 0.75}])  # the last row counts
     fake_run(tmp_path / "c0", "dac_ac", 0, [5, 5, 5, 5, 5], **{"actor.behaviour": "greedy"})
     learning.main([str(tmp_path)])
-    lines = capsys.readouterr().out.splitlines()
+    lines = rows_of(capsys.readouterr().out)
     header = [c.strip() for c in lines[0].strip("|").split("|")]
     rows = [dict(zip(header, (c.strip() for c in line.strip("|").split("|")))) for line in lines[2:]]
     by_config = {(r["algo"], r["actor.behaviour"]): r for r in rows}
     assert set(header) >= {"env", "algo", "actor.behaviour", "seeds", "return", "critic greedy", "per seed"}
-    assert by_config[("decqn", "sample")]["return"] == "30.0 +- 5.0" and by_config[("decqn", "sample")]["seeds"] == "2"
+    # 25 and 35: mean 30, sample std 7.07, so the 95% t-interval is 30 +- 12.71 * 7.07 / sqrt(2) = 30 +- 63.5
+    assert by_config[("decqn", "sample")]["return"] == "30.0 +- 63.5 (95% t, n=2, under 3 seeds)"
+    assert by_config[("decqn", "sample")]["seeds"] == "2"
     assert by_config[("decqn", "sample")]["per seed"] == "25.0, 35.0"
-    assert by_config[("dac_ac", "sample")]["return"] == "2.5 +- 0.0"
-    assert by_config[("dac_ac", "sample")]["critic greedy"] == "9.0 +- 0.0"
-    assert by_config[("dac_ac", "sample")]["actor entropy (end)"] == "0.25 +- 0.00"
-    assert by_config[("dac_ac", "sample")]["agreement (end)"] == "0.75 +- 0.00"
+    assert by_config[("dac_ac", "sample")]["return"] == "2.5 (n=1, under 3 seeds, no interval)"
+    assert by_config[("dac_ac", "sample")]["critic greedy"] == "9.0 (n=1, under 3 seeds, no interval)"
+    assert by_config[("dac_ac", "sample")]["actor entropy (end)"] == "0.25 (n=1, under 3 seeds, no interval)"
+    assert by_config[("dac_ac", "sample")]["agreement (end)"] == "0.75 (n=1, under 3 seeds, no interval)"
     assert by_config[("decqn", "sample")]["actor entropy (end)"] == "-"  # no actor: nothing logged
-    assert by_config[("dac_ac", "greedy")]["return"] == "5.0 +- 0.0"
+    assert by_config[("dac_ac", "greedy")]["return"] == "5.0 (n=1, under 3 seeds, no interval)"
     assert by_config[("decqn", "sample")]["wall min/run"] == "5.0" and rows[0]["env"] == "cartpole_swingup"
 
 
@@ -59,9 +66,9 @@ def test_a_run_that_predates_a_key_reads_as_its_default(tmp_path, capsys):
     del config.actor["behaviour"]  # written before the key existed: it ran with the default, sample
     (tmp_path / "old" / "config.yaml").write_text(OmegaConf.to_yaml(config))
     learning.main([str(tmp_path)])
-    rows = capsys.readouterr().out.splitlines()[2:]
-    assert len(rows) == 2 and any("| sample |" in r and "1.0 +- 0.0" in r for r in rows)
-    assert any("| greedy |" in r and "3.0 +- 0.0" in r for r in rows)
+    rows = rows_of(capsys.readouterr().out)[2:]
+    assert len(rows) == 2 and any("| sample |" in r and "1.0 (n=1" in r for r in rows)
+    assert any("| greedy |" in r and "3.0 (n=1" in r for r in rows)
 
 
 def test_head_width_splits_only_torso_heads_runs(tmp_path, capsys):
@@ -70,12 +77,13 @@ def test_head_width_splits_only_torso_heads_runs(tmp_path, capsys):
     fake_run(tmp_path / "t0", "dac_ac", 0, [1, 1, 1, 1], **{"critic.backbone": "torso_heads", "critic.head_hidden": 16})
     fake_run(tmp_path / "t1", "dac_ac", 0, [3, 3, 3, 3], **{"critic.backbone": "torso_heads"})
     learning.main([str(tmp_path)])
-    lines = capsys.readouterr().out.splitlines()
+    lines = rows_of(capsys.readouterr().out)
     header = [c.strip() for c in lines[0].strip("|").split("|")]
     rows = [dict(zip(header, (c.strip() for c in line.strip("|").split("|")))) for line in lines[2:]]
     by_config = {(r["algo"], r["critic.head_hidden"]): (r["seeds"], r["return"]) for r in rows}
-    assert by_config == {("decqn", "-"): ("2", "15.0 +- 5.0"), ("dac_ac", "16"): ("1", "1.0 +- 0.0"),
-                         ("dac_ac", "auto"): ("1", "3.0 +- 0.0")}
+    assert by_config == {("decqn", "-"): ("2", "15.0 +- 63.5 (95% t, n=2, under 3 seeds)"),
+                         ("dac_ac", "16"): ("1", "1.0 (n=1, under 3 seeds, no interval)"),
+                         ("dac_ac", "auto"): ("1", "3.0 (n=1, under 3 seeds, no interval)")}
 
 
 def test_grid_puts_envs_in_rows_and_a_keys_values_in_columns(tmp_path, capsys):
@@ -83,9 +91,21 @@ def test_grid_puts_envs_in_rows_and_a_keys_values_in_columns(tmp_path, capsys):
     fake_run(tmp_path / "a1", "decqn", 1, [20, 20, 20, 20])
     fake_run(tmp_path / "b0", "dac_ac", 0, [4, 4, 4, 4])
     learning.main([str(tmp_path), "--grid", "algo"])
-    lines = capsys.readouterr().out.splitlines()
+    lines = rows_of(capsys.readouterr().out)
     assert lines[0] == "| env | dac_ac | decqn |"
-    assert lines[2] == "| cartpole_swingup | 4.0 +- 0.0 (1) | 15.0 +- 5.0 (2) |"
+    assert lines[2] == ("| cartpole_swingup | 4.0 (n=1, under 3 seeds, no interval) | "
+                        "15.0 +- 63.5 (95% t, n=2, under 3 seeds) |")
     with pytest.raises(SystemExit) as info:
         learning.main([str(tmp_path), "--grid", "nope"])
     assert info.value.code == 2 and "--grid nope" in capsys.readouterr().err
+
+
+def test_three_seeds_give_the_t_interval_and_spread_std_the_sample_std(tmp_path, capsys):
+    for seed, score in enumerate((10, 20, 30)):
+        fake_run(tmp_path / f"a{seed}", "decqn", seed, [score] * 4)
+    learning.main([str(tmp_path), "--grid", "algo"])
+    out = capsys.readouterr().out
+    # mean 20, sample std 10: t_{0.975,2} = 4.303, so 20 +- 4.303 * 10 / sqrt(3) = 20 +- 24.8
+    assert rows_of(out)[2] == "| cartpole_swingup | 20.0 +- 24.8 (95% t, n=3) |" and "95% t-interval" in out
+    learning.main([str(tmp_path), "--grid", "algo", "--spread", "std"])
+    assert rows_of(capsys.readouterr().out)[2] == "| cartpole_swingup | 20.0 +- 10.0 (std, n=3) |"

@@ -50,6 +50,9 @@ def test_fig3_rows_per_algorithm_layer_norm_seed_step(layer_norm_runs, tmp_path)
     metrics = pd.read_csv(layer_norm_runs / "dac_ac_false" / "s0" / "metrics.csv")
     row = frame[(frame.algorithm == "DAC-AC") & ~frame.layer_norm]
     assert row["q_mean"].tolist() == pytest.approx(metrics["q_mean"].tolist())
+    # the right-hand panel: the critic's bias against the discounted return that followed
+    assert row["eval_q_bias"].tolist() == pytest.approx(metrics["eval_q_bias"].tolist())
+    assert frame["eval_q_bias"].notna().all()
 
 
 def test_fig4_plots_the_knn_sizes_only(context_runs, tmp_path):

@@ -1,5 +1,7 @@
 """The shared launching and checking of the figure scripts: skip finished runs, resume unfinished
 ones, start missing ones, refuse bad jobs and bad --runs directories before any work."""
+from pathlib import Path
+
 import pandas as pd
 import pytest
 
@@ -118,3 +120,33 @@ def test_markdown_escapes_a_pipe_inside_a_cell():
     assert lines[0] == "| mean \\|a\\| | arm |"
     assert lines[2] == "| 0.1 +- 0.0 | fixed 3 bins |"
     assert all(line.replace("\\|", "").count("|") == 3 for line in lines)  # two columns on every line
+
+
+@pytest.mark.parametrize("spread, low, high", [("ci", 4 - 4.302653 * 2 / 3 ** 0.5, 4 + 4.302653 * 2 / 3 ** 0.5),
+                                               ("std", 2.0, 6.0)])
+def test_curve_bands_are_the_t_interval_by_default_and_std_on_request(spread, low, high):
+    # three seeds at one step: 2, 4, 6, mean 4 and sample std 2; the band is 4 +- t_{0.975,2} * 2 / sqrt(3)
+    # (the tables' interval) by default, 4 +- 2 with --spread std
+    frame = pd.DataFrame({"task": "T", "algorithm": "DecQN_N", "seed": [0, 1, 2] * 2, "env_steps": [1] * 3 + [2] * 3,
+                          "return": [2.0, 4.0, 6.0] * 2})
+    grid = common.curve_grid(frame, y="return", hue="algorithm", hue_order=["DecQN_N"],
+                             palette=common.algorithm_palette(), col_order=["T"], spread=spread)
+    band = grid.axes.flat[0].collections[0].get_paths()[0].vertices[:, 1]
+    assert band.min() == pytest.approx(low, rel=1e-6) and band.max() == pytest.approx(high, rel=1e-6)
+
+
+def test_the_figure_scripts_take_spread():
+    assert common.parser("x").parse_args([]).spread == "ci"
+    assert common.parser("x").parse_args(["--spread", "std"]).spread == "std"
+
+
+def test_paper_scales_use_the_papers_seeds():
+    # REFERENCES.md: figures 2 (and 5, its Walker-Run panel), 3 and 6 over 5 seeds, figure 4 over 3
+    from omegaconf import OmegaConf
+
+    assert common.SEEDS["paper"] == 5
+    studies = {name: OmegaConf.load(Path(ROOT) / "ablations" / "conf" / "study" / f"{name}.yaml")
+               for name in ("layer_norm", "actor_freq", "context_size")}
+    assert {name: study.seeds for name, study in studies.items()} == {"layer_norm": 5, "actor_freq": 5,
+                                                                    "context_size": 3}
+    assert all("seeds" not in study.scales.paper for study in studies.values())  # the paper scale keeps them
