@@ -44,8 +44,11 @@ def test_scores_average_each_runs_last_evaluations_then_the_seeds(tmp_path, caps
     table = fig_resolution.tidy([runs])
     last_two = fig_resolution.scores(table, last=2).set_index("arm")
     # returns step / 100 + seed at 1500 and 2000: 17.5 and 18.5 over the last two, seeds in order
-    assert last_two.loc["grown 2-3-5-9", "score"] == "18.0 +- 0.7 (17.5, 18.5)"
+    # two seeds: sample std 0.71, the 95% t-interval's half-width 12.71 * 0.71 / sqrt(2) = 6.4
+    assert last_two.loc["grown 2-3-5-9", "score"] == "18.0 +- 6.4 (95% t, n=2, under 3 seeds: 17.5, 18.5)"
     assert last_two.loc["fixed 3 bins", ["algorithm", "mean |a|", "mean |a_t - a_(t-1)|"]].tolist() == [
-        "DecQN_N", "0.500 +- 0.000", "0.200 +- 0.000"]
+        "DecQN_N", "0.500 +- 0.000 (95% t, n=2, under 3 seeds)", "0.200 +- 0.000 (95% t, n=2, under 3 seeds)"]
     assert fig_resolution.main(["--runs", str(runs), "--out", str(tmp_path / "out")]) == 0
-    assert "| cheetah_run | DAC-AC | grown 2-3-5-9 | 13.0 +- 0.7 (12.5, 13.5) |" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "| cheetah_run | DAC-AC | grown 2-3-5-9 | 13.0 +- 6.4 (95% t, n=2, under 3 seeds: 12.5, 13.5) |" in out
+    assert "Cells: mean +- the half-width of the 95% t-interval" in out

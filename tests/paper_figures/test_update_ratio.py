@@ -31,27 +31,31 @@ def test_ratio_labels_read_as_the_tables_print_them():
 
 def test_at_equal_steps_takes_each_seed_at_that_step_and_dashes_a_step_no_run_reached():
     table = update_ratio.at_steps(FRAME, (20000, 50000)).set_index(["algorithm", "ratio"])
-    assert table.loc[("DAC-AC", "1"), "20k"] == "20.0 +- 14.1 (10.0, 30.0)"  # the sample std, as the results pages print
+    # 10 and 30: sample std 14.1, the 95% t-interval's half-width 12.71 * 14.1 / sqrt(2) = 127.1
+    assert table.loc[("DAC-AC", "1"), "20k"] == "20.0 +- 127.1 (95% t, n=2, under 3 seeds: 10.0, 30.0)"
     assert table.loc[("DAC-AC", "1"), "50k"] == "-"
-    assert table.loc[("DecQN_N", "1"), "20k"] == "50.0"
+    assert table.loc[("DecQN_N", "1"), "20k"] == "50.0 (n=1, under 3 seeds, no interval)"
+    std = update_ratio.at_steps(FRAME, (20000,), kind="std").set_index(["algorithm", "ratio"])
+    assert std.loc[("DAC-AC", "1"), "20k"] == "20.0 +- 14.1 (std, n=2, under 3 seeds: 10.0, 30.0)"
 
 
 def test_at_equal_updates_takes_the_evaluation_nearest_the_count():
     # Ratio 1 reaches 25001 updates at 30k steps; ratio 1/8 makes 24375 by 200k, its nearest evaluation.
     table = update_ratio.at_updates(FRAME, 25000).set_index(["algorithm", "ratio"])
     assert table.loc[("DAC-AC", "1"), ["env steps", "updates", "return"]].tolist() == \
-        ["30k", "25001", "30.0 +- 14.1 (20.0, 40.0)"]
+        ["30k", "25001", "30.0 +- 127.1 (95% t, n=2, under 3 seeds: 20.0, 40.0)"]
     assert table.loc[("DAC-AC", "1/8"), ["env steps", "updates", "return", "critic greedy"]].tolist() == \
-        ["200k", "24375", "7.0", "60.0"]
+        ["200k", "24375", "7.0 (n=1, under 3 seeds, no interval)", "60.0 (n=1, under 3 seeds, no interval)"]
     assert table.loc[("DecQN_N", "1"), "critic greedy"] == "-"
 
 
 def test_the_lag_table_is_critic_greedy_minus_return_for_runs_with_an_actor_only():
     table = update_ratio.lag_table(FRAME).set_index(["algorithm", "ratio"])
     assert "DecQN_N" not in table.index.get_level_values(0)
-    assert table.loc[("DAC-AC", "1"), "15k upd"] == "15.0 +- 7.1"   # lags 20 and 10 at 15001 updates
-    assert table.loc[("DAC-AC", "1"), "25k upd"] == "2.5 +- 3.5"
-    assert table.loc[("DAC-AC", "1/8"), "24k upd"] == "53.0"  # 60 - 7 at 24375 updates, one seed
+    # lags 20 and 10 at 15001 updates: sample std 7.07, half-width 12.71 * 7.07 / sqrt(2) = 63.5
+    assert table.loc[("DAC-AC", "1"), "15k upd"] == "15.0 +- 63.5 (95% t, n=2, under 3 seeds)"
+    assert table.loc[("DAC-AC", "1"), "25k upd"] == "2.5 +- 31.8 (95% t, n=2, under 3 seeds)"
+    assert table.loc[("DAC-AC", "1/8"), "24k upd"] == "53.0 (n=1, under 3 seeds, no interval)"  # 60 - 7, one seed
     assert table.loc[("DAC-AC", "1"), "24k upd"] == "-"
     assert list(table.columns) == ["task", "15k upd", "22k upd", "24k upd", "25k upd"]  # in update order, whichever ratio has them
 
