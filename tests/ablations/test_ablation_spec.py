@@ -42,6 +42,16 @@ def test_context_size_clips_k_to_n_minus_1_and_drops_duplicates():
     assert spec.seeds == 1
 
 
+def test_the_ensemble_study_is_k_1_2_4_10_for_decqn_and_dac_ac_with_torso_heads():
+    for env in ("cheetah_run", "coord_pairs"):
+        for scale in ("smoke", "50k", "paper"):
+            spec = build(["study=ensemble", f"scale={scale}", f"env={env}"])
+            assert spec.seeds == 3, (env, scale)
+            points = {(p["algo"], p.get("critic.backbone"), p["critic.ensemble"]) for p in spec.points}
+            assert points == {(a, b, k) for a, b in (("decqn", None), ("dac_ac", "torso_heads")) for k in (1, 2, 4, 10)}
+            assert spec.out_dir == Path(f"studies/ensemble_{env}" + ("" if scale == "paper" else f"_{scale}"))
+
+
 def test_auc_is_the_mean_return_under_the_trapezoid_curve():
     # area 0.5*(0+10)*100 + 0.5*(10+20)*100 = 2000 over a span of 200 steps
     assert auc([100, 200, 300], [0.0, 10.0, 20.0]) == pytest.approx(10.0)

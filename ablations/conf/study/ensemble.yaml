@@ -15,12 +15,15 @@ seeds: 3
 objective: final
 plot: {x: critic.ensemble, hue: algo}
 scales:
-  # minutes per run on one core: narrow networks, 10k steps
+  # minutes per run on one core: narrow networks, 10k steps, 3 seeds
   smoke:
     seeds: 3
     overrides: [critic.hidden=64, actor.hidden=64, batch_size=64, total_steps=10000, warmup_steps=1000,
                 updates_per_step=0.5, eval_every=2000, eval_episodes=2]
-  # what 2 CPU cores run in about a day for both tasks: 50k steps at one update per eight steps
+  # both tasks in an afternoon on 2 CPU cores: 50k steps at one update per eight (6250 updates a
+  # run); at the 200k table's 10-17 min per 25k updates with K=4 (RESULTS.md), about 3-4 min a run
+  # at K=4 and twice that at K=10: some 3.5 hours for the 48 runs at one lane. The dry run's
+  # estimate (python -m ablations study=ensemble scale=50k dry_run=true bench=...) counts updates only.
   50k:
     seeds: 3
     overrides: [total_steps=50000, updates_per_step=0.125, warmup_steps=5000, eval_every=5000, eval_episodes=3]
