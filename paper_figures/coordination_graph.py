@@ -44,8 +44,8 @@ def final_runs(frame: pd.DataFrame) -> pd.DataFrame:
     return last[["task", "arm", "seed", "final_return", "run"]]
 
 
-def summary_table(runs: pd.DataFrame, order: list[str], bounds: dict[str, dict]) -> pd.DataFrame:
-    """Arm by task: the final return over seeds, then the mean share of the optimum's advantage over
+def summary_table(runs: pd.DataFrame, order: list[str], bounds: dict[str, dict], kind: str = "ci") -> pd.DataFrame:
+    """Arm by task: the final return over seeds (95% t-interval, or `kind="std"`), then the mean share of the optimum's advantage over
     uniform random play, (R - random) / (optimum - random), in percent."""
     runs = runs.sort_values("seed")
     arms = [a for a in ORDER if a in set(runs["arm"])] + sorted(set(runs["arm"]) - set(ORDER))
@@ -54,7 +54,7 @@ def summary_table(runs: pd.DataFrame, order: list[str], bounds: dict[str, dict])
         groups = dict(tuple(runs[runs["task"] == task].groupby("arm")))
         optimum, random = bounds[task]["optimum"], bounds[task]["random"]
         table[task] = [
-            f"{common.spread(groups[a]['final_return'])}; {100 * (groups[a]['final_return'].mean() - random) / (optimum - random):.0f}%"
+            f"{common.spread(groups[a]['final_return'], kind=kind)}; {100 * (groups[a]['final_return'].mean() - random) / (optimum - random):.0f}%"
             if a in groups else "-" for a in arms]
     table.loc[len(table)] = ["optimum; uniform random"] + [
         f"{bounds[t]['optimum']:.1f}; {bounds[t]['random']:.1f}" for t in order]
@@ -86,7 +86,7 @@ def main(argv=None) -> int:
     common.write_figure(fig, table, args.out, NAME)
     plt.close(fig)
     print(f"### final return; share of the optimum's advantage over uniform play\n\n"
-          f"{common.markdown(summary_table(runs, order, bounds))}\n")
+          f"{common.markdown(summary_table(runs, order, bounds, args.spread))}\n")
     return 0
 
 

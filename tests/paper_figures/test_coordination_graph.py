@@ -15,7 +15,8 @@ def test_the_table_gives_each_arms_return_and_share_of_the_optimums_advantage():
                          "final_return": [2.0, 4.0, 8.0, 10.0, 12.0], "run": list("abcde")})
     table = cg.summary_table(runs, ["pairs"], {"pairs": {"optimum": 12.0, "random": 0.0}})
     assert table["arm"].tolist() == ["DCG coupling", "DecQN_N", "optimum; uniform random"]
-    # DCG: mean 10, sample std 2, share 10 / 12 = 83%; DecQN_N: mean 3, std 1.4, share 3 / 12 = 25%
-    assert table["pairs"].tolist()[0].startswith("10.0 +- 2.0") and table["pairs"].tolist()[0].endswith("; 83%")
-    assert table["pairs"].tolist()[1].startswith("3.0 +- 1.4") and table["pairs"].tolist()[1].endswith("; 25%")
+    # DCG: mean 10, sample std 2, so the 95% t-interval's half-width 4.303 * 2 / sqrt(3) = 5.0, share
+    # 10 / 12 = 83%; DecQN_N: mean 3 over two seeds, half-width 12.706 * 1.414 / sqrt(2) = 12.7, share 25%
+    assert table["pairs"].tolist()[0] == "10.0 +- 5.0 (95% t, n=3: 8.0, 10.0, 12.0); 83%"
+    assert table["pairs"].tolist()[1] == "3.0 +- 12.7 (95% t, n=2, under 3 seeds: 2.0, 4.0); 25%"
     assert table["pairs"].tolist()[2] == "12.0; 0.0"
