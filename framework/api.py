@@ -34,6 +34,8 @@ Attributes:
     CONF_DIR: framework/conf, the Hydra config tree (config.yaml and the groups algo/, env/, strategy/).
     PUBLISHED: {task: (random, expert)} returns of Beeson et al. 2024, the published references
         [normalised_score][framework.api.normalised_score] can take.
+    INTERVAL_KINDS: the spreads a results cell can show over seeds: "ci" (the 95% t-interval of the
+        mean, the default) and "std" (the sample standard deviation).
 """
 from framework import arguments, keys, plan, slurm
 from framework.analysis import config_differences, load_runs

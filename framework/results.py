@@ -38,7 +38,10 @@ from pathlib import Path
 from typing import Iterable
 
 from framework.errors import ConfigError
-from framework.value_accuracy import COLUMNS as VALUE_COLUMNS
+
+# The critic's value against the return that followed (framework/value_accuracy.py computes them).
+VALUE_COLUMNS = ("eval_q_mean", "eval_return_discounted", "eval_q_bias", "eval_q_abs_error", "eval_q_bias_dim_min",
+                 "eval_q_bias_dim_max")
 
 METRIC_COLUMNS = ("step", "episodes", "eval_return_mean", "eval_return_std", "eval_return_critic_greedy",
                   "normalised_score", "q_mean", "critic_loss", "actor_loss", "bins_active", "eval_action_abs",

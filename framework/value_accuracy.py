@@ -28,8 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-COLUMNS = ("eval_q_mean", "eval_return_discounted", "eval_q_bias", "eval_q_abs_error", "eval_q_bias_dim_min",
-           "eval_q_bias_dim_max")
+from framework.results import VALUE_COLUMNS as COLUMNS  # metrics.csv's names for what this module computes
 
 
 @dataclass

@@ -378,7 +378,8 @@ def test_config_files():
     from framework.envs.dmc import _check_domain_task
 
     found = {p.stem for p in CONF_DIR.glob("*.yaml")}
-    assert found == set(DMC_CONFS) | {"gym"} | {f"coord_{s}" for s in ("pairs", "chain", "hub", "blocks")}  # test_coord.py
+    assert found == set(DMC_CONFS) | {"gym"} | {f"coord_{s}" for s in ("pairs", "chain", "hub", "blocks")} | {
+        f"game_{g}" for g in ("climbing", "penalty", "xor")}  # test_coord.py, test_games.py
     for name in DMC_CONFS:
         c = OmegaConf.load(CONF_DIR / f"{name}.yaml")
         assert set(c) == {"suite", "domain", "task", "bins", "action_repeat", "action_cost"}, name

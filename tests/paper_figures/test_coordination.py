@@ -88,11 +88,16 @@ def test_the_printed_tables_hold_each_arm_s_returns_and_recovery_from_hand_made_
     assert coordination.main(["--runs", str(runs), "--out", str(tmp_path / "out")]) == 0
     printed = capsys.readouterr().out
     task = common.task_label("coord_pairs")
-    returns = (f"| strategy | {task} |\n|---|---|\n| coupling | 40.0 |\n"
-               "| adaptive (interaction) | 25.0 +- 7.1 (20.0, 30.0) |\n"  # the final returns; sample std
-               "| adaptive (interaction, settled) | 35.0 |\n| empty | 12.0 +- 2.8 (10.0, 14.0) |")
-    recovery = (f"| strategy | {task} |\n|---|---|\n| adaptive (interaction) | 75 +- 35 (100, 50) % at steps 100, 100 |\n"
-                "| adaptive (interaction, settled) | 50 % at steps 100 |\n"
+    # the final returns over seeds with the 95% t-interval: two seeds, t_{0.975,1} = 12.706, so
+    # 25 +- 12.706 * 7.071 / sqrt(2) = 25 +- 63.5 and 12 +- 12.706 * 2.828 / sqrt(2) = 12 +- 25.4
+    returns = (f"| strategy | {task} |\n|---|---|\n| coupling | 40.0 (n=1, under 3 seeds, no interval) |\n"
+               "| adaptive (interaction) | 25.0 +- 63.5 (95% t, n=2, under 3 seeds: 20.0, 30.0) |\n"
+               "| adaptive (interaction, settled) | 35.0 (n=1, under 3 seeds, no interval) |\n"
+               "| empty | 12.0 +- 25.4 (95% t, n=2, under 3 seeds: 10.0, 14.0) |")
+    # precision 100 and 50 %: 75 +- 12.706 * 35.36 / sqrt(2) = 75 +- 318
+    recovery = (f"| strategy | {task} |\n|---|---|\n"
+                "| adaptive (interaction) | 75 +- 318 (95% t, n=2, under 3 seeds: 100, 50) % at steps 100, 100 |\n"
+                "| adaptive (interaction, settled) | 50 (n=1, under 3 seeds, no interval) % at steps 100 |\n"
                 "| uniformly drawn sets | 33% |")  # one partner among three others
     assert f"### final return\n\n{returns}\n\n### chosen members in G_i at the selection\n\n{recovery}\n" in printed
     checks = pd.read_csv(tmp_path / "out" / "coordination_checks.csv")

@@ -104,11 +104,15 @@ class CoordinationCritic(nn.Module):
         q1 = torch.tensor([0.0, 0.0, 1.0], device=device).expand(B, 3)
         return torch.stack([q0, q1], dim=1).unsqueeze(0)
 
+    def at_actions(self, obs, action_values):  # framework.critic.Critic's contract: [K, B, J, N, bins]
+        B, J, N = action_values.shape
+        return self(obs.repeat_interleave(J, 0), action_values.reshape(B * J, N)).view(1, B, J, N, 3)
+
 
 @pytest.mark.parametrize("rounds, expected", [(0, [0, 2]), (2, [2, 2])])
 def test_greedy_rule_with_conditioning_finds_the_joint_action_by_best_responses(rounds, expected, device):
     cfg = make_cfg("algo=decqn", "strategy=others", "critic.ensemble=1", "critic.hidden=8",
-                   f"actor.best_response_rounds={rounds}")
+                   f"actor.best_response_rounds={rounds}", "actor.greedy=best_responses")
     agent = Agent(cfg, obs_dim=1, bin_values=BIN_VALUES, conditioning=~torch.eye(2, dtype=torch.bool),
                   device=device)
     agent.critic = agent.critic_target = CoordinationCritic().to(device)
@@ -117,6 +121,17 @@ def test_greedy_rule_with_conditioning_finds_the_joint_action_by_best_responses(
     obs = torch.zeros(1, 1, device=device)
     assert agent.rule.greedy_actions(obs).tolist() == [expected]
     assert agent.rule.next_action_values(obs).tolist() == [[BIN_VALUES[0, expected[0]], 1.0]]
+
+
+@pytest.mark.parametrize("rounds", [0, 2])
+def test_under_the_joint_loss_the_greedy_maximises_the_sum_whatever_the_best_response_rounds(rounds, device):
+    # actor.greedy=auto with DecQN's joint loss: argmax of (Q_0(a_1)[a_0] + Q_1[a_1]) / 2 = (2, 2), value 1
+    cfg = make_cfg("algo=decqn", "strategy=others", "critic.ensemble=1", "critic.hidden=8",
+                   f"actor.best_response_rounds={rounds}")
+    agent = Agent(cfg, obs_dim=1, bin_values=BIN_VALUES, conditioning=~torch.eye(2, dtype=torch.bool),
+                  device=device)
+    agent.critic = agent.critic_target = CoordinationCritic().to(device)
+    assert agent.rule.greedy_actions(torch.zeros(1, 1, device=device)).tolist() == [[2, 2]]
 
 
 class OwnValueCritic(nn.Module):
