@@ -28,19 +28,12 @@ import torch
 from torch import nn
 
 from framework.errors import ConfigError
-from framework.keys import key, one_of, piece_keys, positive_int
+from framework.keys import key, one_of, piece_keys, positive_int_or_auto
 from framework.nets import EnsembleBlockHeads, EnsembleInputLinear, EnsembleLinear, EnsembleMLP
 from framework.resolution import mask_inactive
 
 BACKBONES = ("auto", "shared", "per_dimension", "torso_heads")
 
-
-def check_head_hidden(key_path: str, value) -> None:
-    if value != "auto":
-        try:
-            positive_int(key_path, value)
-        except ConfigError:
-            raise ConfigError(f"{key_path} must be a positive integer or auto, got {value!r}") from None
 
 
 @piece_keys("critic")
@@ -48,7 +41,7 @@ def check_head_hidden(key_path: str, value) -> None:
 class BackboneKeys:
     backbone: str = key("auto", one_of(*BACKBONES))  # auto | shared | per_dimension | torso_heads (above)
     # torso_heads: units of each (member, dimension) head; auto = max(16, ceil(hidden / N))
-    head_hidden: int | str = key("auto", check_head_hidden)
+    head_hidden: int | str = key("auto", positive_int_or_auto)
 
 
 # auto's floor, chosen from learning runs: paper_figures/RESULTS.md#which-head-width-for-torso_heads

@@ -44,6 +44,11 @@ def positive_int(key: str, value) -> None:
         raise ConfigError(f"{key} must be a positive integer, got {value!r}")
 
 
+def positive_int_or_auto(key: str, value) -> None:
+    if value != "auto" and (not _is_int(value) or value <= 0):
+        raise ConfigError(f"{key} must be a positive integer or auto, got {value!r}")
+
+
 def int_at_least(minimum: int) -> Check:
     def check(key: str, value) -> None:
         if not _is_int(value) or value < minimum:

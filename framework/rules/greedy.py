@@ -25,8 +25,7 @@ from dataclasses import dataclass
 
 import torch
 
-from framework.errors import ConfigError
-from framework.keys import key, non_negative_int, one_of, piece_keys, positive_int
+from framework.keys import key, non_negative_int, one_of, piece_keys, positive_int, positive_int_or_auto
 from framework.registry import ACTOR_RULES
 from framework.rules.base import Rule
 from framework.rules.joint_greedy import JOINT_METHODS, JointGreedyLimits, joint_greedy, plan
@@ -34,13 +33,6 @@ from framework.rules.joint_greedy import JOINT_METHODS, JointGreedyLimits, joint
 GREEDY_METHODS = ("auto", "best_responses") + JOINT_METHODS
 TARGET_GREEDY = ("target", "online")
 
-
-def check_iterations(key_path: str, value) -> None:
-    if value != "auto":
-        try:
-            positive_int(key_path, value)
-        except ConfigError:
-            raise ConfigError(f"{key_path} must be a positive integer or auto, got {value!r}") from None
 
 
 @piece_keys("actor")
@@ -53,7 +45,7 @@ class GreedyKeys:
     enumerate_limit: int = key(729, positive_int)  # joint actions a state greedy=enumerate may score (bins^N)
     table_limit: int = key(27, positive_int)  # critic rows a state greedy=max_sum may evaluate for its tables
     # greedy=max_sum: message-passing iterations; auto: the forest's depth (exact there), 8 with loops (DCG's)
-    max_sum_iterations: int | str = key("auto", check_iterations)
+    max_sum_iterations: int | str = key("auto", positive_int_or_auto)
     ascent_rounds: int = key(3, non_negative_int)  # greedy=ascent: rounds of coordinate ascent
     target_greedy: str = key("target", one_of(*TARGET_GREEDY))  # a* in the targets: the target critic's | online's
 
