@@ -274,7 +274,8 @@ def compose_all(jobs: Sequence[Sequence[str]]) -> list[DictConfig]:
             return [_compose_job(job) for job in prepared]
     bases: dict[tuple[str, ...], DictConfig] = {}
     env_nodes: dict[str, DictConfig] = {}
-    templates: dict[tuple, bytes] = {}  # a group combination's config, pickled: loads copies it fastest
+    # a group combination's config, pickled in this process and never read from a file: loads copies it fastest
+    templates: dict[tuple, bytes] = {}
     cfgs = []
     with _hydra_on_our_configs():
         for job in prepared:
