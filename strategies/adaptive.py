@@ -30,14 +30,23 @@ When (`strategy.select_when`):
   `strategy.check_every` (M) at or after warm-up, every M steps the measure is taken and the top-k
   sets it would choose are noted (nothing changes yet); the selection is made at the first check
   whose sets equal those of the `strategy.settle_checks` - 1 checks before it (R checks in a row
-  with the same sets), or at step `strategy.select_by` (L; null: half the run) if the ranking never
-  settles by then. The checks' sets go into the selection's record (`checks`).
+  with the same sets), each of them decided by at least `strategy.settle_margin` (m), or at step
+  `strategy.select_by` (L; null: half the run) if the ranking never settles by then. A check's
+  margin is the smallest over dimensions of the relative gap between the k-th and (k+1)-th largest
+  influence among i's candidates, (I_(k) - I_(k+1)) / I_(k) (0 where I_(k) = 0; 1 where every
+  candidate is kept): with m > 0 a ranking that repeats only because near ties, or the all-zero
+  influence of a critic that has learned nothing, are broken the same way by index does not count
+  as settled. m = 0 is the exact-sets rule alone. The checks (step, sets, margin, influence, and
+  recovery against G where the env declares it) go into the selection's record (`checks`).
 Either way `strategy.reselect_every` (where set) selects again every that many steps after the
 selection.
 Where the env declares a coupling graph G (env=coord_*), each selection's record also carries the
 sets' precision and recall against G (overall and per dimension; strategies.show.recovery).
 A re-selection measures over the start sets again; a dimension dropped earlier is read with the
-weights it had when it was dropped (masked inputs get no gradient).
+weights it had when it was dropped (masked inputs get no gradient). Influence is measured on the
+critic as it was trained: under `strategy.start=full` C_i holds i itself, and Q_i's output c is
+trained only for the input a_i = c, so the measure reads output c with a_i set to c (the others'
+actions as in the variant), never a critic with its own input zeroed.
 """
 from __future__ import annotations
 
@@ -50,6 +59,7 @@ import torch
 from framework.errors import ConfigError, Problems
 from framework.registry import STRATEGIES
 from framework.resolution import active_bins
+from framework.rules.greedy import own_consistent_utilities
 from strategies._neighbours import check_k, nearest_mask
 from strategies.show import recovery
 
@@ -63,7 +73,8 @@ class AdaptiveConditioning:
 
     def __init__(self, start_mask: torch.Tensor, k: int, measure: str, select_at: int, reselect_every: int | None,
                  graph: np.ndarray | None = None, settle: "Settle | None" = None):
-        self.start_mask = start_mask & ~torch.eye(len(start_mask), dtype=torch.bool)  # i never selects itself
+        self.trained_mask = start_mask.clone()  # the start sets as trained (C_i holds i under start=full)
+        self.start_mask = start_mask & ~torch.eye(len(start_mask), dtype=torch.bool)  # candidates: never i itself
         self.mask = start_mask.clone()
         self.k, self.measure, self.select_at, self.reselect_every = k, measure, select_at, reselect_every
         self.graph = graph  # the env's coupling graph G, where it declares one: each record scores the sets
@@ -86,7 +97,7 @@ class AdaptiveConditioning:
         whose ranking has not settled yet changes nothing and returns None."""
         critic = agent.critic
         chosen_before = self.mask.clone()
-        critic.set_mask(self.start_mask.to(critic.mask.device))  # measure every candidate
+        critic.set_mask(self.trained_mask.to(critic.mask.device))  # measure every candidate, as trained
         if self.measure == "weights":
             influence = critic.action_weight_norms()
         else:
@@ -102,7 +113,12 @@ class AdaptiveConditioning:
         sets = [torch.nonzero(row).flatten().tolist() for row in chosen]
         record = {"step": step, "measure": self.measure, "k": self.k, "influence": influence.tolist(), "sets": sets}
         if self.settle is not None and not self.history:
-            self.checks.append({"step": step, "sets": sets})
+            margin = ranking_margin(influence.numpy(), self.start_mask.numpy(), self.k)
+            check = {"step": step, "sets": sets, "margin": margin, "influence": record["influence"]}
+            if self.graph is not None:
+                scores = recovery(chosen, self.graph)
+                check |= {"precision": scores["precision"], "recall": scores["recall"]}
+            self.checks.append(check)
             if step != self.select_at and not self.settle.settled(self.checks):
                 return None
             record["checks"], self.checks = self.checks, []
@@ -124,17 +140,35 @@ class AdaptiveConditioning:
 @dataclass(frozen=True)
 class Settle:
     """select_when=settled: a check every `every` steps from `first`; settled at `checks` in a row with
-    the same top-k sets."""
+    the same top-k sets, each with a ranking margin of at least `margin`."""
     first: int
     every: int
     checks: int
+    margin: float = 0.0
 
     def is_check(self, step: int) -> bool:
         return step >= self.first and (step - self.first) % self.every == 0
 
     def settled(self, checks: list[dict]) -> bool:
         last = checks[-self.checks:]
-        return len(last) == self.checks and all(c["sets"] == last[0]["sets"] for c in last)
+        return (len(last) == self.checks and all(c["sets"] == last[0]["sets"] for c in last)
+                and all(c.get("margin", 0.0) >= self.margin for c in last))
+
+
+def ranking_margin(influence: np.ndarray, candidates: np.ndarray, k: int) -> float:
+    """How decided the top-k sets are: min over dimensions i of (I_(k) - I_(k+1)) / I_(k), the relative
+    gap between the k-th and (k+1)-th largest influence[i, j] over i's candidates j; 0 where I_(k) = 0
+    (nothing measured: the sets are the index tie-break's), 1 where i keeps every candidate."""
+    margins = []
+    for row, allowed in zip(influence, candidates):
+        values = np.sort(row[allowed])[::-1]
+        if len(values) <= k:
+            margins.append(1.0)
+        elif values[k - 1] <= 0:
+            margins.append(0.0)
+        else:
+            margins.append(float((values[k - 1] - values[k]) / values[k - 1]))
+    return min(margins)
 
 
 def _variant_q(critic, bin_values: torch.Tensor, obs: torch.Tensor, base_actions: torch.Tensor,
@@ -143,18 +177,24 @@ def _variant_q(critic, bin_values: torch.Tensor, obs: torch.Tensor, base_actions
     pass: [N_j, bins_b, B, N_i, bins_i]. Under a growing grid (framework/resolution.py; `active`, its
     active bins as bool [bins], None: every bin) both b and a_i range over the active bins only: an
     inactive a_j is an action no policy takes yet, and an inactive a_i's output is the mask's constant,
-    which would swamp the mean over a_i that `interaction` takes."""
-    n_dims = bin_values.shape[0]
-    batch = obs.shape[0]
-    base = bin_values.gather(1, base_actions.T).T  # [B, N] the base actions' values (active bins)
-    if active is not None:
-        bin_values = bin_values[:, active]
-    bins = bin_values.shape[1]
-    variants = base.expand(n_dims, bins, batch, n_dims).clone()  # [N_j, bins_b, B, N]
+    which would swamp the mean over a_i that `interaction` takes. Where the critic's C_i holds i
+    (start=full), output a_i = c is read with the input a_i set to c
+    (framework.rules.greedy.own_consistent_utilities)."""
+    n_dims, batch = bin_values.shape[0], obs.shape[0]
+    bins = torch.arange(bin_values.shape[1], device=obs.device)
+    bins = bins if active is None else bins[active]
+    variants = base_actions.expand(n_dims, len(bins), batch, n_dims).clone()  # [N_j, bins_b, B, N] bin indices
     dims = torch.arange(n_dims, device=obs.device)
-    variants[dims, :, :, dims] = bin_values.unsqueeze(-1).expand(-1, -1, batch)  # a_j <- bin b
-    q = critic(obs.repeat(n_dims * bins, 1), variants.reshape(-1, n_dims)).mean(0)  # [N_j*bins*B, N_i, bins]
-    q = q.view(n_dims, bins, batch, n_dims, -1)
+    variants[dims, :, :, dims] = bins.unsqueeze(-1).expand(n_dims, -1, batch)  # a_j <- bin b
+    variants, variant_obs = variants.reshape(-1, n_dims), obs.repeat(n_dims * len(bins), 1)
+    own = critic.mask.diagonal()  # C_i holds i
+    if own.all():
+        q = own_consistent_utilities(critic, bin_values, variant_obs, variants)  # [N_j*bins*B, N_i, bins]
+    else:
+        q = critic(variant_obs, bin_values.gather(1, variants.T).T).mean(0)
+        if own.any():
+            q = torch.where(own.unsqueeze(-1), own_consistent_utilities(critic, bin_values, variant_obs, variants), q)
+    q = q.view(n_dims, len(bins), batch, n_dims, -1)
     return q if active is None else q[..., active]
 
 
@@ -193,13 +233,17 @@ def check_settle(cfg) -> tuple[int, Settle]:
     if isinstance(checks, bool) or not isinstance(checks, int) or checks < 2:
         raise ConfigError(f"strategy.settle_checks must be an integer >= 2 (checks in a row with the same sets), "
                           f"got {checks!r}")
+    margin = s.get("settle_margin", 0.0)
+    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < 1:
+        raise ConfigError(f"strategy.settle_margin must be a number in [0, 1) (the relative gap between the k-th and "
+                          f"(k+1)-th influence every settled check needs), got {margin!r}")
     warmup = 0 if cfg.get("dataset") is not None else int(cfg.warmup_steps)
     first = max(every, -(-warmup // every) * every)  # the first multiple of check_every at or after warm-up
     latest = _steps(s.select_by, "select_by") or max(first, total // 2)
     if not first <= latest <= total:
         raise ConfigError(f"strategy.select_by={latest} must lie in [{first} (the first check, after warm-up), "
                           f"total_steps={total}]")
-    return latest, Settle(first=first, every=every, checks=checks)
+    return latest, Settle(first=first, every=every, checks=checks, margin=float(margin))
 
 
 def check(cfg, n_dims: int) -> tuple[int, int, int | None, Settle | None]:

@@ -131,21 +131,23 @@ def utilities_given(agent, critic, obs: torch.Tensor, action: torch.Tensor) -> t
         return critic(obs).mean(0)  # C_i empty everywhere: the actions change nothing
     own = critic.mask.diagonal()  # [N]: C_i holds i
     if own.all():
-        return own_consistent_utilities(agent, critic, obs, action)
+        return own_consistent_utilities(critic, agent.bin_values, obs, action)
     utilities = critic(obs, agent.action_values(action)).mean(0)
     if own.any():
-        utilities = torch.where(own.unsqueeze(-1), own_consistent_utilities(agent, critic, obs, action), utilities)
+        utilities = torch.where(own.unsqueeze(-1), own_consistent_utilities(critic, agent.bin_values, obs, action),
+                                utilities)
     return utilities
 
 
-def own_consistent_utilities(agent, critic, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-    """[B, N, bins]: entry (i, b) = mean_k Q_{k,i}(s, a with a_i = b)[b], every (i, b) in one batch."""
-    B, N, bins = action.shape[0], agent.n_dims, agent.bins
+def own_consistent_utilities(critic, bin_values: torch.Tensor, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """[B, N, bins]: entry (i, b) = mean_k Q_{k,i}(s, a with a_i = b)[b], every (i, b) in one batch
+    (`bin_values` [N, bins]: the grid the bin indices of `action` [B, N] name)."""
+    B, (N, bins) = action.shape[0], bin_values.shape
     candidates = action[:, None, None, :].repeat(1, N, bins, 1)  # [B, i, b, N]: a, then a_i = b
     dims = torch.arange(N, device=action.device)
     candidates[:, dims, :, dims] = torch.arange(bins, device=action.device).expand(N, B, bins)
     flat = candidates.reshape(B * N * bins, N)
-    q = critic(obs.repeat_interleave(N * bins, 0), agent.action_values(flat)).mean(0)  # [B*N*bins, N, bins]
+    q = critic(obs.repeat_interleave(N * bins, 0), bin_values.gather(1, flat.T).T).mean(0)  # [B*N*bins, N, bins]
     q = q.view(B, N, bins, N, bins)[:, dims, :, dims, :]  # [N, B, b, c]: dimension i's outputs, a_i = b
     return q.diagonal(dim1=-2, dim2=-1).transpose(0, 1)  # c = b
 

@@ -236,7 +236,7 @@ def test_own_consistent_utilities_equal_one_forward_pass_per_dimension_and_bin(d
                   conditioning=torch.ones(4, 4, dtype=torch.bool), device=device)
     obs, action = torch.randn(5, 3).to(device), torch.randint(0, 3, (5, 4)).to(device)
     with torch.no_grad():
-        got = own_consistent_utilities(agent, agent.critic, obs, action)
+        got = own_consistent_utilities(agent.critic, agent.bin_values, obs, action)
         for i in range(4):
             for b in range(3):
                 a = action.clone()

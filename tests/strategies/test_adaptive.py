@@ -11,7 +11,7 @@ from framework.critic import Critic
 from framework.errors import ConfigError
 from framework.resolution import Resolution, mask_inactive
 from framework.train import Trainer
-from strategies.adaptive import AdaptiveConditioning, Settle, interaction, sensitivity
+from strategies.adaptive import AdaptiveConditioning, Settle, interaction, ranking_margin, sensitivity
 from tests.helpers import make_cfg
 
 BIN_VALUES = torch.tensor([[-1.0, 0.0, 1.0]] * 3)  # N=3 dimensions, 3 bins
@@ -24,6 +24,7 @@ class LinearCritic(nn.Module):
     def __init__(self, weight):
         super().__init__()
         self.register_buffer("weight", torch.tensor(weight))
+        self.register_buffer("mask", ~torch.eye(len(weight), dtype=torch.bool))  # C_i: every other dimension
         self.ensemble = 1
 
     def forward(self, obs, action_values):
@@ -116,6 +117,7 @@ def test_weight_norms_read_each_a_j_into_each_critic(backbone, device):
     (["strategy.select_when=soon"], "strategy.select_when must be one of fixed, settled, got 'soon'"),
     (["strategy.select_when=settled", "strategy.select_at=200"], "strategy.select_at=200 is for select_when=fixed"),
     (["strategy.select_when=settled", "strategy.settle_checks=1"], "strategy.settle_checks must be an integer >= 2"),
+    (["strategy.select_when=settled", "strategy.settle_margin=1.5"], "strategy.settle_margin must be a number in [0, 1)"),
     (["strategy.select_when=settled", "strategy.check_every=0"], "strategy.check_every must be a positive number"),
     (["strategy.select_when=settled", "strategy.check_every=30", "strategy.select_by=60"],
      "strategy.select_by=60 must lie in [120 (the first check, after warm-up), total_steps=500]"),
@@ -175,6 +177,7 @@ class InteractionCritic(nn.Module):
         super().__init__()
         self.register_buffer("w", torch.tensor(interaction_weight))
         self.register_buffer("l", torch.tensor(level_weight))
+        self.register_buffer("mask", ~torch.eye(len(level_weight), dtype=torch.bool))
         self.ensemble = 1
 
     def forward(self, obs, action_values):
@@ -205,6 +208,7 @@ def test_interaction_with_two_bins_is_half_the_mixed_second_difference(device):
         def __init__(self):
             super().__init__()
             self.register_buffer("table", table.clone())
+            self.register_buffer("mask", ~torch.eye(2, dtype=torch.bool))
 
         def forward(self, obs, action_values):
             c = (action_values[:, 1] > 0).long()  # a_1's bin
@@ -228,6 +232,7 @@ class GrowingGridCritic(nn.Module):
         self.register_buffer("w", torch.tensor(w))
         self.register_buffer("u", torch.tensor(u))
         self.register_buffer("active_bins", torch.tensor([True, False, True]))
+        self.register_buffer("mask", ~torch.eye(len(w), dtype=torch.bool))
 
     def forward(self, obs, action_values):
         per_dim = action_values @ self.w.T + action_values.square() @ self.u.T  # [B, N_i]
@@ -322,3 +327,99 @@ def test_a_settled_run_resumes_to_the_uninterrupted_run(tmp_path):
     assert len(selections) == 1 and selections[0]["measure"] == "interaction"
     assert [c["step"] for c in selections[0]["checks"]][0] == 100
     assert (part / "conditioning.jsonl").read_text() == (whole / "conditioning.jsonl").read_text()
+
+
+def test_ranking_margin_is_the_smallest_relative_gap_at_k_over_dimensions():
+    candidates = ~np.eye(4, dtype=bool)
+    influence = np.array([[0.0, 4.0, 3.0, 1.0],   # k=1: (4 - 3) / 4 = 0.25
+                          [2.0, 0.0, 1.0, 0.5],   # (2 - 1) / 2 = 0.5
+                          [8.0, 2.0, 0.0, 2.0],   # (8 - 2) / 8 = 0.75
+                          [1.0, 1.0, 1.0, 9.0]])  # the diagonal is no candidate: a tie, 0
+    assert ranking_margin(influence, candidates, 1) == 0.0
+    influence[3] = [3.0, 1.0, 1.0, 9.0]  # (3 - 1) / 3
+    assert ranking_margin(influence, candidates, 1) == pytest.approx(0.25)
+    assert ranking_margin(influence, candidates, 2) == pytest.approx(0.0)  # row 3 at k=2: 1 and 1 tie
+    assert ranking_margin(np.zeros((4, 4)), candidates, 1) == 0.0  # nothing measured yet
+    assert ranking_margin(influence, candidates, 3) == 1.0  # every candidate kept: nothing to decide
+
+
+def test_a_margin_keeps_tied_and_all_zero_rankings_from_settling(device):
+    agent = fake_agent(device)
+    batch = {"obs": torch.zeros(2, 1), "action": torch.zeros(2, 3, dtype=torch.long)}
+    untrained = torch.zeros(3, 3)  # a critic that has learned nothing: the index tie-break's sets
+    decided = torch.tensor([[0.0, 2.0, 1.0], [2.0, 0.0, 1.0], [2.0, 1.0, 0.0]])  # margin (2 - 1) / 2
+    selected_at = {}
+    for margin in (0.0, 0.2):
+        conditioning = AdaptiveConditioning(OTHERS.clone(), k=1, measure="sensitivity", select_at=100, reselect_every=None,
+                                            settle=Settle(first=10, every=10, checks=3, margin=margin))
+        for step, influence in zip(range(10, 70, 10), [untrained] * 3 + [decided] * 3):
+            FakeCritic.influence = influence
+            if conditioning.select(agent, batch, step) is not None:
+                break
+        checks = conditioning.history[0]["checks"]
+        selected_at[margin] = (conditioning.history[0]["step"], [c["margin"] for c in checks])
+    assert selected_at[0.0] == (30, [0.0, 0.0, 0.0])  # the exact-sets rule settles on the tie-break
+    assert selected_at[0.2] == (60, [0.0, 0.0, 0.0, 0.5, 0.5, 0.5])  # on the decided ranking
+
+
+class OwnTimesOthersCritic:
+    """Q_i(s, a)[c] = a_i * sum_{j != i} W[i, j] a_j, each a_j read only where the mask holds it (zeroed
+    otherwise, as the real critic masks its inputs): under `full` Q_i's outputs depend on a_j only
+    through its own input a_i."""
+
+    def __init__(self, weight, mask):
+        self.weight, self.mask, self.masks_seen = torch.tensor(weight), mask.clone(), []
+
+    def set_mask(self, mask):
+        self.masks_seen.append(mask.clone())
+        self.mask = mask
+
+    def __call__(self, obs, action_values):
+        mask = self.mask.to(action_values.device)
+        off = self.weight.to(action_values.device) * ~torch.eye(3, dtype=torch.bool, device=action_values.device)
+        others = (action_values[:, None, :] * mask * off).sum(-1, keepdim=True)  # [B, N_i, 1]: sum_j W[i, j] a_j over C_i
+        own = action_values * mask.diagonal()  # a_i where C_i holds i, else 0
+        return (own.unsqueeze(-1) * others).expand(-1, -1, 3).unsqueeze(0)  # [1, B, N, bins]
+
+
+@pytest.mark.parametrize("measure", ["sensitivity", "interaction"])
+def test_under_start_full_influence_reads_each_output_with_its_own_input(measure, device):
+    weight = [[0.0, 2.0, -0.5], [1.0, 0.0, 0.0], [0.25, 3.0, 0.0]]
+    full = torch.ones(3, 3, dtype=torch.bool)
+    agent = type("A", (), {"critic": OwnTimesOthersCritic(weight, full), "actor": None, "device": device,
+                           "bin_values": BIN_VALUES.to(device)})()
+    conditioning = AdaptiveConditioning(full.clone(), k=1, measure=measure, select_at=5, reselect_every=None)
+    batch = {"obs": torch.zeros(4, 1), "action": torch.tensor([[0, 1, 2]] * 4)}
+    record = conditioning.select(agent, batch, 5)
+    # output c read with a_i = value of c: a_j over [-1, 1] moves it by 2 |W[i, j]| |value(c)|, largest at
+    # c = 0 or 2 (|value| = 1); with a_i zeroed every influence would be 0
+    assert torch.allclose(torch.tensor(record["influence"]), 2.0 * torch.tensor(weight).abs())
+    assert agent.critic.masks_seen[0].equal(full)  # measured on the mask the critic was trained with
+    assert record["sets"] == [[1], [0], [1]]
+
+
+def test_under_start_full_a_real_critic_is_measured_with_each_output_read_at_its_own_input(tmp_path):
+    result = train(tmp_path / "run", "total_steps=250", "strategy.start=full", "strategy.measure=interaction")
+    selection = json.loads((result.run_dir / "conditioning.jsonl").read_text().splitlines()[0])
+    assert all(len(row) == 2 and i not in row for i, row in enumerate(selection["sets"]))  # never i itself
+    trainer = Trainer(api.resume_config(result.run_dir), result.run_dir)
+    trainer.load_checkpoint()
+    agent, full = trainer.agent, torch.ones(6, 6, dtype=torch.bool)
+    agent.critic.set_mask(full)
+    obs = torch.randn(4, trainer.env.observation_space.shape[0])
+    base = torch.randint(0, 3, (4, 6))
+    got = interaction(agent.critic, agent.bin_values, obs, base)
+    expected = torch.zeros(6, 6)  # by hand: a forward pass per (j, b) variant and own bin c of dimension i
+    with torch.no_grad():
+        for i in range(6):
+            for j in range(6):
+                outputs = torch.zeros(3, 4, 3)  # [b, state, c]
+                for b in range(3):
+                    for c in range(3):
+                        action = base.clone()
+                        action[:, j], action[:, i] = b, c
+                        outputs[b, :, c] = agent.critic(obs, agent.action_values(action)).mean(0)[:, i, c]
+                centred = outputs - outputs.mean(-1, keepdim=True)
+                expected[i, j] = (centred.amax(0) - centred.amin(0)).amax(-1).mean()
+    off = ~torch.eye(6, dtype=torch.bool)
+    assert torch.allclose(got[off], expected[off], atol=1e-5)
