@@ -54,11 +54,12 @@ from framework.results import OUTPUT_KEYS, RESUME_OVERRIDABLE, RUNTIME_KEYS, Wri
 from framework.runner import (EnvSpec, RunResult, compose, compose_all, coordination_summary, ensure_run, env_spec,
                               first_observation, resume, resume_config, run, run_state)
 from framework.train import EXIT_PREEMPTED, Callback, EvalEvent, Stop
+from strategies.adaptive import Settle
 from strategies.show import recovery
 
 __all__ = [
     # composing and running
-    "compose", "compose_all", "env_spec", "EnvSpec", "coordination_summary", "first_observation", "recovery", "run", "resume", "resume_config",
+    "compose", "compose_all", "env_spec", "EnvSpec", "coordination_summary", "first_observation", "recovery", "Settle", "run", "resume", "resume_config",
     "run_state", "ensure_run", "RunResult", "EvalEvent", "Callback", "Stop", "EXIT_PREEMPTED", "RESUME_OVERRIDABLE",
     "RUNTIME_KEYS", "OUTPUT_KEYS", "CONF_DIR",
     # clusters

@@ -8,12 +8,17 @@ coupling graph G. The left panel's title gives each adaptive measure's recovery 
 (precision), mean over seeds. The table holds every run's final return and its selection's
 precision and recall. A second table, coordination_checks.csv (also printed), holds the recovery of
 the sets each check of a settled run would have chosen, by step: what a fixed selection at that
-step would have found on the same critic (up to the replay batch the measure drew).
+step would have found on the same critic (up to the replay batch the measure drew). Runs that note
+every check without settling (`strategy.settle_checks` above the number of checks: the record arm of
+`strategy.settle_margin`) are replayed under the settled rule at each margin of --margins
+(coordination_settle.csv, also printed): the step and recovery of the selection each margin would have
+made, exact up to that step since a settled run trains the same until it selects.
 
     python -m paper_figures.coordination                  # smoke: the coordination study on coord_pairs, 3 seeds
     python -m paper_figures.coordination --tasks coord_pairs coord_chain coord_hub coord_blocks   # the suite
     python -m paper_figures.coordination --scale paper    # the suite at 100k steps
     python -m paper_figures.coordination --runs studies   # runs made anywhere (every study directory below)
+    python -m paper_figures.coordination --runs settle --margins 0 0.1 0.2   # the settled rule replayed at margins
 
 Each task's study runs at k = the task's degree (DEGREE; COORDINATION.md's structure table).
 """
@@ -40,7 +45,10 @@ ALGORITHMS = {"dac_ac": common.ALGORITHMS["dac_ac"]}
 NAME = "coordination"
 ORDER = ("coupling", "adaptive (interaction)", "adaptive (interaction, settled)", "adaptive (sensitivity)", "adaptive (weights)", "others", "knn",
          "random", "empty")
-KEYS = ["strategy.name", "strategy.measure", "strategy.select_when", "strategy.select_at", "k"]  # what a label reads
+KEYS = ["strategy.name", "strategy.measure", "strategy.select_when", "strategy.select_at", "strategy.settle_margin",
+        "strategy.settle_checks", "k"]  # what a label reads
+MARGINS = (0.0, 0.05, 0.1, 0.2, 0.3)  # the replay's default margins
+REPLAY_CHECKS = 3  # the settled rule's checks in a row in the replay (strategy.settle_checks' default)
 ENV_NAMES = sorted(p.stem for p in (api.CONF_DIR / "env").glob("coord_*.yaml"))
 
 
@@ -55,6 +63,10 @@ def label(row) -> str:
     if row["strategy.name"] != "adaptive":
         return row["strategy.name"]
     when = ", settled" if row.get("strategy.select_when") == "settled" else ""
+    if when and pd.notna(row.get("strategy.settle_margin")) and row["strategy.settle_margin"] > 0:
+        when += f" m={row['strategy.settle_margin']:g}"
+    if when and pd.notna(row.get("strategy.settle_checks")) and row["strategy.settle_checks"] != REPLAY_CHECKS:
+        when += f" {int(row['strategy.settle_checks'])} checks"
     if not when and pd.notna(row.get("strategy.select_at")):  # a fixed step other than the default
         when = f", at {int(row['strategy.select_at'])}"
     return f"adaptive ({row['strategy.measure']}{when})"
@@ -97,6 +109,40 @@ def check_recovery(runs: pd.DataFrame, graph: np.ndarray) -> pd.DataFrame:
             rows.append({"task": run["task"], "seed": run["seed"], "step": check["step"],
                          "precision": precision(check["sets"], graph), "selected": check["step"] == record["step"]})
     return pd.DataFrame(rows, columns=["task", "seed", "step", "precision", "selected"])
+
+
+def settle_replay(runs: pd.DataFrame, graph: np.ndarray, margins) -> pd.DataFrame:
+    """One row per margin and noting run (a settled run whose record carries every check's margin and
+    that never settled before its latest step): the step where the settled rule with that margin and
+    REPLAY_CHECKS checks in a row would have selected (api.Settle, the rule itself), else the run's
+    own latest-step selection, and the precision of the sets chosen there."""
+    rows = []
+    for _, run in runs[runs["strategy"].str.contains("settled")].iterrows():
+        record = first_selection(run["run"]) or {}
+        checks = record.get("checks", [])
+        if not checks or "margin" not in checks[0] or checks[-1]["step"] != record["step"]:
+            continue
+        for margin in margins:
+            rule = api.Settle(first=checks[0]["step"], every=1, checks=REPLAY_CHECKS, margin=float(margin))
+            at = next((t for t in range(len(checks)) if rule.settled(checks[:t + 1])), len(checks) - 1)
+            rows.append({"task": run["task"], "seed": run["seed"], "margin": float(margin), "step": checks[at]["step"],
+                         "settled": at < len(checks) - 1, "precision": precision(checks[at]["sets"], graph)})
+    return pd.DataFrame(rows, columns=["task", "seed", "margin", "step", "settled", "precision"])
+
+
+def replay_table(replay: pd.DataFrame, order: list[str]) -> pd.DataFrame:
+    """Margin by task: mean precision over seeds in percent, each seed's precision and step (* where the
+    rule never settled and the latest step selected)."""
+    table = pd.DataFrame({"margin": sorted(replay["margin"].unique())})
+    for task in order:
+        cells = []
+        for margin in table["margin"]:
+            group = replay[(replay["task"] == task) & (replay["margin"] == margin)].sort_values("seed")
+            seeds = ", ".join(f"{p:.0%} at {s}{'' if ok else '*'}"
+                              for p, s, ok in zip(group["precision"], group["step"], group["settled"]))
+            cells.append(f"{group['precision'].mean():.0%} ({seeds})" if len(group) else "-")
+        table[task] = cells
+    return table
 
 
 def recovered(group: pd.DataFrame, kind: str = "ci") -> str:
@@ -163,13 +209,16 @@ def draw_task(axes, runs: pd.DataFrame, graph: np.ndarray, influence: dict, summ
 
 
 def main(argv=None) -> int:
-    args = studies.parser(__doc__.split("\n\n")[0]).parse_args(argv)
+    p = studies.parser(__doc__.split("\n\n")[0])
+    p.add_argument("--margins", nargs="+", type=float, default=list(MARGINS), metavar="M",
+                   help="settle margins to replay the noting runs' checks under (strategy.settle_margin)")
+    args = p.parse_args(argv)
     frame, order = studies.curves(args, "coordination", TASKS, ALGORITHMS, KEYS, SUITE,
                                   {task: [f"k={k}"] for task, k in DEGREE.items()})
     runs = final_runs(frame)
     sns.set_theme(style="whitegrid", context="paper", font_scale=1.0)
     fig, axes = plt.subplots(len(order), 3, figsize=(15, 4.4 * len(order)), squeeze=False)
-    checks, graphs = [], {}
+    checks, graphs, replays = [], {}, []
     for row, task_label in enumerate(order):
         task_runs = runs[runs["task"] == task_label]
         task = next(t for t in ENV_NAMES if common.task_label(t) == task_label)
@@ -188,6 +237,7 @@ def main(argv=None) -> int:
                   args.spread)
         graphs[task_label] = np.array(spec.coupling)
         checks.append(check_recovery(task_runs, graphs[task_label]))
+        replays.append(settle_replay(task_runs, graphs[task_label], args.margins))
     fig.tight_layout()
     table = runs.drop(columns=["run"]).sort_values(["task", "strategy", "seed"]).reset_index(drop=True)
     common.write_figure(fig, table, args.out, NAME)
@@ -201,6 +251,12 @@ def main(argv=None) -> int:
         by_step = checks.pivot_table(index=["task", "seed"], columns="step", values="precision")
         print("chosen members in G_i at each check of the settled runs, by step (blank: selected earlier)")
         print(by_step.map(lambda v: f"{v:.2f}" if pd.notna(v) else "").to_string())
+    replay = pd.concat(replays, ignore_index=True)
+    if len(replay):
+        api.atomic_write_text(args.out / f"{NAME}_settle.csv", replay.to_csv(index=False))
+        print(f"\n### the settled rule ({REPLAY_CHECKS} checks in a row) replayed at each margin: chosen members in "
+              f"G_i at its selection, per seed at its step (* never settled: the latest step)\n\n"
+              f"{common.markdown(replay_table(replay, order))}\n")
     return 0
 
 

@@ -106,3 +106,28 @@ def test_the_printed_tables_hold_each_arm_s_returns_and_recovery_from_hand_made_
     table = pd.read_csv(tmp_path / "out" / "coordination.csv").set_index(["strategy", "seed"])
     assert table.loc[("adaptive (interaction)", 1), ["final_return", "selection_step", "selection_precision"]].tolist() \
         == [30.0, 100.0, 0.5]
+
+
+def test_the_settled_rule_is_replayed_at_each_margin_on_a_noting_run_s_checks(tmp_path, capsys):
+    cfg = api.compose([*TINY, "env.dims=4"])
+    graph = np.array(api.env_spec(cfg).coupling)
+    partner = [int(np.flatnonzero(row)[0]) for row in graph]
+    stranger = [next(j for j in range(4) if j not in (i, partner[i])) for i in range(4)]
+    right, wrong = [[p] for p in partner], [[s] for s in stranger]
+    noting = ["strategy=adaptive", "strategy.measure=interaction", "k=1", "strategy.select_when=settled",
+              "strategy.check_every=20", "strategy.select_by=180", "strategy.settle_checks=30"]
+    # three tied checks on the wrong sets (margin 0), then three decided checks (0.4) on the right ones,
+    # then the latest step
+    margins, sets = [0.0, 0.0, 0.0, 0.4, 0.4, 0.4, 0.1], [wrong] * 3 + [right] * 3 + [right]
+    checks = [{"step": 60 + 20 * t, "sets": s, "margin": m} for t, (s, m) in enumerate(zip(sets, margins))]
+    runs = tmp_path / "runs"
+    hand_made_run(runs / "noting0", noting, 0, [5.0], {"step": 180, "measure": "interaction", "k": 1,
+                  "influence": np.eye(4).tolist(), "sets": right, "checks": checks})
+    assert coordination.main(["--runs", str(runs), "--out", str(tmp_path / "out"), "--margins", "0", "0.3", "0.5"]) == 0
+    replay = pd.read_csv(tmp_path / "out" / "coordination_settle.csv")
+    assert replay[["margin", "step", "settled", "precision"]].values.tolist() == [
+        [0.0, 100, True, 0.0],    # the exact-sets rule settles on the tie-break's wrong sets
+        [0.3, 160, True, 1.0],    # the margin waits for the decided checks
+        [0.5, 180, False, 1.0]]   # never decided enough: the latest step
+    printed = capsys.readouterr().out
+    assert "| 0.3 | 100% (100% at 160) |" in printed and "| 0.5 | 100% (100% at 180*) |" in printed
