@@ -9,6 +9,7 @@ from ablation_helpers import ROOT, write_study
 from ablations.__main__ import main
 from ablations.driver import auc
 from ablations.spec import STUDY_DIR, YAML_KEYS, build, load_yaml, study_names
+from framework import api
 
 STUDIES = ("context_size", "layer_norm", "actor_freq", "strategies", "search")
 
@@ -50,6 +51,18 @@ def test_the_ensemble_study_is_k_1_2_4_10_for_decqn_and_dac_ac_with_torso_heads(
             points = {(p["algo"], p.get("critic.backbone"), p["critic.ensemble"]) for p in spec.points}
             assert points == {(a, b, k) for a, b in (("decqn", None), ("dac_ac", "torso_heads")) for k in (1, 2, 4, 10)}
             assert spec.out_dir == Path(f"studies/ensemble_{env}" + ("" if scale == "paper" else f"_{scale}"))
+
+
+def test_the_separation_study_is_the_2x2_of_rule_and_critic_each_cell_a_buildable_config():
+    for env in ("cheetah_run", "coord_pairs"):
+        spec = build(["study=separation", "scale=smoke", f"env={env}"])
+        cells = set()
+        for point in spec.points:
+            cfg = api.compose(spec.run_overrides(point, 0, 1))  # checked: keys, strategy fit, the greedy's shapes
+            value_based = cfg.actor.rule == "none"
+            assert cfg.critic.loss_mode == ("joint" if value_based else "per_dimension")  # each method's own loss
+            cells.add((value_based, cfg.strategy.name))
+        assert cells == {(True, "empty"), (True, "others"), (False, "empty"), (False, "others")}, env
 
 
 def test_auc_is_the_mean_return_under_the_trapezoid_curve():
