@@ -70,8 +70,8 @@ def render(run_dir: str | Path, episodes: int = 1, format: str | None = None, po
     if format is not None and suffix is not None and format != suffix:
         raise ConfigError(f"format={format} but out={out} ends in .{suffix}: give one of them")
     format = format or suffix or "mp4"
-    trainer = load(run_dir, device)
-    cfg, agent = trainer.cfg, trainer.agent
+    with load(run_dir, device) as trainer:  # its envs are not the filmed one: closed at once
+        cfg, agent = trainer.cfg, trainer.agent
     size = {**OmegaConf.to_container(cfg.video), **(video or {})}
     if policy == "critic" and not (hasattr(agent, "act_critic_greedy") and getattr(agent, "actor", None) is not None):
         raise ConfigError(f"policy=critic: algo={cfg.algo} has no actor (its greedy policy is its critic's); "

@@ -101,8 +101,8 @@ def run(cfg: DictConfig, out_dir: str | Path | None = None, callbacks: Iterable[
     A directory that holds an earlier run's results is refused unless cfg.overwrite is true."""
     _config.validate(cfg)
     target = out_dir or cfg.get("out_dir") or default_run_dir(cfg)
-    trainer = Trainer(cfg, target, callbacks)
-    metrics = trainer.train()
+    with Trainer(cfg, target, callbacks) as trainer:
+        metrics = trainer.train()
     return RunResult(trainer.run.path, metrics, trainer.stopped)
 
 
@@ -177,8 +177,8 @@ def resume_config(run_dir: str | Path, overrides: Sequence[str] = ()) -> DictCon
 def resume(run_dir: str | Path, overrides: Sequence[str] = (), callbacks: Iterable[Callback] = ()) -> RunResult:
     """Continue `run_dir` from its checkpoint (e.g. overrides=["total_steps=2000000"] extends it)."""
     cfg = resume_config(run_dir, overrides)
-    trainer = Trainer(cfg, run_dir, callbacks)
-    metrics = trainer.train(resume=True)
+    with Trainer(cfg, run_dir, callbacks) as trainer:
+        metrics = trainer.train(resume=True)
     return RunResult(trainer.run.path, metrics, trainer.stopped)
 
 

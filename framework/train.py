@@ -187,6 +187,18 @@ class Trainer:
         self._interrupted: int | None = None  # the stopping signal received, once one is
         self._checkpoint_step: int | None = None  # the step of the checkpoint on disk, once there is one
 
+    def close(self) -> None:
+        """Close the two envs this trainer opened (a dm_control or gymnasium env holds its simulator and
+        any renderer). The trainer trains no more after it; `train()` may be called again before."""
+        self.env.close()
+        self.eval_env.close()
+
+    def __enter__(self) -> "Trainer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
     # -- checkpoint --------------------------------------------------------------------------------
     def last_good_checkpoint(self) -> str:
         """Where the run can be resumed from, for a message: only a file that exists."""

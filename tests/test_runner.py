@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import framework.train as train_module
 from framework import api
 from framework.errors import ConfigError
 from framework.results import RunDir
@@ -276,3 +277,19 @@ def test_first_observation_is_the_envs_first_state():
     assert api.first_observation(api.compose(["env=game_xor"])).tolist() == [1.0]
     cfg = api.compose(["env=coord_pairs", "env.dims=4", "seed=2"])
     assert set(np.abs(api.first_observation(cfg)).tolist()) == {1.0}  # the signs, seeded by cfg.seed
+
+
+def test_run_and_resume_close_every_env_their_trainer_opened(tmp_path, monkeypatch):
+    opened, make_env = [], train_module.make_env
+
+    def tracking_make_env(*args, **kwargs):
+        env = make_env(*args, **kwargs)
+        env.closed, close = False, env.close
+        env.close = lambda: (close(), setattr(env, "closed", True))[0]
+        opened.append(env)
+        return env
+    monkeypatch.setattr(train_module, "make_env", tracking_make_env)
+    api.run(api.compose([*TINY, "algo=decqn", "total_steps=250"]), out_dir=tmp_path / "run")
+    assert len(opened) == 2 and all(env.closed for env in opened)  # the training and the evaluation env
+    api.resume(tmp_path / "run", ["total_steps=375"])
+    assert len(opened) == 4 and all(env.closed for env in opened)
