@@ -15,7 +15,7 @@ The YAML keys (every one but `space` has a default):
     direction    maximize | minimize
     pruner       none | median (optuna's MedianPruner; `pruner_startup` trials first, default 4)
     scales       {smoke: {...}, paper: {...}}: per scale, `overrides` (framework keys) and any of
-                 env, seeds, trials
+                 env, seeds, trials, space (the scale's own points, replacing the study's)
     plot         the figures' axes, {x: <space key>, hue: <space key>} (default: the first two keys)
 
 On the command line, after `study=<name>`: the study's keys (seeds, trials, workers, storage (or
@@ -236,7 +236,10 @@ def build(args: list[str], check: bool = True) -> Study:
     `check=False` skips composing every point: for worker processes of a command that checked them."""
     study_args, framework = split_command_line(args)
     study, data = load_yaml(study_args["study"])
-    space = data["space"]
+    scales = data.get("scales") or {"paper": {}}
+    scale = _choice("scale", study_args.get("scale", "paper"), list(scales))
+    at_scale = scales[scale] or {}
+    space = at_scale.get("space", data["space"])  # a scale may sample its own points (a cheaper k grid)
     space_keys = {k for grid in (space if isinstance(space, list) else [space]) for k in grid}
     space_given, user_overrides, machine = {}, [], []
     env = None
@@ -254,9 +257,6 @@ def build(args: list[str], check: bool = True) -> Study:
         else:
             user_overrides.append(arg)
 
-    scales = data.get("scales") or {"paper": {}}
-    scale = _choice("scale", study_args.get("scale", "paper"), list(scales))
-    at_scale = scales[scale] or {}
     env = env or at_scale.get("env") or data.get("env") or "finger_spin"
     seeds = _positive_int("seeds", _value("seeds", study_args.get("seeds", str(at_scale.get("seeds", data.get("seeds", 3))))))
     workers = _positive_int("workers", _value("workers", study_args.get("workers", "1")))

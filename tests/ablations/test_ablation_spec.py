@@ -142,3 +142,13 @@ def test_a_dry_run_keeps_long_points_in_their_columns(capsys, tmp_path):
     rows = [line for line in lines if line.startswith("algo=")]
     assert max(map(len, (row.split("  ")[0] for row in rows))) > 36  # the long labels this guards
     assert {row.index("  not benchmarked") for row in rows} == {header.index("  rate")}
+
+
+def test_the_scaling_curve_runs_every_k_on_the_suite_and_its_own_points_on_quadruped():
+    spec = build(["study=scaling_curve", "scale=smoke", "env=coord_blocks"])  # N=8
+    ks = {s: [p["k"] for p in spec.points if p["strategy"] == s] for s in ("knn", "random", "adaptive")}
+    assert ks == {"knn": list(range(8)), "random": list(range(1, 8)), "adaptive": list(range(1, 8))}
+    spec = build(["study=scaling_curve", "scale=quadruped"])  # the scale's own space replaces the study's
+    assert spec.env == "quadruped_walk"
+    assert sorted((p["strategy"], p["k"]) for p in spec.points) == sorted(
+        [("knn", k) for k in (0, 1, 2, 4, 8, 11)] + [("random", k) for k in (1, 2, 4, 8, 11)])
