@@ -11,6 +11,7 @@ from omegaconf import DictConfig, OmegaConf
 
 import framework.agents  # noqa: F401  (registers the agent kinds)
 import strategies  # noqa: F401  (registers the strategies)
+from framework.actor import dimension_order
 from framework.datasets.source import DatasetSource
 from framework.envs import env_label, make_env
 from framework.errors import ConfigError
@@ -32,11 +33,12 @@ def build_conditioning(cfg, env):
 
 def build_agent(cfg, env, device: torch.device):
     """The agent kind the preset names (registry AGENTS): discrete agents take the bin table and the
-    strategy's conditioning, continuous ones ([-1, 1]^N actions) the number of dimensions."""
+    strategy's conditioning (and the env's structure, for an actor's order), continuous ones ([-1, 1]^N
+    actions) the number of dimensions."""
     agent_class = AGENTS.get(cfg.agent)
     if cfg.action_space == "continuous":
         return agent_class(cfg, env.obs_dim, env.n_dims, device)
-    return agent_class(cfg, env.obs_dim, env.bin_values, build_conditioning(cfg, env), device)
+    return agent_class(cfg, env.obs_dim, env.bin_values, build_conditioning(cfg, env), device, structure=env.structure)
 
 
 def build_source(cfg, env, agent):
@@ -109,3 +111,5 @@ def check_buildable(cfg) -> None:
             built = build_conditioning(cfg, env)
         if cfg.agent == "template":  # the critic's greedy joint action can afford the mask's shapes
             check_greedy(cfg, built if isinstance(built, torch.Tensor) else built.mask, env.bin_values.shape[1])
+            if cfg.actor.kind == "autoregressive":  # actor.order=kinematic needs the env's body tree
+                dimension_order(cfg.actor.order, env.n_dims, env.structure)

@@ -395,6 +395,22 @@ def _check_offline(cfg: DictConfig) -> None:
                           f"got strategy={cfg.strategy.name}")
 
 
+def _check_actor_kind(cfg: DictConfig) -> None:
+    """`actor.kind=autoregressive` needs an agent with an actor trained by a rule that draws its own
+    conditioning actions (imitation, gumbel), and no actor-side loss term: a term reads logits given
+    the batch's actions, which an autoregressive actor's are not."""
+    if cfg.actor.kind != "autoregressive":
+        return
+    rules = ", ".join(name for name in ACTOR_RULES.names() if getattr(ACTOR_RULES.get(name), "trains_autoregressive", False))
+    if cfg.agent != "template" or not getattr(ACTOR_RULES.get(cfg.actor.rule), "trains_autoregressive", False):
+        raise ConfigError(f"actor.kind=autoregressive needs agent=template with actor.rule one of {rules}; "
+                          f"got agent={cfg.agent} actor.rule={cfg.actor.rule}")
+    actor_terms = [name for name in cfg.extra_losses if EXTRA_LOSSES.get(name).adds_to == "actor"]
+    if actor_terms:
+        raise ConfigError(f"actor.kind=autoregressive takes no actor-side extra_losses (they read factorised "
+                          f"logits); got {actor_terms}")
+
+
 def validate(cfg: DictConfig) -> None:
     """Value checks that Hydra's schema-free composition cannot make: each key's, then across pieces.
     Every problem found in a stage is reported together (one line each); the checks across pieces
@@ -429,7 +445,8 @@ def validate(cfg: DictConfig) -> None:
     with together.check():
         if cfg.batch_size > cfg.replay_capacity:
             raise ConfigError(f"batch_size ({cfg.batch_size}) must not exceed replay_capacity ({cfg.replay_capacity})")
-    for check in (_check_offline, _check_action_space, lambda cfg: check_resolution(cfg, env_bins(cfg.env))):
+    for check in (_check_offline, _check_action_space, _check_actor_kind,
+                  lambda cfg: check_resolution(cfg, env_bins(cfg.env))):
         with together.check():
             check(cfg)
     together.raise_any()

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from framework.actor import FactorisedActor, with_epsilon_noise
+from framework.actor import build_actor, with_epsilon_noise
 from framework.agents.diagnostics import scalar_diagnostics
 from framework.interfaces import UpdateContext
 from framework.nets import adam, autocast
@@ -21,12 +21,13 @@ class ActorOnlyAgent:
     action_space = "discrete"
     offline = True
 
-    def __init__(self, cfg, obs_dim: int, bin_values: np.ndarray, conditioning, device: torch.device):
+    def __init__(self, cfg, obs_dim: int, bin_values: np.ndarray, conditioning, device: torch.device,
+                 structure=None):
         self.cfg, self.device, self.obs_dim = cfg, device, obs_dim
         self.n_dims, self.bins = bin_values.shape
         self.bin_values = torch.tensor(np.asarray(bin_values), dtype=torch.float32, device=device)  # [N, bins]
         a = cfg.actor
-        self.actor = FactorisedActor(obs_dim, self.n_dims, self.bins, a.hidden, a.layers).to(device)
+        self.actor = build_actor(a, obs_dim, self.n_dims, self.bins, structure).to(device)  # factorised (config check)
         self.actor_opt = adam(self.actor.parameters(), a.lr)
         self.extra_losses = [EXTRA_LOSSES.get(name)(cfg, self) for name in cfg.extra_losses]
         self.updates = 0

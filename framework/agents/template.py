@@ -18,7 +18,7 @@ from torch.profiler import record_function
 
 import framework.losses  # noqa: F401  (registers the loss terms)
 import framework.rules  # noqa: F401  (registers the actor-update rules)
-from framework.actor import FactorisedActor, with_epsilon_noise
+from framework.actor import build_actor, with_epsilon_noise
 from framework.agents.diagnostics import scalar_diagnostics
 from framework.critic import Critic
 from framework.interfaces import AdaptiveConditioning, UpdateContext
@@ -50,9 +50,11 @@ def actor_diagnostics(logits: torch.Tensor, steered_bins: torch.Tensor | None) -
 class Agent:
     action_space = "discrete"
 
-    def __init__(self, cfg, obs_dim: int, bin_values: np.ndarray, conditioning, device: torch.device):
+    def __init__(self, cfg, obs_dim: int, bin_values: np.ndarray, conditioning, device: torch.device,
+                 structure=None):
         """`conditioning`: the strategy's boolean mask [N, N], learned context module, or adaptive
-        conditioning (its mask revised during training: `revise_conditioning`)."""
+        conditioning (its mask revised during training: `revise_conditioning`). `structure`: the env's
+        (framework.envs.EnvStructure), which an autoregressive actor's `actor.order=kinematic` reads."""
         self.cfg, self.device, self.obs_dim = cfg, device, obs_dim
         self.n_dims, self.bins = bin_values.shape
         self.bin_values = torch.tensor(np.asarray(bin_values), dtype=torch.float32, device=device)  # [N, bins]
@@ -68,7 +70,7 @@ class Agent:
         self.actor = self.actor_opt = None
         if rule_class.has_actor:
             a = cfg.actor
-            self.actor = FactorisedActor(obs_dim, self.n_dims, self.bins, a.hidden, a.layers).to(device)
+            self.actor = build_actor(a, obs_dim, self.n_dims, self.bins, structure).to(device)
             self.actor_opt = adam(self.actor.parameters(), a.lr)
         # Loss terms before the rule: a rule may read a term's network (IQL's V(s)).
         self.extra_losses = [EXTRA_LOSSES.get(name)(cfg, self) for name in cfg.extra_losses]
@@ -128,11 +130,25 @@ class Agent:
 
     @torch.inference_mode()
     def action_probabilities(self, obs: np.ndarray) -> np.ndarray | None:
-        """The actor's pi_i(b | s) at one observation, [N, bins] (None without an actor): what a
-        figure of the policy's path reads after an evaluation."""
+        """The actor's marginal pi_i(b | s) at one observation, [N, bins] (None without an actor): what a
+        figure of the policy's path reads after an evaluation. An autoregressive actor's marginals
+        come from its joint probabilities (`joint_action_probabilities`, enumerated)."""
         if self.actor is None:
             return None
-        return self.actor(torch.as_tensor(obs, device=self.device).unsqueeze(0))[0].softmax(-1).cpu().numpy()
+        obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
+        if not self.actor.autoregressive:
+            return self.actor(obs_t)[0].softmax(-1).cpu().numpy()
+        joint = self.actor.joint_probabilities(obs_t)
+        dims = range(self.n_dims)
+        return torch.stack([joint.sum([d for d in dims if d != i]) for i in dims]).cpu().numpy()
+
+    @torch.inference_mode()
+    def joint_action_probabilities(self, obs: np.ndarray) -> np.ndarray | None:
+        """The actor's pi(a | s) of every joint action at one observation, [bins] * N with axis i = a_i
+        (None without an actor), by enumeration: for small N (framework.actor.JOINT_LIMIT)."""
+        if self.actor is None:
+            return None
+        return self.actor.joint_probabilities(torch.as_tensor(obs, device=self.device).unsqueeze(0)).cpu().numpy()
 
     @torch.inference_mode()
     def q_of(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
@@ -195,8 +211,8 @@ class Agent:
         if self.actor is not None and self.updates % self.cfg.actor_freq == 0:
             with record_function("actor"):
                 with self.autocast():
-                    logits = self.actor(obs)  # [B, N, bins]
-                    actor_loss = self.rule.actor_loss(obs, logits)
+                    # logits [B, N, bins]: an autoregressive actor's conditioned on the action the rule drew
+                    logits, actor_loss = self.rule.actor_logits_and_loss(obs)
                     diagnostics = actor_diagnostics(logits.detach(), getattr(self.rule, "steered_bins", None))
                     actor_ctx = replace(ctx, q=q.detach(), q_taken=q_taken.detach(), logits=logits)
                     actor_extra = [term(actor_ctx) for term in self.actor_terms]

@@ -88,6 +88,24 @@ class EnvStructure:
         return out
 
 
+    def kinematic_order(self) -> list[int]:
+        """The actuators in a depth-first (pre-order) walk of the body tree from the world body, children
+        in the model's body order; actuators driving one body by index. Every actuator whose body is
+        an ancestor of another's comes before it (parents before children)."""
+        parents = self._require_tree()
+        if self.actuator_bodies is None:
+            raise ConfigError("a kinematic order needs the body of each actuator; this env has none")
+        children: dict[str | None, list[str]] = {}
+        for body, parent in parents.items():
+            children.setdefault(parent, []).append(body)
+        rank, stack = {}, list(reversed(children.get(None, [])))
+        while stack:
+            body = stack.pop()
+            rank[body] = len(rank)
+            stack.extend(reversed(children.get(body, [])))
+        return sorted(range(len(self.actuator_bodies)), key=lambda i: (rank[self.actuator_bodies[i]], i))
+
+
 def generic_structure(n_dims: int) -> EnvStructure:
     """Structure of an env that is not a MuJoCo model: names a0, a1, ... and no tree."""
     return EnvStructure(actuator_names=tuple(f"a{i}" for i in range(n_dims)))

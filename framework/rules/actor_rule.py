@@ -1,4 +1,5 @@
-"""What the actor-based rules share: acting through the factorised actor.
+"""What the actor-based rules share: acting through the actor (factorised, or autoregressive where the
+rule declares `trains_autoregressive`: framework/actor.py).
 
 Choices the paper leaves open are keys: `actor.behaviour` (the action the agent explores
 around: a sample of the actor, its argmax, or the critic's greedy action (best responses, as the
@@ -39,6 +40,9 @@ class ActorRuleKeys:
 
 class ActorRule(Rule):
     has_actor = True
+    # Whether `actor_logits_and_loss` trains an autoregressive actor (actor.kind=autoregressive): the
+    # rule draws the actions its heads are conditioned on; a rule that does not is refused that kind.
+    trains_autoregressive = False
 
     def __init__(self, cfg, agent):
         self.agent = agent
@@ -59,9 +63,16 @@ class ActorRule(Rule):
         """What the agent explores around (epsilon-greedy noise is added on top)."""
         if self.behaviour == "critic":
             return critic_greedy(self.agent, obs)
-        if self.behaviour == "sample" and self.behaviour_temperature != 1.0:
-            return self.agent.actor.sample_from_logits(self.agent.actor(obs) / self.behaviour_temperature)
+        if self.behaviour == "sample":
+            return self.agent.actor.sample(obs, self.behaviour_temperature)
         return self._pick(obs, self.behaviour)
+
+    def actor_logits_and_loss(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(the actor's logits [B, N, bins] at `obs`, the actor loss): what each actor update asks for.
+        Here one factorised pass and `actor_loss(obs, logits)`; a rule that trains an autoregressive
+        actor says which actions its heads are conditioned on."""
+        logits = self.agent.actor(obs)
+        return logits, self.actor_loss(obs, logits)
 
     def next_values(self, next_obs: torch.Tensor) -> torch.Tensor:
         """[B, N]: max_b Qbar_i(s_n, a'_{C_i})[b]; with `own_next_value=picked`, Qbar_i(...)[a'_i] for

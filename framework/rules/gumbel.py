@@ -14,6 +14,9 @@ normalisation, Fujimoto & Gu 2021): the critics' term is then about 1 in size wh
 returns' scale, so a BC term's lambda weighs the same against it early and late, on every task.
 The critics' best response to the sample, argmax_b mean_k Q_{k,i}(s, v)[b], is left in
 `steered_bins` for the actor-critic agreement diagnostic.
+An autoregressive actor (actor.kind=autoregressive) draws y in order, y_i = gumbel_softmax(logits_i)
+with logits_i from pi_i(.|s, y_<i) given the earlier relaxed (or straight-through) samples, so the
+loss reaches an earlier head through every later head's input; the critics' part is the same.
 """
 from __future__ import annotations
 
@@ -45,6 +48,7 @@ class GumbelKeys:
 
 @ACTOR_RULES.register("gumbel")
 class GumbelRule(ActorRule):
+    trains_autoregressive = True
     def __init__(self, cfg, agent):
         super().__init__(cfg, agent)
         self.temperature = float(cfg.actor.gumbel_temperature)
@@ -66,8 +70,20 @@ class GumbelRule(ActorRule):
             return -value.mean() / value.detach().abs().mean().clamp_min(1e-6)
         return -value.mean()
 
+    def relax(self, logits: torch.Tensor) -> torch.Tensor:
+        """The differentiable sample of logits [..., bins]: Gumbel-softmax (straight-through if hard)."""
+        return F.gumbel_softmax(logits, tau=self.temperature, hard=self.hard)
+
     def actor_loss(self, obs: torch.Tensor, logits: torch.Tensor | None = None) -> torch.Tensor:
         logits = self.agent.actor(obs) if logits is None else logits
-        soft_sample = F.gumbel_softmax(logits, tau=self.temperature, hard=self.hard)
+        return self._critics_loss(obs, self.relax(logits))
+
+    def actor_logits_and_loss(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        if not self.agent.actor.autoregressive:
+            return super().actor_logits_and_loss(obs)
+        soft_sample, logits = self.agent.actor.relaxed_sample(obs, self.relax)  # drawn in order
+        return logits, self._critics_loss(obs, soft_sample)
+
+    def _critics_loss(self, obs: torch.Tensor, soft_sample: torch.Tensor) -> torch.Tensor:
         with frozen(self.agent.critic):
             return self.loss_from_sample(obs, soft_sample)

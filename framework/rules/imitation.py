@@ -12,6 +12,13 @@ coordination graph's greedy decentralised (hard labels only). Where C_i holds i 
 Qbar_i(s, a)[b] is trained only for a_i = b, so dimension i's label scores bin b with a_i set to b
 (framework/rules/greedy.py; N x bins critic passes, paid only by such strategies).
 The labels' bins (the argmax of soft labels) are left in `steered_bins` for the agreement diagnostic.
+
+An autoregressive actor (actor.kind=autoregressive) draws a in order, a_i ~ pi_i(.|s, a_<i) (or the
+sequential argmax), the labels are the same best responses to a_-i, and the loss is the cross-entropy
+of each head's logits given a_<i (one teacher-forced pass): L = mean_i CE(pi_i(.|s, a_<i), label_i).
+With `labels=joint_greedy` the heads are conditioned on a* itself: the loss is then -log pi(a*|s)/N,
+the likelihood of the joint action imitated (heads given other earlier actions would learn a*_i after
+earlier dimensions that left a*).
 """
 from __future__ import annotations
 
@@ -45,6 +52,7 @@ class ImitationKeys:
 
 @ACTOR_RULES.register("imitation")
 class ImitationRule(ActorRule):
+    trains_autoregressive = True
     def __init__(self, cfg, agent):
         super().__init__(cfg, agent)
         self.tau = float(cfg.actor.imitation_tau)
@@ -53,19 +61,39 @@ class ImitationRule(ActorRule):
 
     def labels(self, obs: torch.Tensor, logits: torch.Tensor) -> torch.Tensor:
         """[B, N] greedy bins (or [B, N, bins] soft labels) under the others' actions sampled from
-        the actor's `logits` at `obs` (or its argmax); or the critic's greedy joint action."""
+        the factorised actor's `logits` at `obs` (or its argmax); or the critic's greedy joint action."""
         with torch.no_grad():
             if self.joint_labels:
                 return critic_greedy(self.agent, obs)
             logits = logits.detach()
             others = self.agent.actor.sample_from_logits(logits) if self.label_others == "sample" else logits.argmax(-1)
-            q_mean = utilities_given(self.agent, self.agent.critic, obs, others)  # [B, N, bins]
-            return q_mean.argmax(-1) if self.tau == 0 else (q_mean / self.tau).softmax(-1)
+            return self.labels_given(obs, others)
+
+    @torch.no_grad()
+    def labels_given(self, obs: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
+        """Each dimension's best response (or soft labels) to the others' actions `others` [B, N]."""
+        q_mean = utilities_given(self.agent, self.agent.critic, obs, others)  # [B, N, bins]
+        return q_mean.argmax(-1) if self.tau == 0 else (q_mean / self.tau).softmax(-1)
+
+    def actor_logits_and_loss(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        actor = self.agent.actor
+        if not actor.autoregressive:
+            return super().actor_logits_and_loss(obs)
+        if self.joint_labels:
+            with torch.no_grad():
+                labels = critic_greedy(self.agent, obs)
+            logits = actor(obs, labels)  # each head given a*_<i
+        else:
+            others, logits = actor.pick_with_logits(obs, self.label_others)  # each head given the drawn a_<i
+            labels = self.labels_given(obs, others)
+        return logits, self._loss(logits, labels)
 
     def actor_loss(self, obs: torch.Tensor, logits: torch.Tensor | None = None) -> torch.Tensor:
         """`logits`: the actor's at `obs` when already computed (one actor pass: the others' sampled
         actions and the loss)."""
         logits = self.agent.actor(obs) if logits is None else logits
-        labels = self.labels(obs, logits)
+        return self._loss(logits, self.labels(obs, logits))
+
+    def _loss(self, logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
         self.steered_bins = labels if self.tau == 0 else labels.argmax(-1)
         return F.cross_entropy(logits.flatten(0, 1), labels.flatten(0, 1))  # over [B*N, bins]
