@@ -246,3 +246,20 @@ def test_dac_ac_with_empty_sets_joint_loss_and_critic_behaviour_trains_decqns_cr
     sampled = Trainer(make_cfg(*tiny, "algo=dac_ac", "strategy=empty", "critic.loss_mode=joint"), tmp_path / "sampled")
     sampled.train()
     assert not all(torch.equal(w, sampled.agent.critic.state_dict()[n]) for n, w in decqn.agent.critic.state_dict().items())
+
+
+AUTOREGRESSIVE = ["actor.kind=autoregressive", "actor.hidden=32", "env=coord_pairs", "env.dims=4", "env.horizon=25",
+                  "env.action_repeat=1"]
+
+
+@pytest.mark.parametrize("algo", ["dac_ac", "dac_ddpg"])
+def test_an_autoregressive_actor_trains_and_resumes_equal(tmp_path, algo):
+    full, part = tmp_path / "full", tmp_path / "part"
+    train(full, "total_steps=250", f"algo={algo}", *AUTOREGRESSIVE)
+    train(part, "total_steps=125", f"algo={algo}", *AUTOREGRESSIVE)
+    train(part, "total_steps=250", f"algo={algo}", *AUTOREGRESSIVE, resume=True)
+    frame = learning_columns(full)
+    assert frame["actor_loss"].notna().all() and frame["step"].tolist() == [125, 250]
+    pd.testing.assert_frame_equal(learning_columns(part), frame)
+    actor = torch.load(full / "checkpoint.pt", weights_only=True)["agent"]["actor"]
+    assert actor["context"].shape == (4, 3, 4 * 16) and actor["context_mask"][3].sum() == 0  # the last reads none

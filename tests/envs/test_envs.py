@@ -287,6 +287,33 @@ def test_cheetah_structure():
         s.tree_distance("bthigh", "nose")
 
 
+def kinematic_ancestors_come_first(structure, order):
+    position = {i: p for p, i in enumerate(order)}
+    bodies, pairs = structure.actuator_bodies, 0
+    for i, body in enumerate(bodies):
+        for j, other in enumerate(bodies):
+            if other != body and other in structure._ancestors(body):  # j drives an ancestor of i's body
+                assert position[j] < position[i], (structure.actuator_names[j], structure.actuator_names[i])
+                pairs += 1
+    return pairs
+
+
+def test_kinematic_order_puts_parents_before_children():
+    cheetah = make_env(dmc("cheetah", "run"), seed=0).structure
+    order = cheetah.kinematic_order()
+    assert sorted(order) == list(range(6))
+    assert kinematic_ancestors_come_first(cheetah, order) == 6  # thigh < shin < foot on both legs
+    with pytest.raises(AssertionError):  # the check bites: children before parents
+        kinematic_ancestors_come_first(cheetah, order[::-1])
+    # actuators listed child first: the order is the depth-first walk, torso's legs in body order
+    listed = EnvStructure(actuator_names=("foot", "thigh", "arm"), actuator_bodies=("foot", "thigh", "arm"),
+                          body_parents={"world": None, "torso": "world", "thigh": "torso", "foot": "thigh",
+                                        "arm": "torso"})
+    assert listed.kinematic_order() == [1, 0, 2]
+    with pytest.raises(ConfigError, match="no body tree"):
+        EnvStructure(actuator_names=("a0", "a1")).kinematic_order()
+
+
 def test_tendon_actuator_body_is_proximal_joint_body():
     s = make_env(dmc("quadruped", "walk"), seed=0).structure
     # tendon lift_front_left couples pitch_front_left (body hip_front_left) and ankle_front_left

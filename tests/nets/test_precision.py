@@ -184,3 +184,16 @@ def test_compile_auto_is_decided_by_the_training_run_and_the_key_refuses_other_w
     with pytest.raises(ConfigError, match="runs fp32 eager"):
         validated("algo=sac", "compile=true")
     validated("algo=sac")  # compile=auto: eager for it, not refused
+
+
+def test_compiled_autoregressive_actor_trains_as_the_eager_one():
+    """compile=true compiles the actor's forward (the teacher-forced pass); its sequential sample and
+    argmax run eager, on the same parameters."""
+    eager, batches = agent_and_batches("algo=dac_ac", "actor.kind=autoregressive")
+    compiled, _ = agent_and_batches("algo=dac_ac", "actor.kind=autoregressive", "compile=true")
+    ref, var = run(eager, batches, 4), run(compiled, batches, 4)
+    for a, b in zip(ref, var):
+        assert b["critic_loss"] == pytest.approx(a["critic_loss"], rel=1e-4)
+        if "actor_loss" in a:
+            assert b["actor_loss"] == pytest.approx(a["actor_loss"], rel=1e-4)
+    assert compiled.state_dict()["actor"].keys() == eager.state_dict()["actor"].keys()

@@ -6,6 +6,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from framework.agents.template import Agent
+from framework.rules.greedy import critic_greedy
 from tests.helpers import BIN_VALUES, agent_for, make_cfg, pin_actor
 
 def test_imitation_labels_are_per_dimension_argmax_of_ensemble_mean_given_sampled_others(device):
@@ -243,3 +244,74 @@ def test_own_consistent_utilities_equal_one_forward_pass_per_dimension_and_bin(d
                 a[:, i] = b
                 expected = agent.critic(obs, agent.action_values(a)).mean(0)[:, i, b]
                 assert torch.allclose(got[:, i, b], expected, atol=1e-6)
+
+
+# -- an autoregressive actor (actor.kind=autoregressive) ----------------------------------------------
+def test_autoregressive_imitation_is_the_ce_of_each_head_given_the_drawn_earlier_actions(device):
+    agent = agent_for("actor.kind=autoregressive", device=device)
+    actor, obs = agent.actor, torch.randn(256, 1, device=device)
+    torch.manual_seed(5)
+    logits, loss = agent.rule.actor_logits_and_loss(obs)
+    torch.manual_seed(5)
+    drawn = actor.sample(obs)  # the same draw, in order
+    torch.testing.assert_close(logits, actor(obs, drawn))  # head 1 given the drawn a_0
+    assert len(drawn[:, 1].unique()) == 3 and len(drawn[:, 0].unique()) == 3
+    # the labels as the factorised actor's: dim 0 best-responds to a_1 (+1: mean [0, 5, 1] -> 1, else
+    # [9, 0, 0] -> 0), dim 1 to a_0 (mean table1 [-2, 0, 1] times v_0: -1 -> 0, 0 -> 0 (ties), +1 -> 2)
+    labels = torch.stack([torch.where(drawn[:, 1] == 2, 1, 0), torch.where(drawn[:, 0] == 2, 2, 0)], 1)
+    assert torch.equal(agent.rule.steered_bins, labels)
+    assert loss.item() == pytest.approx(F.cross_entropy(logits.flatten(0, 1), labels.flatten()).item(), rel=1e-6)
+    # head i learns from its own labels only: d loss / d bias_i = mean_b (pi_i - one_hot(label_i)) / N
+    loss.backward()
+    for i in range(2):
+        by_hand = (logits[:, i].softmax(-1) - F.one_hot(labels[:, i], 3)).mean(0) / 2
+        torch.testing.assert_close(actor.head_bias.grad[i], by_hand.detach())
+
+
+def test_autoregressive_imitation_of_the_joint_greedy_action_teacher_forces_it(device):
+    agent = agent_for("actor.kind=autoregressive", "actor.labels=joint_greedy", device=device)
+    obs = torch.randn(8, 1, device=device)
+    logits, loss = agent.rule.actor_logits_and_loss(obs)
+    joint = critic_greedy(agent, obs)
+    torch.testing.assert_close(logits, agent.actor(obs, joint))  # every head given a*_<i
+    log_pi = logits.log_softmax(-1).gather(-1, joint.unsqueeze(-1)).sum((1, 2))  # log pi(a* | s)
+    assert loss.item() == pytest.approx(-(log_pi / 2).mean().item(), rel=1e-6)
+
+
+class SecondDimensionCritic(nn.Module):
+    """Q_0 = 0 and Q_1 = [1, 2, 3] whatever the state and actions (two members): the Gumbel loss reads
+    dimension 1's sample alone."""
+
+    def __init__(self):
+        super().__init__()
+        self.q1 = nn.Parameter(torch.tensor([1.0, 2.0, 3.0]))
+        self.ensemble, self.needs_actions = 2, True
+        self.register_buffer("mask", torch.ones(2, 2, dtype=torch.bool))
+
+    def forward(self, obs, action_values):
+        q = torch.stack([torch.zeros_like(self.q1), self.q1])  # [N, bins]
+        return q.expand(2, obs.shape[0], 2, 3)
+
+
+@pytest.mark.parametrize("hard", [False, True])
+def test_autoregressive_gumbel_reaches_an_earlier_head_through_a_later_heads_input(hard, device):
+    agent = agent_for("algo=dac_ddpg", "actor.kind=autoregressive", f"actor.gumbel_hard={str(hard).lower()}",
+                      device=device)
+    agent.critic = SecondDimensionCritic().to(device)
+    actor, obs = agent.actor, torch.randn(64, 1, device=device)
+    torch.manual_seed(2)
+    logits, loss = agent.rule.actor_logits_and_loss(obs)
+    torch.manual_seed(2)
+    sample, _ = actor.relaxed_sample(obs, agent.rule.relax)
+    assert loss.item() == pytest.approx(-(sample[:, 1] @ torch.tensor([1.0, 2.0, 3.0], device=device)).mean().item())
+    if hard:  # straight-through: one-hot forward, so the chain's logits are the teacher-forced ones of the draw
+        torch.testing.assert_close(logits, actor(obs, sample.argmax(-1)))
+    loss.backward()
+    assert actor.head_bias.grad[0].abs().sum() > 0 and actor.head_weight.grad[0].abs().sum() > 0
+    assert all(p.grad is None for p in agent.critic.parameters())
+    # without the chain (no context weights) head 0 gets nothing: the loss reads dimension 1 alone
+    actor.zero_grad()
+    with torch.no_grad():
+        actor.context.zero_()
+    agent.rule.actor_logits_and_loss(obs)[1].backward()
+    assert actor.head_bias.grad[0].abs().sum() == 0
