@@ -143,6 +143,8 @@ class BaselineAgent:
             self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor.lr)
         self.extra = list(cfg.extra_losses)
         unknown = set(self.extra) - {"revalued"}
+        if agent.actor is not None and agent.actor.autoregressive:
+            raise NotImplementedError("baseline: the autoregressive actor is not implemented")
         if unknown or self.rule not in ("none", "imitation", "gumbel"):
             raise NotImplementedError(f"baseline: rule {self.rule} / extra losses {sorted(unknown)} not implemented")
         self.loss_mode = cfg.critic.loss_mode

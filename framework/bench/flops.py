@@ -4,16 +4,21 @@ from __future__ import annotations
 
 from torch import nn
 
+from framework.actor import AutoregressiveActor
 from framework.nets import EnsembleBlockHeads, EnsembleInputLinear, EnsembleLinear
 
 
 def linear_shapes(module: nn.Module) -> list[tuple[int, int, int]]:
     """(members, in, out) of every matmul layer inside `module`, as its GEMM runs: an
     EnsembleInputLinear counts its whole input, masked action features included, and
-    EnsembleBlockHeads its whole block-diagonal weight, the zero blocks included."""
+    EnsembleBlockHeads its whole block-diagonal weight, the zero blocks included, and an
+    autoregressive actor its masked context matmul (whole) and its N heads (its sequential sample
+    does the same matmul work: each step one row block of the context)."""
     shapes = []
     for m in module.modules():
-        if isinstance(m, EnsembleBlockHeads):
+        if isinstance(m, AutoregressiveActor):
+            shapes += [(1, m.n_dims * m.bins, m.n_dims * m.width), (m.n_dims, m.width, m.bins)]
+        elif isinstance(m, EnsembleBlockHeads):
             members, heads, width, out = m.weight.shape
             shapes.append((members, heads * width, heads * out))
         elif isinstance(m, EnsembleInputLinear):
