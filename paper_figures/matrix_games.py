@@ -2,7 +2,8 @@
 (framework/envs/COORDINATION.md, "Matrix games"), 600 one-step episodes a seed (500 updates).
 
 After each evaluation a callback records the greedy joint action and, for an actor, its probability of
-every joint action (pi_0(b_0) * pi_1(b_1)). Table (printed and matrix_games_table.csv): per game and
+every joint action (pi_0(b_0) * pi_1(b_1) for the factorised actor, pi_0(b_0) * pi_1(b_1 | b_0) for the
+autoregressive one, `actor.kind=autoregressive`). Table (printed and matrix_games_table.csv): per game and
 preset the seeds n, the share of seeds whose final greedy joint action is an optimum, the mean number
 of changes of the greedy joint action over the run's second half (an oscillation changes it every
 period) and the actor's final probability of an optimum. Figure: per game and preset, the greedy joint
@@ -42,6 +43,9 @@ PRESETS = {
     "DCG": ["algo=dcg"],
     # DAC-AC's actor imitating that joint greedy action under the joint loss
     "DAC-AC (joint labels)": ["algo=dac_ac", "critic.loss_mode=joint", "actor.labels=joint_greedy"],
+    # a centralised actor, pi(a|s) = pi_0(a_0|s) pi_1(a_1|s, a_0), trained by each rule
+    "DAC-AC (autoregressive)": ["algo=dac_ac", "actor.label_others=sample", "actor.kind=autoregressive"],
+    "DAC-DDPG (autoregressive)": ["algo=dac_ddpg", "actor.kind=autoregressive"],
 }
 # DAC-AC (sample labels) under the keys that could damp an oscillation.
 VARIANTS = {
@@ -72,9 +76,9 @@ def recorder(obs: np.ndarray, records: list[dict], optimum: float):
         greedy = event.agent.act(obs, evaluate=True)
         row = {"step": event.step, "cell": int(greedy[0]) * 3 + int(greedy[1]),
                "at_optimum": bool(np.isclose(event.row["eval_return_mean"], optimum))}
-        probabilities = event.agent.action_probabilities(obs)
+        probabilities = event.agent.joint_action_probabilities(obs)  # [bins, bins]
         for r, c in CELLS:
-            row[f"p_{r}{c}"] = np.nan if probabilities is None else float(probabilities[0, r] * probabilities[1, c])
+            row[f"p_{r}{c}"] = np.nan if probabilities is None else float(probabilities[r, c])
         records.append(row)
     return record
 
