@@ -82,10 +82,12 @@ class Agent(Protocol):
 class ActorRule(Protocol):
     """How the template's actor learns and how next actions are picked for targets (registry
     ACTOR_RULES, key `actor.rule`); built as `rule_class(cfg, agent)`. `has_actor` says whether
-    the agent builds a factorised actor for it; a rule with one also defines
-    `actor_loss(obs, logits) -> scalar`, the loss of each actor update."""
+    the agent builds an actor for it; a rule with one also defines `actor_logits_and_loss(obs) ->
+    (logits, scalar)`, the actor's logits and the loss of each actor update (ActorRule's forms them
+    from `actor_loss(obs, logits)`; an autoregressive actor's logits are conditioned on the actions
+    the rule draws, framework/actor.py)."""
     has_actor: bool
-    """Whether the agent builds a factorised actor for this rule."""
+    """Whether the agent builds an actor (`actor.kind`) for this rule."""
 
     def greedy_actions(self, obs: torch.Tensor) -> torch.Tensor:
         """[B, obs_dim] -> [B, N] the greedy bins (evaluation)."""

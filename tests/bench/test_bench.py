@@ -71,6 +71,8 @@ def test_flop_count_matches_hand_computation():
     per_dim = 2 * (K * N) * B * ((OBS + N) * 4 + 4 * 3)      # [7 -> 4 -> 3] per (member, dim) = 5120
     full = 2 * K * B * ((OBS + N) * 4 + 4 * (N * 3))         # DAC-DDPG shared on [s, a] = 3328
     value = 2 * B * (OBS * 512 + 512 * 512 + 512 * 1)        # IQL's V(s), iql.hidden x iql.layers
+    # autoregressive actor: torso [5 -> N*16 head units], masked one-hot context [N*3 -> N*16], N heads [16 -> 3]
+    autoregressive = 2 * B * (OBS * (N * 16) + (N * 3) * (N * 16) + N * 16 * 3)
     # torso [5 -> N*3 head units], masked actions [N -> N*3], block-diagonal heads [N*3 -> N*3] per member = 4992
     torso_heads = 2 * K * B * (OBS * (N * 3) + N * (N * 3) + (N * 3) * (N * 3))
     expected = {
@@ -79,6 +81,9 @@ def test_flop_count_matches_hand_computation():
         "dac_ac[per_dimension]": 3 * per_dim + per_dim + actor + (actor + per_dim + 3 * actor) / 2,
         "dac_ac[torso_heads]": 3 * torso_heads + torso_heads + actor + (actor + torso_heads + 3 * actor) / 2,
         "dac_ddpg": 3 * full + full + actor + (3 * actor + 2 * full) / 2,
+        "dac_ac[per_dimension,actor.kind=autoregressive]": 3 * per_dim + per_dim + autoregressive
+        + (autoregressive + per_dim + 3 * autoregressive) / 2,
+        "dac_ddpg[actor.kind=autoregressive]": 3 * full + full + autoregressive + (3 * autoregressive + 2 * full) / 2,
         # every C_i holds i: the labels score each (i, b) with a_i = b, N x bins critic rows in one pass
         "dac_ac[strategy=full]": 3 * full + full + actor + (actor + N * 3 * full + 3 * actor) / 2,
         "decqn_cql": 3 * shared + shared,                                       # the penalty reads the critic's Q
