@@ -41,6 +41,12 @@ class ActorKeys:
     # autoregressive: the dimensions' order, index | kinematic (parents before children in the MuJoCo body tree)
     order: str = key("index", one_of(*ORDERS))
 
+    @staticmethod
+    def check_together(actor) -> None:
+        if actor.kind == "factorised" and actor.order != "index":
+            raise ConfigError(f"actor.order={actor.order} orders an autoregressive actor's dimensions: it needs "
+                              "actor.kind=autoregressive")
+
 
 def mlp(in_features: int, out_features: int, hidden: int, layers: int) -> nn.Sequential:
     """`layers` hidden Linear -> ReLU blocks of width `hidden`, then a linear output layer (the actors'
@@ -148,7 +154,8 @@ class AutoregressiveActor(nn.Module):
     joint action (teacher forcing) every head's logits come from one pass: the masked matmul and the
     heads as one batched matmul. Sampling and the argmax are sequential (head i needs a_<i): the
     torso runs once and each step adds its choice's row of C to every later head's `u`, a
-    [B, bins] x [bins, N*width] matmul, and reads one head.
+    [B, bins] x [bins, N*width] matmul, and reads one head. Under `compile=true` the teacher-forced
+    pass (`forward`) is compiled; the sequential steps run eager (N small steps a call).
     """
     autoregressive = True
 

@@ -11,6 +11,7 @@
 values, the env and the strategy's fit to it); `compose_all` checks every job before any runs.
 A callback is called after every evaluation with an `EvalEvent` (step, the metrics row, the run
 directory, the agent: its `act(obs, evaluate=True)` and, with an actor, `action_probabilities(obs)`
+(each dimension's) or `joint_action_probabilities(obs)` (every joint action's, for small N)
 at e.g. `first_observation(cfg)`) and stops the run by returning True: Optuna's `trial.report` and
 `should_prune` go through one. `run` works in-process, several times in one process and off the
 main thread. A non-finite loss or an interruption raises `Stop` (its `code` is the exit status

@@ -137,6 +137,8 @@ def test_actor_kind_and_order_keys():
         validate(compose(["algo=dac_ac", "actor.kind=joint"]))
     with pytest.raises(ConfigError, match="actor.order must be one of index, kinematic"):
         validate(compose(["algo=dac_ac", "actor.kind=autoregressive", "actor.order=tree"]))
+    with pytest.raises(ConfigError, match="actor.order=kinematic orders an autoregressive actor's dimensions"):
+        validate(compose(["algo=dac_ac", "actor.order=kinematic"]))
     with pytest.raises(ConfigError, match="actor.kind=autoregressive needs agent=template with actor.rule one of "
                                           "gumbel, imitation; got agent=template actor.rule=none"):
         validate(compose(["algo=decqn", "actor.kind=autoregressive"]))

@@ -63,7 +63,7 @@ class ActorRule(Rule):
         """What the agent explores around (epsilon-greedy noise is added on top)."""
         if self.behaviour == "critic":
             return critic_greedy(self.agent, obs)
-        if self.behaviour == "sample":
+        if self.behaviour == "sample" and self.behaviour_temperature != 1.0:
             return self.agent.actor.sample(obs, self.behaviour_temperature)
         return self._pick(obs, self.behaviour)
 

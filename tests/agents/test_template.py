@@ -129,3 +129,20 @@ def test_polyak_update_moves_target_by_tau(device):
     agent.update(batch)
     for old, new, online in zip(before, agent.critic_target.parameters(), agent.critic.parameters()):
         assert torch.allclose(new, 0.75 * old + 0.25 * online)
+
+
+@pytest.mark.parametrize("kind", ["factorised", "autoregressive"])
+def test_the_actors_joint_probabilities_and_their_marginals(kind):
+    cfg = make_cfg("algo=dac_ac", "critic.ensemble=2", "critic.hidden=8", "actor.hidden=8", f"actor.kind={kind}")
+    torch.manual_seed(0)
+    agent = Agent(cfg, 2, np.tile(np.array([-1.0, 0.0, 1.0], np.float32), (3, 1)), ~torch.eye(3, dtype=torch.bool),
+                  torch.device("cpu"))
+    if kind == "autoregressive":
+        with torch.no_grad():
+            agent.actor.context.mul_(10)  # conditionals far from independent
+    obs = np.array([0.5, -1.0], np.float32)
+    joint, marginals = agent.joint_action_probabilities(obs), agent.action_probabilities(obs)
+    assert joint.shape == (3, 3, 3) and joint.sum() == pytest.approx(1.0, abs=1e-5)
+    np.testing.assert_allclose(marginals, [joint.sum((1, 2)), joint.sum((0, 2)), joint.sum((0, 1))], atol=1e-6)
+    product = np.einsum("i,j,k->ijk", *marginals)
+    assert np.abs(joint - product).max() < 1e-6 if kind == "factorised" else np.abs(joint - product).max() > 0.01
