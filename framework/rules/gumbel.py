@@ -49,6 +49,7 @@ class GumbelKeys:
 @ACTOR_RULES.register("gumbel")
 class GumbelRule(ActorRule):
     trains_autoregressive = True
+
     def __init__(self, cfg, agent):
         super().__init__(cfg, agent)
         self.temperature = float(cfg.actor.gumbel_temperature)
@@ -79,9 +80,7 @@ class GumbelRule(ActorRule):
         return self._critics_loss(obs, self.relax(logits))
 
     def actor_logits_and_loss(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        if not self.agent.actor.autoregressive:
-            return super().actor_logits_and_loss(obs)
-        soft_sample, logits = self.agent.actor.relaxed_sample(obs, self.relax)  # drawn in order
+        soft_sample, logits = self.agent.actor.relaxed_sample(obs, self.relax)  # autoregressive: drawn in order
         return logits, self._critics_loss(obs, soft_sample)
 
     def _critics_loss(self, obs: torch.Tensor, soft_sample: torch.Tensor) -> torch.Tensor:

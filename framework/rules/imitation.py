@@ -53,6 +53,7 @@ class ImitationKeys:
 @ACTOR_RULES.register("imitation")
 class ImitationRule(ActorRule):
     trains_autoregressive = True
+
     def __init__(self, cfg, agent):
         super().__init__(cfg, agent)
         self.tau = float(cfg.actor.imitation_tau)
@@ -76,13 +77,13 @@ class ImitationRule(ActorRule):
         return q_mean.argmax(-1) if self.tau == 0 else (q_mean / self.tau).softmax(-1)
 
     def actor_logits_and_loss(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """One actor pass for the others' actions and the loss (an autoregressive actor: its draw in
+        order, then one teacher-forced pass given it)."""
         actor = self.agent.actor
-        if not actor.autoregressive:
-            return super().actor_logits_and_loss(obs)
         if self.joint_labels:
             with torch.no_grad():
                 labels = critic_greedy(self.agent, obs)
-            logits = actor(obs, labels)  # each head given a*_<i
+            logits = actor(obs, labels)  # autoregressive: each head given a*_<i
         else:
             others, logits = actor.pick_with_logits(obs, self.label_others)  # each head given the drawn a_<i
             labels = self.labels_given(obs, others)
