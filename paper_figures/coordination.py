@@ -24,6 +24,7 @@ Each task's study runs at k = the task's degree (DEGREE; COORDINATION.md's struc
 """
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -63,13 +64,21 @@ def label(row) -> str:
     if row["strategy.name"] != "adaptive":
         return row["strategy.name"]
     when = ", settled" if row.get("strategy.select_when") == "settled" else ""
-    if when and pd.notna(row.get("strategy.settle_margin")) and row["strategy.settle_margin"] > 0:
-        when += f" m={row['strategy.settle_margin']:g}"
+    margin = row.get("strategy.settle_margin")
+    margin = 0.0 if pd.isna(margin) else float(margin)  # a run from before the key: the exact-sets rule
+    if when and margin != default_margin():
+        when += f" m={margin:g}"
     if when and pd.notna(row.get("strategy.settle_checks")) and row["strategy.settle_checks"] != REPLAY_CHECKS:
         when += f" {int(row['strategy.settle_checks'])} checks"
     if not when and pd.notna(row.get("strategy.select_at")):  # a fixed step other than the default
         when = f", at {int(row['strategy.select_at'])}"
     return f"adaptive ({row['strategy.measure']}{when})"
+
+
+@functools.cache
+def default_margin() -> float:
+    """strategy.settle_margin's default (a settled run with another margin says it in its label)."""
+    return float(api.compose(["strategy=adaptive", "k=1"]).strategy.settle_margin)
 
 
 def first_selection(run: str) -> dict | None:

@@ -36,8 +36,10 @@ When (`strategy.select_when`):
   influence among i's candidates, (I_(k) - I_(k+1)) / I_(k) (0 where I_(k) = 0; 1 where every
   candidate is kept): with m > 0 a ranking that repeats only because near ties, or the all-zero
   influence of a critic that has learned nothing, are broken the same way by index does not count
-  as settled. m = 0 is the exact-sets rule alone. The checks (step, sets, margin, influence, and
-  recovery against G where the env declares it) go into the selection's record (`checks`).
+  as settled. m = 0 is the exact-sets rule alone; the default 0.05 was measured on the coordination
+  suite (paper_figures/RESULTS.md, "A margin for the settled rule"). The checks (step, sets, margin,
+  influence, and recovery against G where the env declares it) go into the selection's record
+  (`checks`).
 Either way `strategy.reselect_every` (where set) selects again every that many steps after the
 selection.
 Where the env declares a coupling graph G (env=coord_*), each selection's record also carries the
