@@ -8,11 +8,15 @@ and over all tasks, with its interval.
     python -m paper_figures.aggregate                      # smoke: figure 2's smoke runs
     python -m paper_figures.aggregate --scale paper        # the 13 tasks x 6 algorithms x 5 seeds
     python -m paper_figures.aggregate --runs DIR --normalise dmc
+    python -m paper_figures.aggregate --scores paper_figures/scores/200k.csv   # from a table of scores, no runs
 
 A run's score is its final evaluation return (the last row of metrics.csv) over a per-task
 reference: `best` (default), the best mean final return of any algorithm on that task in the
 data, so the best algorithm of each task scores 1; or `dmc`, 1000, the most a DeepMind Control
-episode can return (1000 steps of reward at most 1).
+episode can return (1000 steps of reward at most 1). `--scores FILE` reads the final returns (or
+any per-run score) from a CSV instead, one row per run with columns task, algorithm (a label:
+DecQN_N, DAC-AC, ...), seed and final_return (`#` lines are comments): a results table whose runs are
+gone, or another paper's per-seed numbers.
 
 rliable 1.2 is not used: its `library` module (bootstrap intervals, profiles) imports `arch`,
 which fails to import under pandas 3 (arch 7.2: "deprecate_kwarg() missing 1 required positional
@@ -28,6 +32,7 @@ task has 25 pairs, so one task's P(X > Y) moves in steps of 0.02 and its interva
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 from scipy import stats
@@ -126,9 +131,36 @@ METRICS = {"IQM": iqm, "Mean": mean, "Optimality gap": optimality_gap}
 
 # -- from runs to scores ----------------------------------------------------------------------------
 def final_scores(curves, normalise: str):
-    """One row per run: task, algorithm, seed, final_return (its last evaluation), reference, score, run.
-    Only tasks every algorithm has runs on are kept (an aggregate over different tasks would not compare)."""
+    """One row per run: task, algorithm, seed, final_return (its last evaluation), reference, score, run."""
     last = curves.sort_values("env_steps").groupby("run", as_index=False).last()
+    return normalised(last.rename(columns={"return": "final_return"}), normalise)
+
+
+SCORE_COLUMNS = ("task", "algorithm", "seed", "final_return")
+
+
+def read_scores(path, normalise: str):
+    """`final_scores` from a CSV of runs (SCORE_COLUMNS; `#` lines are comments); `run` names the file's row."""
+    import pandas as pd
+
+    try:
+        table = pd.read_csv(path, comment="#")
+    except (OSError, ValueError) as e:
+        raise common.FigureError(f"--scores {path}: cannot read it ({type(e).__name__}: {e})") from None
+    missing = [c for c in SCORE_COLUMNS if c not in table.columns]
+    if missing:
+        raise common.FigureError(f"--scores {path}: needs the columns {', '.join(SCORE_COLUMNS)}; missing "
+                                 f"{', '.join(missing)}")
+    unknown = sorted(set(table["algorithm"]) - set(common.ALGORITHMS.values()))
+    if unknown:
+        raise common.FigureError(f"--scores {path}: unknown algorithm {', '.join(unknown)}; the labels are "
+                                 f"{', '.join(common.ALGORITHMS.values())}")
+    return normalised(table.assign(run=[f"{path}:{i + 1}" for i in range(len(table))]), normalise)
+
+
+def normalised(last, normalise: str):
+    """Runs' final returns (task, algorithm, seed, final_return, run) with their task's reference and
+    score. Only tasks every algorithm has runs on are kept (an aggregate over different tasks would not compare)."""
     tasks_per_algorithm = last.groupby("algorithm")["task"].agg(set)
     common_tasks = set.intersection(*tasks_per_algorithm)
     dropped = sorted(set(last["task"]) - common_tasks)
@@ -136,7 +168,7 @@ def final_scores(curves, normalise: str):
         raise common.FigureError("no task has runs of every algorithm; nothing to aggregate")
     if dropped:
         print(f"aggregate: left out {', '.join(dropped)} (not every algorithm has runs there)", file=sys.stderr)
-    last = last[last["task"].isin(common_tasks)].rename(columns={"return": "final_return"})
+    last = last[last["task"].isin(common_tasks)]
     if normalise == "dmc":
         reference = last["task"].map(lambda _: DMC_MAX_RETURN)
     else:
@@ -235,6 +267,8 @@ def main(argv=None) -> int:
     p.add_argument("--improvement", nargs=2, default=list(IMPROVEMENT), metavar=("X", "Y"),
                    help="the probability of improvement P(X > Y) of algorithm X over Y, by their labels "
                         f"({', '.join(common.ALGORITHMS.values())}; default %(default)s)")
+    p.add_argument("--scores", type=Path, metavar="FILE",
+                   help="final returns from a CSV (task, algorithm, seed, final_return) instead of runs")
     args = p.parse_args(argv)
     if args.reps < 1:
         raise common.FigureError(f"--reps must be a positive integer, got {args.reps}")
@@ -242,8 +276,11 @@ def main(argv=None) -> int:
     if unknown or args.improvement[0] == args.improvement[1]:
         raise common.FigureError(f"--improvement takes two different algorithms of {', '.join(common.ALGORITHMS.values())}, "
                                  f"got {' '.join(args.improvement)}")
-    curves, _ = online.curves(args, fig2_online.TASKS, any_task=True)
-    scores = final_scores(curves, args.normalise)
+    if args.scores is not None:
+        scores = read_scores(args.scores, args.normalise)
+    else:
+        curves, _ = online.curves(args, fig2_online.TASKS, any_task=True)
+        scores = final_scores(curves, args.normalise)
     taus = np.linspace(0.0, max(1.0, float(scores["score"].max())), 101)
     intervals, profiles = summarise(scores, args.reps, taus)
     common.write_figure(plot(intervals, profiles, args.normalise), intervals, args.out, NAME)

@@ -154,3 +154,28 @@ def test_the_script_prints_the_probability_of_improvement_with_its_interval(runs
 def test_improvement_names_two_known_algorithms(tmp_path):
     with pytest.raises(common.FigureError, match="--improvement takes two different algorithms"):
         aggregate.main(["--runs", str(tmp_path), "--improvement", "DAC-AC", "DQN"])
+
+
+def test_scores_from_a_csv_give_the_probability_of_improvement_by_hand(tmp_path, capsys):
+    table = tmp_path / "scores.csv"
+    # task a: X's 3 beats Y's 1 and 2, X's 0 beats neither: 2 of 4 pairs; task b: X ties Y: 1/2
+    table.write_text("# a comment line\ntask,algorithm,seed,final_return\n"
+                     "a,DAC-AC,0,3\na,DAC-AC,1,0\na,DecQN_N,0,1\na,DecQN_N,1,2\nb,DAC-AC,0,5\nb,DecQN_N,0,5\n")
+    assert aggregate.main(["--scores", str(table), "--out", str(tmp_path / "out"), "--reps", "100"]) == 0
+    improvement = pd.read_csv(tmp_path / "out" / "aggregate_improvement.csv").set_index("task")["estimate"]
+    assert improvement.to_dict() == {"a": 0.5, "b": 0.5, "all tasks": 0.5}
+    scores = pd.read_csv(tmp_path / "out" / "aggregate_scores.csv")
+    # over task a's best mean final return, 1.5 (both algorithms' mean); DAC-AC's rows first
+    assert scores[scores["task"] == "a"]["score"].tolist() == pytest.approx([2.0, 0.0, 2 / 3, 4 / 3])
+    assert "P(DAC-AC > DecQN_N)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("text, message", [
+    ("task,algorithm,final_return\na,DAC-AC,1\n", "needs the columns task, algorithm, seed, final_return; missing seed"),
+    ("task,algorithm,seed,final_return\na,DQN,0,1\n", "unknown algorithm DQN"),
+])
+def test_a_scores_file_without_the_columns_or_with_an_unknown_algorithm_is_one_line(tmp_path, text, message):
+    table = tmp_path / "scores.csv"
+    table.write_text(text)
+    with pytest.raises(common.FigureError, match=message):
+        aggregate.main(["--scores", str(table), "--out", str(tmp_path / "out")])
