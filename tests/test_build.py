@@ -60,7 +60,8 @@ def test_a_runs_sets_are_its_last_selection_else_its_strategys(tmp_path, capsys)
     before = build.describe_conditioning(cfg, run_dir=tmp_path)  # no selection yet: the sets it starts from
     assert before.startswith(f"{tmp_path}: strategy=adaptive k=1 strategy.measure=sensitivity strategy.start=others "
                              "strategy.select_when=fixed strategy.select_at=null strategy.check_every=null "
-                             "strategy.settle_checks=3 strategy.select_by=null strategy.reselect_every=null "
+                             "strategy.settle_checks=3 strategy.settle_margin=0.05 strategy.select_by=null "
+                             "strategy.reselect_every=null "
                              "on cheetah_run: C_i per row, N=6 (adaptive")
     assert _rows(before)[0] == ".xxxxx"
     first = {"step": 10, "measure": "sensitivity", "k": 1, "sets": [[5], [0], [1], [2], [3], [4]]}
