@@ -69,13 +69,25 @@ def files_holding(directory: Path, spellings: list[str]) -> list[str]:
             and any(s.encode() in p.read_bytes() for s in spellings)]
 
 
+def forked_from_a_worker(pid: int) -> bool:
+    """Whether `pid`'s parent is itself a worker: a child a worker forks shows the worker's command
+    line until it execs (a subprocess started on a loaded machine can be caught in that window)."""
+    try:
+        ppid = int((Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[1])
+        return b"--worker" in (Path("/proc") / str(ppid) / "cmdline").read_bytes()
+    except (OSError, IndexError, ValueError):  # ended meanwhile
+        return False
+
+
 def workers_while_running(parent: subprocess.Popen, marker: str) -> dict[int, tuple[bytes, bytes]]:
     """pid -> (cmdline, environ) of every worker process (`--worker`) whose command line holds `marker`,
-    seen while `parent` ran; returns once it has ended (killed if the watch is interrupted)."""
+    seen while `parent` ran (not a worker's own forked child); returns once it has ended (killed if
+    the watch is interrupted)."""
     workers = {}
     try:
         while parent.poll() is None:
-            workers |= {pid: seen for pid, seen in processes_mentioning(marker).items() if b"--worker" in seen[0]}
+            workers |= {pid: seen for pid, seen in processes_mentioning(marker).items()
+                        if b"--worker" in seen[0] and pid not in workers and not forked_from_a_worker(pid)}
             time.sleep(0.05)
     finally:
         if parent.poll() is None:
