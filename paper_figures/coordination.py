@@ -95,8 +95,10 @@ def final_runs(frame: pd.DataFrame) -> pd.DataFrame:
     records = {run: first_selection(run) for run in last["run"]}
     for key in ("step", "precision", "recall"):
         last[f"selection_{key}"] = last["run"].map(lambda r: (records[r] or {}).get(key, np.nan))
+    last["settle_checks"] = last.get("strategy.settle_checks", pd.Series(np.nan, index=last.index)).fillna(REPLAY_CHECKS)
+    last["settle_margin"] = last.get("strategy.settle_margin", pd.Series(np.nan, index=last.index)).fillna(0.0)
     return last[["task", "strategy", "k", "seed", "final_return", "selection_step", "selection_precision",
-                 "selection_recall", "run"]]
+                 "selection_recall", "settle_checks", "settle_margin", "run"]]
 
 
 def precision(sets: list[list[int]], graph: np.ndarray) -> float:
@@ -130,6 +132,9 @@ def settle_replay(runs: pd.DataFrame, graph: np.ndarray, margins) -> pd.DataFram
         record = first_selection(run["run"]) or {}
         checks = record.get("checks", [])
         if not checks or "margin" not in checks[0] or checks[-1]["step"] != record["step"]:
+            continue
+        own = api.Settle(first=checks[0]["step"], every=1, checks=int(run["settle_checks"]), margin=run["settle_margin"])
+        if own.settled(checks):  # it settled by its own rule: its checks stop at that step, not at its latest
             continue
         for margin in margins:
             rule = api.Settle(first=checks[0]["step"], every=1, checks=REPLAY_CHECKS, margin=float(margin))
@@ -248,7 +253,7 @@ def main(argv=None) -> int:
         checks.append(check_recovery(task_runs, graphs[task_label]))
         replays.append(settle_replay(task_runs, graphs[task_label], args.margins))
     fig.tight_layout()
-    table = runs.drop(columns=["run"]).sort_values(["task", "strategy", "seed"]).reset_index(drop=True)
+    table = runs.drop(columns=["run", "settle_checks", "settle_margin"]).sort_values(["task", "strategy", "seed"]).reset_index(drop=True)
     common.write_figure(fig, table, args.out, NAME)
     plt.close(fig)
     returns, recovery = summary_tables(runs, order, graphs, args.spread)
