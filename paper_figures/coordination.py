@@ -64,12 +64,10 @@ def label(row) -> str:
     if row["strategy.name"] != "adaptive":
         return row["strategy.name"]
     when = ", settled" if row.get("strategy.select_when") == "settled" else ""
-    margin = row.get("strategy.settle_margin")
-    margin = 0.0 if pd.isna(margin) else float(margin)  # a run from before the key: the exact-sets rule
-    if when and margin != default_margin():
-        when += f" m={margin:g}"
-    if when and pd.notna(row.get("strategy.settle_checks")) and row["strategy.settle_checks"] != REPLAY_CHECKS:
-        when += f" {int(row['strategy.settle_checks'])} checks"
+    if when and row["settle_margin"] != default_margin():
+        when += f" m={row['settle_margin']:g}"
+    if when and row["settle_checks"] != REPLAY_CHECKS:
+        when += f" {int(row['settle_checks'])} checks"
     if not when and pd.notna(row.get("strategy.select_at")):  # a fixed step other than the default
         when = f", at {int(row['strategy.select_at'])}"
     return f"adaptive ({row['strategy.measure']}{when})"
@@ -91,12 +89,13 @@ def final_runs(frame: pd.DataFrame) -> pd.DataFrame:
     """One row per run: task, strategy label, k, seed, final return, and its first selection's step,
     precision and recall (adaptive runs), its directory."""
     last = frame.sort_values("env_steps").groupby("run", as_index=False).last()
+    missing = pd.Series(np.nan, index=last.index)  # a run from before the settled rule's keys: its defaults then
+    last["settle_checks"] = last.get("strategy.settle_checks", missing).fillna(REPLAY_CHECKS)
+    last["settle_margin"] = last.get("strategy.settle_margin", missing).fillna(0.0)  # the exact-sets rule
     last = last.assign(strategy=last.apply(label, axis=1), final_return=last["return"])
     records = {run: first_selection(run) for run in last["run"]}
     for key in ("step", "precision", "recall"):
         last[f"selection_{key}"] = last["run"].map(lambda r: (records[r] or {}).get(key, np.nan))
-    last["settle_checks"] = last.get("strategy.settle_checks", pd.Series(np.nan, index=last.index)).fillna(REPLAY_CHECKS)
-    last["settle_margin"] = last.get("strategy.settle_margin", pd.Series(np.nan, index=last.index)).fillna(0.0)
     return last[["task", "strategy", "k", "seed", "final_return", "selection_step", "selection_precision",
                  "selection_recall", "settle_checks", "settle_margin", "run"]]
 
