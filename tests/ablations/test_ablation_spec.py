@@ -45,7 +45,7 @@ def test_context_size_clips_k_to_n_minus_1_and_drops_duplicates():
 
 def test_the_ensemble_study_is_k_1_2_4_10_for_decqn_and_dac_ac_with_torso_heads():
     for env in ("cheetah_run", "coord_pairs"):
-        for scale in ("smoke", "50k", "paper"):
+        for scale in ("smoke", "suite", "50k", "paper"):
             spec = build(["study=ensemble", f"scale={scale}", f"env={env}"])
             assert spec.seeds == 3, (env, scale)
             points = {(p["algo"], p.get("critic.backbone"), p["critic.ensemble"]) for p in spec.points}

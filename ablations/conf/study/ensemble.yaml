@@ -20,6 +20,12 @@ scales:
     seeds: 3
     overrides: [critic.hidden=64, actor.hidden=64, batch_size=64, total_steps=10000, warmup_steps=1000,
                 updates_per_step=0.5, eval_every=2000, eval_episodes=2]
+  # coord_pairs (or another suite task) at the coordination study's smoke keys, K from the space
+  suite:
+    env: coord_pairs
+    seeds: 3
+    overrides: [critic.hidden=64, actor.hidden=64, critic.lr=1.0e-3, actor.lr=1.0e-3, batch_size=128,
+                total_steps=10000, warmup_steps=1000, eval_every=1000, eval_episodes=5]
   # both tasks in an afternoon on 2 CPU cores: 50k steps at one update per eight (6250 updates a
   # run); at the 200k table's 10-17 min per 25k updates with K=4 (RESULTS.md), about 3-4 min a run
   # at K=4 and twice that at K=10: some 3.5 hours for the 48 runs at one lane. The dry run's
