@@ -42,6 +42,7 @@ STUDY_KEYS = ("study", "seeds", "trials", "workers", *STORAGE_KEYS, "scale", "ou
               "retry_failed", "launcher", "partition", "sbatch", "dry_run", "bench")
 LAUNCHERS = ("local", "slurm")
 # Framework keys that say how a run uses this machine, not what it computes: not part of a study's identity.
+SCALE_KEYS = ("overrides", "env", "seeds", "trials", "space")
 MACHINE_KEYS = ("threads", "progress", "device")
 YAML_KEYS = ("description", "env", "base", "sampler", "space", "clip_k", "seeds", "trials", "objective",
              "direction", "pruner", "pruner_startup", "scales", "plot")
@@ -155,6 +156,10 @@ def load_yaml(study: str) -> tuple[str, dict]:
         raise ConfigError(f"{path}: unknown key '{unknown[0]}'; allowed: {', '.join(YAML_KEYS)}")
     if "space" not in data:
         raise ConfigError(f"{path}: a study needs a 'space'")
+    for scale, at_scale in (data.get("scales") or {}).items():
+        unknown = sorted(set(at_scale or {}) - set(SCALE_KEYS))
+        if unknown:
+            raise ConfigError(f"{path}: unknown key '{unknown[0]}' in scale '{scale}'; allowed: {', '.join(SCALE_KEYS)}")
     return path.stem, data
 
 

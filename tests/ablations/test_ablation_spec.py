@@ -116,6 +116,14 @@ def test_a_space_key_no_config_has_is_refused(capsys, tmp_path):
     assert not (tmp_path / "study").exists()
 
 
+def test_a_misspelt_key_inside_a_scale_is_refused_naming_the_scale(capsys, tmp_path):
+    # `override` (for `overrides`) would otherwise be ignored and the scale run at the study's full budget
+    study = write_study(tmp_path / "bad.yaml", {"actor_freq": [1]}, scales={"smoke": {"override": ["total_steps=10"]}})
+    line = _error(capsys, [f"study={study}", "scale=smoke", f"out_dir={tmp_path / 'study'}"])
+    assert "unknown key 'override' in scale 'smoke'; allowed: overrides, env, seeds, trials, space" in line, line
+    assert not (tmp_path / "study").exists()
+
+
 @pytest.mark.parametrize("url, fragment", [
     ("postgresql://u@127.0.0.1:notaport/db", "malformed URL"),
     ("postgresql://u:secret@127.0.0.1:1/db", "cannot connect to postgresql://u:***@127.0.0.1:1/db"),
