@@ -15,7 +15,7 @@ from typing import Sequence
 from ablations import driver
 from ablations.spec import build
 
-__all__ = ["run_study", "study_dir"]
+__all__ = ["run_studies", "run_study", "study_dir"]
 
 
 def study_dir(study: str, overrides: Sequence[str] = ()) -> Path:
@@ -32,3 +32,9 @@ def run_study(study: str, overrides: Sequence[str] = ()) -> Path:
     """
     args = [f"study={study}", *overrides]
     return driver.run(build(args), args)
+
+
+def run_studies(study: str, overrides_per_study: Sequence[Sequence[str]]) -> list[Path]:
+    """`run_study` for each list of overrides (a figure's tasks), every study checked before any runs."""
+    specs = [(build(args), args) for args in ([f"study={study}", *overrides] for overrides in overrides_per_study)]
+    return [driver.run(spec, args) for spec, args in specs]

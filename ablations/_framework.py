@@ -31,6 +31,11 @@ def compose(overrides: list[str]) -> DictConfig:
     return api.compose(list(overrides))
 
 
+def compose_all(jobs: list[list[str]]) -> list[DictConfig]:
+    """`compose` of every job, composed together (one Hydra composition per distinct group choice)."""
+    return api.compose_all(jobs)
+
+
 def action_dims(cfg: DictConfig) -> int:
     return api.env_spec(cfg).n_dims
 

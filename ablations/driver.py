@@ -271,8 +271,8 @@ def print_plan(spec: Study, bench: Path | None = None) -> None:
     width = max([36, *map(len, names)])  # a long point keeps its columns under the header's
     header = f"{'point':<{width}} {'seeds':>5} {'steps':>8} {'h/run':>7}  rate"
     lines, total, unestimated = [header, "-" * len(header)], 0.0, 0
-    for point, name in zip(points, names):
-        cfg = _framework.compose(spec.run_overrides(point, 0, 1))
+    cfgs = spec.point_configs or _framework.compose_all([spec.run_overrides(point, 0, 1) for point in points])
+    for point, name, cfg in zip(points, names, cfgs):
         shape = shape or _framework.env_spec(cfg)
         rate = plan.update_rate(cfg, shape.obs_dim, shape.n_dims, rows)
         hours = plan.run_hours(cfg, rate)

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
+from omegaconf import DictConfig
 
 from ablations import _framework
 from ablations.storage import STORAGE_KEYS, Storage, resolve_storage
@@ -106,6 +107,7 @@ class Study:
     sbatch: list[str] = field(default_factory=list)         # slurm: more sbatch options (--time=..., --gres=...)
     dry_run: bool = False           # print the jobs and their estimated compute, run nothing
     bench: Path | None = None       # dry_run: the bench.json its estimate reads (default ./bench.json)
+    point_configs: list[DictConfig] | None = None  # grid, when checked: each point's composed config at seed 0, 1 thread
 
     def run_overrides(self, params: dict, seed: int, threads: int) -> list[str]:
         machine = self.machine if any(o.startswith("threads=") for o in self.machine) else [
@@ -236,6 +238,19 @@ def _validate(label: str, overrides: list[str], check: bool = True) -> None:
         raise ConfigError(f"{label}: {e}") from None
 
 
+def _composed_points(spec: Study) -> list[DictConfig]:
+    """Every grid point's config (its seed-0 run) composed and checked: all together
+    (framework.api.compose_all, one Hydra composition per distinct group choice), and one at a time
+    only to name the first bad point."""
+    jobs = [spec.run_overrides(point, 0, 1) for point in spec.points]
+    try:
+        return _framework.compose_all(jobs)
+    except ConfigError:
+        for point, job in zip(spec.points, jobs):
+            _validate(f"study {spec.study}, point {point_label(point)}", job)
+        raise
+
+
 def build(args: list[str], check: bool = True) -> Study:
     """The study a command line asks for, fully checked (ConfigError, one line, before any trial).
     `check=False` skips composing every point: for worker processes of a command that checked them."""
@@ -314,9 +329,9 @@ def build(args: list[str], check: bool = True) -> Study:
             if n_dims is not None and "k" in grid:
                 grid["k"] = _clip_k(grid["k"], n_dims)
             points += [p for p in _expand(grid) if p not in points]
-        for point in points:
-            _validate(f"study {study}, point {point_label(point)}", [*base, *point_overrides(point), *machine], check)
         spec.points = points
+        if check:
+            spec.point_configs = _composed_points(spec)
     else:
         if isinstance(space, list):
             raise ConfigError(f"study {study}: a tpe space is one mapping of keys to distributions")

@@ -1,6 +1,6 @@
 """The ablation figures (3, 4 and 6) read the runs of `ablations` studies: one study directory per
 task, `studies/<study>_<task>[_smoke]` (the directory `python -m ablations` uses, so the figure and
-the study command share their runs), launched or resumed through `ablations.run_study`."""
+the study command share their runs), launched or resumed through `ablations.run_studies`."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -38,9 +38,8 @@ def study_runs(args, study: str, tasks: dict[str, tuple], task_args: dict[str, l
                      *(["dry_run=true", *([f"bench={args.bench}"] if args.bench else [])] if args.dry_run else [])]
         if args.run_root:
             overrides.append(f"out_dir={args.run_root / f'{study}_{task}_{args.scale}'}")
-        ablations.study_dir(study, overrides)  # checks every task's study before any of them runs
         jobs.append(overrides)
-    paths = [ablations.run_study(study, overrides) for overrides in jobs]
+    paths = ablations.run_studies(study, jobs)  # every task's study checked before any of them runs
     if args.dry_run:
         raise common.PlanOnly
     return paths
