@@ -4,19 +4,22 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
-from typing import Iterable
+from typing import TYPE_CHECKING, Iterable
 
-import pandas as pd
-from matplotlib.figure import Figure  # not pyplot: drawing a file changes no global backend or figure list
 from omegaconf import OmegaConf
 
 from framework.config import with_added_defaults
 from framework.results import RunDir, atomic_write
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
 
 def curve_figure(rows: list[dict], title: str) -> Figure:
     """The evaluation return (mean +- std) by step and, where the run has an actor beside its critic,
     the critic-greedy return (`eval_return_critic_greedy`: the gap is the actor's lag)."""
+    from matplotlib.figure import Figure  # not pyplot: no global backend or figure list; imported here, as
+    # pandas below, so that the command line (which draws at its first evaluation) starts a second sooner
     steps = [r["step"] for r in rows]
     mean = [r["eval_return_mean"] for r in rows]
     std = [r["eval_return_std"] for r in rows]
@@ -73,6 +76,8 @@ def load_runs(paths: Iterable[str | os.PathLike]):
     the absolute path of the directory the run was found in, whether Hydra named it or `out_dir=`
     did, and wherever it has been moved since.
     """
+    import pandas as pd
+
     frames = []
     for root in paths:
         root = Path(root)

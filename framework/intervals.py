@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import stats
 
 KINDS = ("ci", "std")
 CONFIDENCE = 0.95
@@ -27,6 +26,8 @@ def t_interval(values, confidence: float = CONFIDENCE) -> tuple[float, float, in
         return math.nan, math.nan, 0
     if n == 1:
         return float(x[0]), math.nan, 1
+    from scipy import stats  # a second of import that only results tables need, not the command line
+
     half = stats.t.ppf(0.5 + confidence / 2, n - 1) * x.std(ddof=1) / math.sqrt(n)
     return float(x.mean()), float(half), n
 

@@ -1,13 +1,13 @@
 """Composing, running and resuming runs: the functions framework.api exports (see its docstring)."""
 from __future__ import annotations
 
+import csv
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
-import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from framework import build as _build
@@ -196,8 +196,9 @@ def run_state(run_dir: str | Path, cfg: DictConfig, hint: str = "move it away") 
         raise ConfigError(f"{run_dir} was made with {key}={saved!r}, this job asks for {wanted!r}; {hint}")
     if not metrics.is_file() or not metrics.stat().st_size:
         return "unfinished"
-    steps = pd.read_csv(metrics)["step"]
-    return "finished" if len(steps) and steps.iloc[-1] >= cfg.total_steps else "unfinished"
+    with metrics.open(newline="") as f:
+        steps = [float(row["step"]) for row in csv.DictReader(f)]
+    return "finished" if steps and steps[-1] >= cfg.total_steps else "unfinished"
 
 
 def ensure_run(run_dir: str | Path, cfg: DictConfig, callbacks: Iterable[Callback] = (),
