@@ -13,39 +13,25 @@ each (method, K) cell over seeds.
 """
 from __future__ import annotations
 
-import matplotlib
-import pandas as pd
-import seaborn as sns
-
 from paper_figures import common, studies
-
-matplotlib.use("Agg")  # files only
-import matplotlib.pyplot as plt  # noqa: E402  (after the backend)
 
 NAME = "ensemble"
 TASKS = {"smoke": ("cheetah_run",), "paper": ("cheetah_run", "coord_pairs")}
 ALGORITHMS = {k: common.ALGORITHMS[k] for k in ("decqn", "dac_ac")}
 FINAL = {"return": "final return", "eval_q_bias": "critic bias (Q - discounted return)",
          "eval_q_abs_error": "critic |Q - discounted return|"}
+IDS = ["algorithm", "K"]
 
 
-def final_runs(frame: pd.DataFrame) -> pd.DataFrame:
+def final_runs(frame):
     """One row per run: task, algorithm, K, seed and the FINAL metrics at its last evaluation."""
-    # tail(1), not last(): last() takes each column's last non-missing value, from an earlier evaluation
-    last = frame.sort_values("env_steps", kind="stable").groupby("run").tail(1).rename(columns={"critic.ensemble": "K"})
-    return last[["task", "algorithm", "K", "seed", *FINAL]].sort_values(
-        ["task", "algorithm", "K", "seed"]).reset_index(drop=True)
+    return studies.final_runs(frame.rename(columns={"critic.ensemble": "K"}), IDS, FINAL)
 
 
-def summary_table(runs: pd.DataFrame, task: str, kind: str = "ci") -> pd.DataFrame:
-    """(method, K) rows of one task: each FINAL metric over seeds (a t-interval cell, or `kind="std"`)."""
-    rows = []
-    for (algorithm, k), group in runs[runs["task"] == task].groupby(["algorithm", "K"], sort=False):
-        group = group.sort_values("seed")
-        rows.append({"method": algorithm, "K": int(k),
-                     **{label: common.spread(group[m], kind=kind) for m, label in FINAL.items()}})
-    order = {a: i for i, a in enumerate(ALGORITHMS.values())}
-    return pd.DataFrame(rows).sort_values(["method", "K"], key=lambda c: c.map(order) if c.name == "method" else c)
+def summary_table(runs, task: str, kind: str = "ci"):
+    """(method, K) rows of one task, DecQN_N first: each FINAL metric over seeds."""
+    ranks = {"algorithm": {a: i for i, a in enumerate(ALGORITHMS.values())}}
+    return studies.final_table(runs, task, IDS, FINAL, kind, ranks).rename(columns={"algorithm": "method"})
 
 
 def main(argv=None) -> int:
@@ -53,26 +39,12 @@ def main(argv=None) -> int:
     frame, order = studies.curves(args, NAME, TASKS, ALGORITHMS, ["critic.ensemble"], TASKS["paper"],
                                   metrics=["eval_q_bias", "eval_q_abs_error"])
     runs = final_runs(frame)
-    sns.set_theme(style="whitegrid", context="paper", font_scale=1.0)
-    fig, axes = plt.subplots(len(order), len(FINAL), figsize=(4.2 * len(FINAL), 3.0 * len(order)), squeeze=False)
     hue_order = [a for a in ALGORITHMS.values() if a in set(runs["algorithm"])]
-    for row, task in zip(axes, order):
-        task_runs = runs[runs["task"] == task]
-        for ax, (metric, label) in zip(row, FINAL.items()):
-            sns.pointplot(data=task_runs, x="K", y=metric, hue="algorithm", hue_order=hue_order,
-                          palette=common.algorithm_palette(), errorbar=common.errorbar_of(args.spread),
-                          dodge=0.25, markersize=4, linewidth=1.4, ax=ax)
-            if metric == "eval_q_bias":
-                ax.axhline(0.0, color="grey", linewidth=0.8)
-            ax.set(title=task, xlabel="critic members K", ylabel=label)
-            if ax.get_legend() is not None and (ax is not row[0] or task != order[0]):
-                ax.get_legend().remove()
-    fig.tight_layout()
-    common.write_figure(fig, runs, args.out, NAME)
-    plt.close(fig)
-    for task in order:
-        print(f"### {task}: final return and the critic's value accuracy at the final evaluation, by K\n\n"
-              f"{common.markdown(summary_table(runs, task, args.spread))}\n\n{common.cell_note(args.spread)}\n")
+    fig = studies.final_figure(runs, order, "K", "algorithm", hue_order, common.algorithm_palette(), FINAL,
+                               args.spread, xlabel="critic members K")
+    studies.write_final(args, NAME, fig, runs, order,
+                        "final return and the critic's value accuracy at the final evaluation, by K",
+                        lambda task: summary_table(runs, task, args.spread))
     return 0
 
 

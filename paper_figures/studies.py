@@ -72,3 +72,62 @@ def log_critic_axes(grid, metric_labels=(METRICS["q_mean"], BIAS["eval_q_bias"])
             ax.set_yscale("log")
         else:
             ax.set_yscale("symlog", linthresh=max(1e-3, float(values.abs().quantile(0.1))))
+
+
+def final_runs(frame, ids: list[str], metrics):
+    """One row per run, its last evaluation: `ids` (e.g. algorithm and a studied key), seed and `metrics`."""
+    # tail(1), not last(): last() takes each column's last non-missing value, from an earlier evaluation
+    last = frame.sort_values("env_steps", kind="stable").groupby("run").tail(1)
+    return last[["task", *ids, "seed", *metrics]].sort_values(["task", *ids, "seed"]).reset_index(drop=True)
+
+
+def final_table(runs, task: str, ids: list[str], metrics: dict[str, str], kind: str = "ci", order=None):
+    """One task's (`ids`) rows: each of `metrics` over seeds, a t-interval cell (`kind="std"`: the std).
+    `order` {id: {value: rank}} sorts an id by rank (e.g. the algorithms in the paper's order)."""
+    import pandas as pd
+
+    rows = []
+    for values, group in runs[runs["task"] == task].groupby(ids, sort=False):
+        group = group.sort_values("seed")
+        rows.append({**dict(zip(ids, values)),
+                     **{label: common.spread(group[m], kind=kind) for m, label in metrics.items()}})
+    ranks = order or {}
+    return pd.DataFrame(rows).sort_values(ids, key=lambda c: c.map(ranks[c.name]) if c.name in ranks else c)
+
+
+def final_figure(runs, tasks: list[str], x: str, hue: str, hue_order, palette, metrics: dict[str, str],
+                 spread: str = "ci", xlabel: str | None = None):
+    """A row per task, a panel per metric: each metric at the final evaluation against `x`, one line per
+    `hue`, the mean over seeds with its 95% t-interval (errorbar_of) as error bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import seaborn as sns
+
+    sns.set_theme(style="whitegrid", context="paper", font_scale=1.0)
+    fig, axes = plt.subplots(len(tasks), len(metrics), figsize=(4.2 * len(metrics), 3.0 * len(tasks)), squeeze=False)
+    for row, task in zip(axes, tasks):
+        for ax, (metric, label) in zip(row, metrics.items()):
+            sns.pointplot(data=runs[runs["task"] == task], x=x, y=metric, hue=hue, hue_order=hue_order,
+                          palette=palette, errorbar=common.errorbar_of(spread), dodge=0.25 if len(hue_order) > 1 else False,
+                          markersize=4,
+                          linewidth=1.4, ax=ax)
+            if metric in BIAS:
+                ax.axhline(0.0, color="grey", linewidth=0.8)
+            ax.set(title=task, xlabel=xlabel or x, ylabel=label)
+            if ax.get_legend() is not None and ax is not axes[0][0]:
+                ax.get_legend().remove()
+    fig.tight_layout()
+    return fig
+
+
+def write_final(args, name: str, fig, runs, tasks: list[str], heading: str, table) -> None:
+    """A final-metrics figure's files (the runs' final rows as its CSV), then per task `### <task>: <heading>`
+    and the Markdown of `table(task)` with the note saying what its cells are."""
+    import matplotlib.pyplot as plt
+
+    common.write_figure(fig, runs, args.out, name)
+    plt.close(fig)
+    for task in tasks:
+        print(f"### {task}: {heading}\n\n{common.markdown(table(task))}\n\n{common.cell_note(args.spread)}\n")
