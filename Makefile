@@ -20,12 +20,16 @@ $(VENV)/.installed: pyproject.toml
 install: $(VENV)/.installed
 
 # The studies' tests (tests/ablations, and tests/cluster on the SLURM test cluster, mostly waiting on workers and
-# jobs) run in a pytest process of their own beside the rest, so the two cores share the suite; their report
-# follows the main one. The studies' process alone starts the PostgreSQL server.
+# jobs) and the figure scripts' (tests/paper_figures, whose tests run studies too) run in a pytest process of their
+# own beside the rest, so the two cores share the suite. At fb37551 (2026-12-23, AMD EPYC, beside two training
+# runs) the rest took 3105 s and the studies' tests 1600 s, tests/paper_figures 754 s of the rest: moved, each
+# process has about 2350 s, and the studies' waits leave the figures room. Their report follows the main one.
+# That process alone starts the PostgreSQL server.
+SECOND = tests/ablations tests/cluster tests/paper_figures
 test: install
-	@$(PY) -m pytest -p no:cacheprovider tests/ablations tests/cluster > .studies-tests.log 2>&1 & studies=$$!; \
-	$(PY) -m pytest --ignore=tests/ablations --ignore=tests/cluster; rest=$$?; \
-	wait $$studies; status=$$?; echo "== tests/ablations tests/cluster (a process of their own)"; \
+	@$(PY) -m pytest -p no:cacheprovider $(SECOND) > .studies-tests.log 2>&1 & studies=$$!; \
+	$(PY) -m pytest $(addprefix --ignore=,$(SECOND)); rest=$$?; \
+	wait $$studies; status=$$?; echo "== $(SECOND) (a process of their own)"; \
 	cat .studies-tests.log; exit $$(( rest || status ))
 
 run: install
