@@ -20,12 +20,12 @@ $(VENV)/.installed: pyproject.toml
 install: $(VENV)/.installed
 
 # The studies' tests (tests/ablations, and tests/cluster on the SLURM test cluster, mostly waiting on workers and
-# jobs) and the figure scripts' (tests/paper_figures, whose tests run studies too) run in a pytest process of their
-# own beside the rest, so the two cores share the suite. At fb37551 (2026-12-23, AMD EPYC, beside two training
-# runs) the rest took 3105 s and the studies' tests 1600 s, tests/paper_figures 754 s of the rest: moved, each
-# process has about 2350 s, and the studies' waits leave the figures room. Their report follows the main one.
-# That process alone starts the PostgreSQL server.
-SECOND = tests/ablations tests/cluster tests/paper_figures
+# jobs), the figure scripts' (tests/paper_figures, whose tests run studies too) and the offline datasets' run in a
+# pytest process of their own beside the rest, so the two cores share the suite. At fb37551 (2026-12-23, AMD EPYC,
+# beside two training runs) the rest took 3105 s, tests/paper_figures 754 s and tests/datasets 313 s of it, and the
+# studies' tests 1600 s; with the figures moved (705ef01) the two processes took 2635 s and 1820 s, so the datasets
+# follow. Their report follows the main one. That process alone starts the PostgreSQL server.
+SECOND = tests/ablations tests/cluster tests/paper_figures tests/datasets
 test: install
 	@$(PY) -m pytest -p no:cacheprovider $(SECOND) > .studies-tests.log 2>&1 & studies=$$!; \
 	$(PY) -m pytest $(addprefix --ignore=,$(SECOND)); rest=$$?; \

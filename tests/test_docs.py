@@ -337,3 +337,10 @@ def test_layout_names_every_module_and_nothing_else():
     assert not stale, f"README's Layout names modules that are gone: {stale}"
     for top in DOC_DIRS:
         assert re.search(rf"^{top}/", block, re.M), top
+
+
+def test_no_two_test_files_share_a_name():
+    # tests/ has no packages, so pytest imports each test file by its basename: two files of one name break a
+    # whole-suite run at collection, which `make test`'s two processes can each miss (the pair split between them)
+    names = [p.name for p in (ROOT / "tests").rglob("test_*.py")]
+    assert not {n for n in names if names.count(n) > 1}

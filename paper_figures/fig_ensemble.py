@@ -7,15 +7,16 @@ framework/value_accuracy.py; positive is over-estimation) and its absolute error
 the mean over seeds with its 95% t-interval as error bars (--spread std: +-1 std). The table prints
 each (method, K) cell over seeds.
 
-    python -m paper_figures.ensemble                       # smoke: the ensemble study on cheetah-run, 10k steps
-    python -m paper_figures.ensemble --study-arg scale=50k # the study's 50k scale (give --scale smoke)
-    python -m paper_figures.ensemble --runs <dir>          # runs made anywhere (study directories below)
+    python -m paper_figures.fig_ensemble                       # smoke: the ensemble study on cheetah-run, 10k steps
+    python -m paper_figures.fig_ensemble --study-arg scale=50k # the study's 50k scale (give --scale smoke)
+    python -m paper_figures.fig_ensemble --runs <dir>          # runs made anywhere (study directories below)
 """
 from __future__ import annotations
 
 from paper_figures import common, studies
 
-NAME = "ensemble"
+NAME = "fig_ensemble"
+STUDY = "ensemble"
 TASKS = {"smoke": ("cheetah_run",), "paper": ("cheetah_run", "coord_pairs")}
 ALGORITHMS = {k: common.ALGORITHMS[k] for k in ("decqn", "dac_ac")}
 FINAL = {"return": "final return", "eval_q_bias": "critic bias (Q - discounted return)",
@@ -36,7 +37,7 @@ def summary_table(runs, task: str, kind: str = "ci"):
 
 def main(argv=None) -> int:
     args = studies.parser(__doc__.split("\n\n")[0]).parse_args(argv)
-    frame, order = studies.curves(args, NAME, TASKS, ALGORITHMS, ["critic.ensemble"], TASKS["paper"],
+    frame, order = studies.curves(args, STUDY, TASKS, ALGORITHMS, ["critic.ensemble"], TASKS["paper"],
                                   metrics=["eval_q_bias", "eval_q_abs_error"])
     runs = final_runs(frame)
     hue_order = [a for a in ALGORITHMS.values() if a in set(runs["algorithm"])]

@@ -2,7 +2,7 @@
 import pandas as pd
 import pytest
 
-from paper_figures import ensemble
+from paper_figures import fig_ensemble as ensemble
 
 
 def frame():
