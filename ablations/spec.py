@@ -42,8 +42,8 @@ STUDY_DIR = Path(__file__).parent / "conf" / "study"
 STUDY_KEYS = ("study", "seeds", "trials", "workers", *STORAGE_KEYS, "scale", "out_dir", "name", "heartbeat",
               "retry_failed", "launcher", "partition", "sbatch", "dry_run", "bench")
 LAUNCHERS = ("local", "slurm")
+SCALE_KEYS = ("overrides", "env", "seeds", "trials", "space")  # what a study's scale may set
 # Framework keys that say how a run uses this machine, not what it computes: not part of a study's identity.
-SCALE_KEYS = ("overrides", "env", "seeds", "trials", "space")
 MACHINE_KEYS = ("threads", "progress", "device")
 YAML_KEYS = ("description", "env", "base", "sampler", "space", "clip_k", "seeds", "trials", "objective",
              "direction", "pruner", "pruner_startup", "scales", "plot")
