@@ -86,12 +86,9 @@ def load_runs(paths: Iterable[str | os.PathLike]):
             frame = pd.read_csv(metrics)
             # A key the run predates reads as its default, the value the run had in effect.
             config = _flatten(OmegaConf.to_container(with_added_defaults(OmegaConf.load(run.config))))
-            config["out_dir"] = str(run.path.absolute())
-            for key, value in config.items():
-                if key not in frame.columns:
-                    frame[key] = value
-            frame["run"] = str(run.path.absolute())
-            frames.append(frame)
+            config["out_dir"] = config["run"] = str(run.path.absolute())
+            added = {key: [value] * len(frame) for key, value in config.items() if key not in frame.columns}
+            frames.append(pd.concat([frame, pd.DataFrame(added, index=frame.index)], axis=1))  # one block, not a column at a time
     if not frames:
         raise FileNotFoundError(f"no metrics.csv under {[str(p) for p in paths]}")
     return pd.concat(frames, ignore_index=True)

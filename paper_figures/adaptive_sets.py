@@ -42,7 +42,7 @@ def label(row) -> str:
 
 def final_returns(frame: pd.DataFrame) -> pd.DataFrame:
     """One row per run: task, strategy label, k, seed, the last evaluation's return, its directory."""
-    last = frame.sort_values("env_steps").groupby("run", as_index=False).last()
+    last = common.last_evaluations(frame)
     last = last.assign(strategy=last.apply(label, axis=1), final_return=last["return"])
     return last[["task", "strategy", "k", "seed", "final_return", "run"]]
 

@@ -132,7 +132,7 @@ METRICS = {"IQM": iqm, "Mean": mean, "Optimality gap": optimality_gap}
 # -- from runs to scores ----------------------------------------------------------------------------
 def final_scores(curves, normalise: str):
     """One row per run: task, algorithm, seed, final_return (its last evaluation), reference, score, run."""
-    last = curves.sort_values("env_steps").groupby("run", as_index=False).last()
+    last = common.last_evaluations(curves)
     return normalised(last.rename(columns={"return": "final_return"}), normalise)
 
 

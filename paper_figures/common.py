@@ -300,8 +300,9 @@ def task_of(frame):
 def load_curves(paths, algorithms=ALGORITHMS, tasks=None, keys=(), metrics=()):
     """A tidy frame of the runs under `paths`: one row per (run, evaluation) with columns task,
     algorithm (its label), seed, env_steps (logged step x action repeat), return, q_mean, the
-    config `keys` asked for and the metrics.csv columns `metrics` (NaN for runs written before the
-    column was). Only runs of `algorithms` and, if given, `tasks` are kept."""
+    config `keys` asked for, the metrics.csv columns `metrics` (NaN for runs written before the
+    column was) and `finished` (the run has logged its total_steps: not still running, not killed
+    short). Only runs of `algorithms` and, if given, `tasks` are kept."""
     frame = api.load_runs([Path(p) for p in paths])
     frame = frame.assign(task=task_of(frame), **{m: float("nan") for m in metrics if m not in frame})
     keep = frame["algo"].isin(list(algorithms))
@@ -313,9 +314,21 @@ def load_curves(paths, algorithms=ALGORITHMS, tasks=None, keys=(), metrics=()):
         raise FigureError(f"no runs of {', '.join(algorithms)}{wanted} under {', '.join(map(str, paths))}")
     repeat = frame["env.action_repeat"] if "env.action_repeat" in frame else 1
     tidy = frame.assign(algorithm=frame["algo"].map(dict(algorithms)), env_steps=frame["step"] * repeat,
-                        **{"return": frame["eval_return_mean"]})
-    return tidy[["task", "algorithm", *keys, "seed", "env_steps", "return", "q_mean", *metrics, "run"]].reset_index(
-        drop=True)
+                        **{"return": frame["eval_return_mean"]},
+                        finished=frame.groupby("run")["step"].transform("max") >= frame["total_steps"])
+    return tidy[["task", "algorithm", *keys, "seed", "env_steps", "return", "q_mean", *metrics, "finished",
+                 "run"]].reset_index(drop=True)
+
+
+def last_evaluations(frame):
+    """Each finished run's row of its last evaluation, every column of that row. A run short of its
+    total_steps (still running, or stopped) has no final evaluation yet: it is left out, and said so."""
+    unfinished = sorted(frame.loc[~frame["finished"], "run"].unique())
+    if unfinished:
+        print(f"left out of the final values: {len(unfinished)} unfinished run(s) ({', '.join(unfinished[:3])}"
+              f"{', ...' if len(unfinished) > 3 else ''})", file=sys.stderr)
+    # tail(1), not last(): last() takes each column's last non-missing value, from an earlier evaluation
+    return frame[frame["finished"]].sort_values("env_steps", kind="stable").groupby("run").tail(1)
 
 
 def order_tasks(found, preferred) -> list[str]:

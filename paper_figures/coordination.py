@@ -88,7 +88,7 @@ def first_selection(run: str) -> dict | None:
 def final_runs(frame: pd.DataFrame) -> pd.DataFrame:
     """One row per run: task, strategy label, k, seed, final return, and its first selection's step,
     precision and recall (adaptive runs), its directory."""
-    last = frame.sort_values("env_steps").groupby("run", as_index=False).last()
+    last = common.last_evaluations(frame)
     missing = pd.Series(np.nan, index=last.index)  # a run from before the settled rule's keys: its defaults then
     last["settle_checks"] = last.get("strategy.settle_checks", missing).fillna(REPLAY_CHECKS)
     last["settle_margin"] = last.get("strategy.settle_margin", missing).fillna(0.0)  # the exact-sets rule

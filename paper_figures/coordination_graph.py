@@ -39,7 +39,7 @@ def arm(row) -> str:
 
 def final_runs(frame: pd.DataFrame) -> pd.DataFrame:
     """One row per run: task, arm, seed, final return, run directory."""
-    last = studies.last_evaluations(frame)
+    last = common.last_evaluations(frame)
     last = last.assign(arm=last.apply(arm, axis=1), final_return=last["return"])
     return last[["task", "arm", "seed", "final_return", "run"]]
 

@@ -74,15 +74,9 @@ def log_critic_axes(grid, metric_labels=(METRICS["q_mean"], BIAS["eval_q_bias"])
             ax.set_yscale("symlog", linthresh=max(1e-3, float(values.abs().quantile(0.1))))
 
 
-def last_evaluations(frame):
-    """Each run's row of its last evaluation, every column of that row."""
-    # tail(1), not last(): last() takes each column's last non-missing value, from an earlier evaluation
-    return frame.sort_values("env_steps", kind="stable").groupby("run").tail(1)
-
-
 def final_runs(frame, ids: list[str], metrics):
     """One row per run, its last evaluation: `ids` (e.g. algorithm and a studied key), seed and `metrics`."""
-    last = last_evaluations(frame)
+    last = common.last_evaluations(frame)
     return last[["task", *ids, "seed", *metrics]].sort_values(["task", *ids, "seed"]).reset_index(drop=True)
 
 

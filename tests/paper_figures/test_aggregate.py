@@ -85,7 +85,7 @@ def test_improvement_interval_is_a_stratified_bootstrap_of_both_algorithms():
 
 
 def curves_frame(rows):
-    return pd.DataFrame(rows, columns=["task", "algorithm", "seed", "env_steps", "return", "run"])
+    return pd.DataFrame(rows, columns=["task", "algorithm", "seed", "env_steps", "return", "run"]).assign(finished=True)
 
 
 def test_scores_are_final_returns_over_the_best_mean_final_return_of_the_task():

@@ -42,6 +42,20 @@ def test_a_run_killed_before_its_first_checkpoint_is_started_again(tmp_path):
     assert steps(job.run_dir) == [125, 250]
 
 
+def test_final_values_leave_out_a_run_short_of_its_total_steps(tmp_path, capsys):
+    done, killed = tiny_job(tmp_path, "done", "algo=decqn"), tiny_job(tmp_path, "killed", "algo=decqn", "seed=1")
+    common.ensure_runs([done, killed])
+    config = killed.run_dir / "config.yaml"  # a run killed at step 250 of 500 leaves this behind
+    config.write_text(config.read_text().replace("total_steps: 250", "total_steps: 500"))
+    frame = common.load_curves([tmp_path])
+    assert frame.groupby("run")["finished"].all().to_dict() == {str(done.run_dir.absolute()): True,
+                                                                 str(killed.run_dir.absolute()): False}
+    capsys.readouterr()
+    last = common.last_evaluations(frame)
+    assert last[["run", "env_steps"]].values.tolist() == [[str(done.run_dir.absolute()), 2000]]
+    assert f"1 unfinished run(s) ({killed.run_dir.absolute()})" in capsys.readouterr().err
+
+
 def test_a_run_made_with_another_config_is_refused(tmp_path):
     common.ensure_runs([tiny_job(tmp_path, "a", "algo=decqn", "total_steps=125")])
     with pytest.raises(ConfigError, match="critic.hidden=32.*asks for 64"):

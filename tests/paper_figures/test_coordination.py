@@ -53,7 +53,7 @@ def hand_made_run(path, overrides, seed, returns, selection=None):
     """A run directory as the framework writes one, with the given returns (evaluations at steps 100,
     200, ...) and first selection record: what the figure reads, with answers known."""
     cfg = api.compose([*TINY, "env.dims=4", *overrides, f"seed={seed}"])
-    cfg.out_dir = str(path)
+    cfg.out_dir, cfg.total_steps = str(path), 100 * len(returns)  # finished: its last evaluation is its last step
     path.mkdir(parents=True)
     (path / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
     (path / "checkpoint.pt").write_bytes(b"")  # present, as in a finished run; never read here

@@ -16,7 +16,7 @@ def frame():
             rows.append({"task": "Coord-Pairs", "algorithm": algorithm, "critic.ensemble": k, "seed": seed,
                          "env_steps": step, "return": ret, "eval_q_bias": bias, "eval_q_abs_error": error,
                          "run": run})
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows).assign(finished=True)
 
 
 def test_each_run_keeps_its_last_evaluation():

@@ -13,7 +13,7 @@ def frame():
             rows.append({"task": "Coord-Pairs", "algorithm": "DAC-AC", "strategy.name": strategy, "k": k,
                          "seed": seed, "env_steps": step, "return": ret, "q_mean": q, "eval_q_bias": bias,
                          "run": run})
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows).assign(finished=True)
 
 
 def test_each_run_keeps_its_last_evaluation():
