@@ -213,15 +213,14 @@ def test_per_dimension_targets_never_bootstrap_from_an_inactive_bin(algo, device
 def test_dac_ac_labels_and_soft_labels_never_name_an_inactive_bin(device):
     agent = growing_agent("algo=dac_ac", strategy=~torch.eye(N, dtype=torch.bool), device=device)
     obs = obs_batch(device=device)
-    logits = agent.actor(obs)
-    assert bins_of(agent.rule.labels(obs, logits)) <= ACTIVE0
-    loss = agent.rule.actor_loss(obs, logits)
+    assert bins_of(agent.rule.logits_and_labels(obs)[1]) <= ACTIVE0
+    _, loss = agent.rule.actor_logits_and_loss(obs)
     assert torch.isfinite(loss) and bins_of(agent.rule.steered_bins) <= ACTIVE0
     soft = growing_agent("algo=dac_ac", "actor.imitation_tau=0.5", strategy=~torch.eye(N, dtype=torch.bool),
                          device=device)
-    labels = soft.rule.labels(obs, soft.actor(obs))
+    labels = soft.rule.logits_and_labels(obs)[1]
     assert (labels[..., [1, 2, 3, 4, 5, 6, 7]] == 0).all() and torch.allclose(labels.sum(-1).cpu(), torch.ones(64, N))
-    soft_loss = soft.rule.actor_loss(obs)
+    _, soft_loss = soft.rule.actor_logits_and_loss(obs)
     soft_loss.backward()
     assert torch.isfinite(soft_loss) and all(torch.isfinite(p.grad).all() for p in soft.actor.parameters())
 

@@ -60,40 +60,28 @@ class ImitationRule(ActorRule):
         self.label_others = cfg.actor.label_others
         self.joint_labels = cfg.actor.labels == "joint_greedy"
 
-    def labels(self, obs: torch.Tensor, logits: torch.Tensor) -> torch.Tensor:
-        """[B, N] greedy bins (or [B, N, bins] soft labels) under the others' actions sampled from
-        the factorised actor's `logits` at `obs` (or its argmax); or the critic's greedy joint action."""
-        with torch.no_grad():
-            if self.joint_labels:
-                return critic_greedy(self.agent, obs)
-            logits = logits.detach()
-            others = self.agent.actor.sample_from_logits(logits) if self.label_others == "sample" else logits.argmax(-1)
-            return self.labels_given(obs, others)
-
     @torch.no_grad()
     def labels_given(self, obs: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
         """Each dimension's best response (or soft labels) to the others' actions `others` [B, N]."""
         q_mean = utilities_given(self.agent, self.agent.critic, obs, others)  # [B, N, bins]
         return q_mean.argmax(-1) if self.tau == 0 else (q_mean / self.tau).softmax(-1)
 
-    def actor_logits_and_loss(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """One actor pass for the others' actions and the loss (an autoregressive actor: its draw in
-        order, then one teacher-forced pass given it)."""
+    def logits_and_labels(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(the actor's logits [B, N, bins] at `obs`, with their gradient; the labels they imitate, [B, N]
+        bins or [B, N, bins] soft labels): best responses to the others' actions drawn from the actor in
+        the same pass (an autoregressive actor: drawn in order, then one teacher-forced pass given
+        them), or the critic's greedy joint action a* (the heads then given a* itself)."""
         actor = self.agent.actor
         if self.joint_labels:
             with torch.no_grad():
                 labels = critic_greedy(self.agent, obs)
-            logits = actor(obs, labels)  # autoregressive: each head given a*_<i
-        else:
-            others, logits = actor.pick_with_logits(obs, self.label_others)  # each head given the drawn a_<i
-            labels = self.labels_given(obs, others)
-        return logits, self._loss(logits, labels)
+            return actor(obs, labels), labels
+        others, logits = actor.pick_with_logits(obs, self.label_others)
+        return logits, self.labels_given(obs, others)
 
-    def actor_loss(self, obs: torch.Tensor, logits: torch.Tensor | None = None) -> torch.Tensor:
-        """`logits`: the actor's at `obs` when already computed (one actor pass: the others' sampled
-        actions and the loss)."""
-        logits = self.agent.actor(obs) if logits is None else logits
-        return self._loss(logits, self.labels(obs, logits))
+    def actor_logits_and_loss(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        logits, labels = self.logits_and_labels(obs)
+        return logits, self._loss(logits, labels)
 
     def _loss(self, logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
         self.steered_bins = labels if self.tau == 0 else labels.argmax(-1)

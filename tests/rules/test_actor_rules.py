@@ -13,12 +13,11 @@ def test_imitation_labels_are_per_dimension_argmax_of_ensemble_mean_given_sample
     agent = agent_for(device=device)
     pin_actor(agent, [0, 2])  # a = (-1, +1)
     obs = torch.zeros(4, 1, device=device)
-    labels = agent.rule.labels(obs, agent.actor(obs))
+    labels = agent.rule.logits_and_labels(obs)[1]
     # dim 0 sees a_1 = +1: mean over members [0, 5, 1] -> 1; dim 1 sees a_0 = -1: mean of
     # -table1 = [2, 0, -1] -> 0.
     assert labels.tolist() == [[1, 0]] * 4
-    loss = agent.rule.actor_loss(obs)
-    logits = agent.actor(obs)
+    logits, loss = agent.rule.actor_logits_and_loss(obs)
     expected = -(F.log_softmax(logits[:, 0], -1)[:, 1] + F.log_softmax(logits[:, 1], -1)[:, 0]).mean() / 2
     assert loss.item() == pytest.approx(expected.item(), rel=1e-5)
 
@@ -32,7 +31,7 @@ def test_imitation_labels_best_respond_to_sampled_or_argmax_others(label_others,
         last.bias.copy_(torch.tensor([0.0, 0.0, 0.0, 0.0, 0.0, 0.5]))
     torch.manual_seed(0)
     obs = torch.zeros(200, 1, device=device)
-    labels_0 = agent.rule.labels(obs, agent.actor(obs))[:, 0]
+    labels_0 = agent.rule.logits_and_labels(obs)[1][:, 0]
     # dim 0's label is 1 where it sees a_1 = +1 (mean [0, 5, 1]), 0 otherwise (mean [9, 0, 0])
     if label_others == "greedy":
         assert (labels_0 == 1).all()
@@ -44,7 +43,7 @@ def test_soft_imitation_labels(device):
     agent = agent_for("actor.imitation_tau=2.0", device=device)
     pin_actor(agent, [0, 2])
     obs = torch.zeros(1, 1, device=device)
-    soft = agent.rule.labels(obs, agent.actor(obs))
+    soft = agent.rule.logits_and_labels(obs)[1]
     assert torch.allclose(soft[0, 0].cpu(), torch.tensor([0.0, 5.0, 1.0]).div(2).softmax(-1))
 
 
@@ -225,7 +224,7 @@ def test_imitation_labels_with_the_own_action_in_c_i_score_each_bin_with_itself_
     agent = full_agent("actor.label_others=greedy", algo="dac_ac", device=device)
     pin_actor(agent, [1, 1])
     obs = torch.zeros(3, 1, device=device)
-    assert agent.rule.labels(obs, agent.actor(obs)).tolist() == [[2, 0]] * 3
+    assert agent.rule.logits_and_labels(obs)[1].tolist() == [[2, 0]] * 3
 
 
 def test_own_consistent_utilities_equal_one_forward_pass_per_dimension_and_bin(device):

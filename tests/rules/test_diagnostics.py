@@ -27,11 +27,11 @@ def test_imitation_steers_to_its_labels(device):
     agent = agent_for(device=device)
     pin_actor(agent, [0, 2])
     obs = torch.zeros(4, 1, device=device)
-    agent.rule.actor_loss(obs)
+    agent.rule.actor_logits_and_loss(obs)
     assert agent.rule.steered_bins.tolist() == [[1, 0]] * 4  # the labels of test_actor_rules' hand-made case
     soft = agent_for("actor.imitation_tau=0.5", device=device)
     pin_actor(soft, [0, 2])
-    soft.rule.actor_loss(obs)
+    soft.rule.actor_logits_and_loss(obs)
     assert soft.rule.steered_bins.tolist() == [[1, 0]] * 4  # soft labels: their argmax
 
 

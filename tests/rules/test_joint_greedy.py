@@ -205,7 +205,7 @@ def test_imitation_labels_from_the_joint_greedy():
                   conditioning=mask, device=torch.device("cpu"))
     agent.critic = TableCritic(mask, [CLIMBING.T, CLIMBING], 3)
     obs = torch.zeros(5, 1)
-    assert agent.rule.labels(obs, agent.actor(obs)).tolist() == [[0, 0]] * 5
+    assert agent.rule.logits_and_labels(obs)[1].tolist() == [[0, 0]] * 5
     best_response = Agent(make_cfg("algo=dac_ac", "critic.loss_mode=joint", "critic.ensemble=2", "critic.hidden=8",
                                    "actor.hidden=8", "actor.label_others=greedy"),
                           obs_dim=1, bin_values=np.tile(np.array([-1.0, 0.0, 1.0], np.float32), (2, 1)),
@@ -215,7 +215,7 @@ def test_imitation_labels_from_the_joint_greedy():
         last = best_response.actor.net[-1]
         last.weight.zero_()
         last.bias.copy_(torch.tensor([0.0, 9.0, 0.0, 0.0, 9.0, 0.0]))
-    assert best_response.rule.labels(obs, best_response.actor(obs)).tolist() == [[1, 1]] * 5
+    assert best_response.rule.logits_and_labels(obs)[1].tolist() == [[1, 1]] * 5
 
 
 def test_joint_labels_refuse_soft_labels():
