@@ -20,12 +20,13 @@ $(VENV)/.installed: pyproject.toml
 install: $(VENV)/.installed
 
 # The studies' tests (tests/ablations, and tests/cluster on the SLURM test cluster, mostly waiting on workers and
-# jobs), the figure scripts' (tests/paper_figures, whose tests run studies too) and the offline datasets' run in a
-# pytest process of their own beside the rest, so the two cores share the suite. At fb37551 (2026-12-23, AMD EPYC,
-# beside two training runs) the rest took 3105 s, tests/paper_figures 754 s and tests/datasets 313 s of it, and the
-# studies' tests 1600 s; with the figures moved (705ef01) the two processes took 2635 s and 1820 s, so the datasets
-# follow. Their report follows the main one. That process alone starts the PostgreSQL server.
-SECOND = tests/ablations tests/cluster tests/paper_figures tests/datasets
+# jobs), the figure scripts' (tests/paper_figures, whose tests run studies too), the offline datasets', the command
+# line's and the benchmark's (most of them processes started and waited on) run in a pytest process of their own
+# beside the rest, so the two cores share the suite. At 5b87091 (2026-12-24, AMD EPYC, nothing else running) the
+# rest took 932 s and the second process, then without tests/test_cli.py and tests/bench, 640 s; those two took
+# about 15% of the rest's time at fb37551. Their report follows the main one. That process alone starts the
+# PostgreSQL server.
+SECOND = tests/ablations tests/cluster tests/paper_figures tests/datasets tests/test_cli.py tests/bench
 test: install
 	@$(PY) -m pytest -p no:cacheprovider $(SECOND) > .studies-tests.log 2>&1 & studies=$$!; \
 	$(PY) -m pytest $(addprefix --ignore=,$(SECOND)); rest=$$?; \

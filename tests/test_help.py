@@ -1,4 +1,5 @@
 """Every command answers -h and --help with its usage on stdout and exit code 0, whatever else is given."""
+import runpy
 import subprocess
 import sys
 
@@ -22,11 +23,23 @@ COMMANDS = [
 ]
 
 
-@pytest.mark.slow
+# `python -m <module>` is runpy.run_module(<module>, run_name="__main__"): the same entry point, in
+# this process (a fresh interpreter per command costs seconds each; the front door's is below).
+@pytest.mark.filterwarnings("ignore:'framework.checkpoint' found in sys.modules:RuntimeWarning")
 @pytest.mark.parametrize("flag", ["-h", "--help"])
 @pytest.mark.parametrize("module, usage", COMMANDS)
-def test_every_command_prints_its_usage(module, usage, flag):
-    result = subprocess.run([sys.executable, "-m", module, flag], capture_output=True, text=True, cwd=ROOT,
-                            timeout=300)
+def test_every_command_prints_its_usage(module, usage, flag, monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", [module, flag])
+    with pytest.raises(SystemExit) as exit:
+        runpy.run_module(module, run_name="__main__", alter_sys=True)
+    out = capsys.readouterr()
+    assert exit.value.code in (0, None), out.err
+    assert usage in out.out and "error" not in out.err.lower()
+
+
+@pytest.mark.slow
+def test_the_front_door_prints_its_usage_from_a_fresh_interpreter():
+    result = subprocess.run([sys.executable, "-m", "framework", "--help"], capture_output=True, text=True,
+                            cwd=ROOT, timeout=300)
     assert result.returncode == 0, result.stderr
-    assert usage in result.stdout and "error" not in result.stderr.lower()
+    assert "Configuration groups" in result.stdout and "error" not in result.stderr.lower()

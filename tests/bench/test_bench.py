@@ -232,8 +232,7 @@ def test_profile_phases_are_per_update_and_other_is_the_rest():
     assert 10 <= phases["targets"] < 15 and 20 <= phases["critic_step"] < 25 and 4.5 <= phases["other"] < 15
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("args, message", [
+BAD_OPTIONS = [
     (["--shapes", "X=0x0"], "bad shape 'X=0x0'"),
     (["--shapes", "tiny=5y2"], "bad shape 'tiny=5y2'"),
     (["--shapes", "=5x2"], "bad shape '=5x2'"),
@@ -243,8 +242,26 @@ def test_profile_phases_are_per_update_and_other_is_the_rest():
     (["--min-time", "-1"], "--min-time: invalid number >= 0 value: '-1'"),
     (["--set", "critc.lr=1"], "did you mean 'critic.lr'"),
     (["--algos", "dac_ac[critic.lr=-1]"], "critic.lr must be a number"),
-])
-def test_bad_bench_options_stop_with_one_line_before_timing(args, message, tmp_path):
+]
+
+
+@pytest.mark.parametrize("args, message", BAD_OPTIONS)
+def test_bad_bench_options_stop_with_one_line_before_timing(args, message, tmp_path, capsys):
+    from framework.bench.cli import main
+
+    out = tmp_path / "bench.json"
+    try:
+        code = main([*args, "--out", str(out)])
+    except SystemExit as e:  # the option parser's refusals
+        code = e.code
+    err = capsys.readouterr().err
+    assert code == 2 and not out.exists(), err
+    assert err.count("\n") == 1 and err.startswith("error: ") and message in err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("args, message", [BAD_OPTIONS[0], BAD_OPTIONS[4]])  # a check of ours, the parser's
+def test_a_bad_option_exits_the_process_with_code_2_and_one_line(args, message, tmp_path):
     import subprocess
     import sys
 
