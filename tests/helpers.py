@@ -1,8 +1,13 @@
 """What several test modules share: the command-line runner, tiny configs, hand-made critics and data."""
+import json
 import os
+import queue
 import shutil
+import signal
 import subprocess
 import sys
+import tempfile
+import threading
 
 import numpy as np
 import pandas as pd
@@ -19,10 +24,64 @@ from framework.results import TIMING_COLUMNS
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+class CommandServer:
+    """tests/command_server.py: a process that imported the command line once and forks a fresh child
+    per command, so a command costs its own work and not the seconds of importing torch (one server
+    per test process, started at its first command)."""
+
+    _server = None
+
+    @classmethod
+    def run(cls, module: str, args, cwd, env, timeout: float) -> subprocess.CompletedProcess:
+        if cls._server is None or cls._server.process.poll() is not None:
+            cls._server = cls()
+        return cls._server._run(module, [str(a) for a in args], str(cwd), env, timeout)
+
+    def __init__(self):
+        self.process = subprocess.Popen([sys.executable, os.path.join(ROOT, "tests", "command_server.py")],
+                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT,
+                                        env={**os.environ, "PYTHONPATH": ROOT})
+        self.lines: queue.Queue = queue.Queue()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.process.stdout:
+            self.lines.put(line)
+        self.lines.put(None)  # the server ended
+
+    def _line(self, timeout: float) -> list[int]:
+        line = self.lines.get(timeout=timeout)
+        if line is None:
+            raise RuntimeError(f"tests/command_server.py ended with code {self.process.wait()}")
+        return [int(word) for word in line.split()]
+
+    def _run(self, module, args, cwd, env, timeout):
+        with tempfile.TemporaryDirectory() as tmp:
+            out, err = os.path.join(tmp, "stdout"), os.path.join(tmp, "stderr")
+            request = {"module": module, "argv": args, "cwd": cwd, "env": env, "stdout": out, "stderr": err}
+            self.process.stdin.write(json.dumps(request) + "\n")
+            self.process.stdin.flush()
+            [pid] = self._line(timeout=60)
+            try:
+                _, code = self._line(timeout)
+            except queue.Empty:
+                os.kill(pid, signal.SIGKILL)
+                self._line(timeout=60)
+                raise subprocess.TimeoutExpired([module, *args], timeout) from None
+            with open(out) as stdout, open(err) as stderr:
+                return subprocess.CompletedProcess([sys.executable, "-m", module, *args], code, stdout.read(),
+                                                   stderr.read())
+
+
+def run_module(module: str, *args, cwd=None, timeout=300) -> subprocess.CompletedProcess:
+    """`python -m <module> <args>` in `cwd` (the repository by default): its exit code, stdout and
+    stderr, from a process of its own forked by CommandServer."""
+    return CommandServer.run(module, args, cwd or ROOT, {**os.environ, "PYTHONPATH": ROOT}, timeout)
+
+
 def run_cli(*args, cwd=None, timeout=300):
-    env = {**os.environ, "PYTHONPATH": ROOT}
-    return subprocess.run([sys.executable, "-m", "framework", *args], capture_output=True, text=True,
-                          cwd=cwd or ROOT, env=env, timeout=timeout)
+    """`python -m framework <args>` (run_module)."""
+    return run_module("framework", *args, cwd=cwd, timeout=timeout)
 
 
 

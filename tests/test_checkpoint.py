@@ -2,8 +2,6 @@
 load or name the command that converts them."""
 import pickle
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,9 +9,8 @@ import pytest
 import torch
 
 from framework import checkpoint
-from tests.helpers import ROOT, assert_one_line_error, copy_run, learning_columns, run_cli, tiny_run
+from tests.helpers import ROOT, assert_one_line_error, copy_run, learning_columns, run_cli, run_module, tiny_run
 
-CONVERT = [sys.executable, "-m", "framework.checkpoint", "convert"]
 
 
 class CreatesFile:
@@ -87,10 +84,10 @@ def test_a_format_2_checkpoint_with_numpy_arrays_names_the_convert_command_and_c
     as_format_2(old / "checkpoint.pt")
     result = run_cli(f"resume={old}", "total_steps=250")
     assert_one_line_error(result, "format 2", f"python -m framework.checkpoint convert {old}")
-    converted = subprocess.run([*CONVERT, str(old)], capture_output=True, text=True, cwd=ROOT)
+    converted = run_module("framework.checkpoint", "convert", old)
     assert converted.returncode == 0, converted.stderr
     assert "converted from format 2 to 3" in converted.stdout and not converted.stderr
-    again = subprocess.run([*CONVERT, str(old)], capture_output=True, text=True, cwd=ROOT)
+    again = run_module("framework.checkpoint", "convert", old)
     assert "already of format 3" in again.stdout
     # The converted checkpoint resumes to the same metrics as the one written in this format.
     new = copy_run(mid_episode_run, tmp_path / "new")
@@ -107,7 +104,7 @@ def test_convert_refuses_a_format_2_file_that_would_call_a_function_and_nothing_
     # Numpy arrays beside the call, as a real format-2 file holds them: only the call is foreign.
     torch.save({"format": 2, "source": {"pending": [np.zeros(3, np.float32)]}, "agent": CreatesFile(marker)}, crafted)
     before = crafted.read_bytes()
-    result = subprocess.run([*CONVERT, str(run_dir)], capture_output=True, text=True, cwd=ROOT)
+    result = run_module("framework.checkpoint", "convert", run_dir)
     assert result.returncode == 2 and result.stdout == ""
     assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
     assert result.stderr.startswith(f"error: convert: refused {crafted}: it names io.open, which no checkpoint "
@@ -159,7 +156,7 @@ def test_nothing_in_the_project_loads_with_the_unrestricted_unpickler():
 
 
 def test_convert_refuses_what_is_not_a_run_directory(tmp_path):
-    result = subprocess.run([*CONVERT, str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
+    result = run_module("framework.checkpoint", "convert", tmp_path)
     assert result.returncode == 2 and result.stderr.strip() == f"error: convert: {tmp_path} has no checkpoint.pt; " \
                                                                f"pass a run directory"
 

@@ -1,11 +1,10 @@
 """Every command answers -h and --help with its usage on stdout and exit code 0, whatever else is given."""
-import runpy
 import subprocess
 import sys
 
 import pytest
 
-from tests.helpers import ROOT
+from tests.helpers import ROOT, run_module
 
 COMMANDS = [
     ("framework", "Configuration groups"),
@@ -23,18 +22,14 @@ COMMANDS = [
 ]
 
 
-# `python -m <module>` is runpy.run_module(<module>, run_name="__main__"): the same entry point, in
-# this process (a fresh interpreter per command costs seconds each; the front door's is below).
-@pytest.mark.filterwarnings("ignore:'framework.checkpoint' found in sys.modules:RuntimeWarning")
+# Each command in a process of its own, forked from one that imported the command line already
+# (tests/helpers.py run_module); the front door's from a fresh interpreter too, below.
 @pytest.mark.parametrize("flag", ["-h", "--help"])
 @pytest.mark.parametrize("module, usage", COMMANDS)
-def test_every_command_prints_its_usage(module, usage, flag, monkeypatch, capsys):
-    monkeypatch.setattr(sys, "argv", [module, flag])
-    with pytest.raises(SystemExit) as exit:
-        runpy.run_module(module, run_name="__main__", alter_sys=True)
-    out = capsys.readouterr()
-    assert exit.value.code in (0, None), out.err
-    assert usage in out.out and "error" not in out.err.lower()
+def test_every_command_prints_its_usage(module, usage, flag):
+    result = run_module(module, flag)
+    assert result.returncode == 0, result.stderr
+    assert usage in result.stdout and "error" not in result.stderr.lower()
 
 
 @pytest.mark.slow

@@ -1,6 +1,4 @@
 """python -m framework.render: a run's checkpoint played into a video, its returns those an evaluation sees."""
-import subprocess
-import sys
 
 import imageio.v3 as iio
 import numpy as np
@@ -11,7 +9,7 @@ import torch
 from framework import checkpoint
 from framework.render import main, render
 from framework.train import Trainer
-from tests.helpers import ROOT, TINY_RUN, make_cfg
+from tests.helpers import TINY_RUN, make_cfg, run_module
 
 SMALL = {"width": 64, "height": 48, "fps": 2.5}  # TINY_RUN: 12.5 steps a second, every 5th filmed
 
@@ -53,9 +51,8 @@ def test_policy_critic_plays_the_critics_own_greedy_actions(run_dir):
 
 def test_the_command_prints_the_file_and_the_returns(run_dir, tmp_path):
     out = tmp_path / "watch.gif"
-    result = subprocess.run([sys.executable, "-m", "framework.render", str(run_dir), "format=gif", f"out={out}",
-                             "video.width=32", "video.height=24", "video.fps=5"],
-                            capture_output=True, text=True, cwd=ROOT, timeout=300)
+    result = run_module("framework.render", run_dir, "format=gif", f"out={out}", "video.width=32", "video.height=24",
+                        "video.fps=5")
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert lines[0] == str(out) and lines[1].startswith("returns: ")

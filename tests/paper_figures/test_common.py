@@ -9,7 +9,7 @@ from framework import api
 from framework.errors import ConfigError
 from paper_figures import common
 from tests.paper_figures.runs import tiny_job
-from tests.helpers import ROOT, assert_one_line_error
+from tests.helpers import ROOT, assert_one_line_error, run_module
 
 
 def steps(run_dir):
@@ -95,10 +95,10 @@ def test_runs_dir_must_exist_and_hold_runs(tmp_path):
 
 
 def test_runs_errors_are_one_line_with_exit_code_2(tmp_path):
-    result = run_cli_module("paper_figures.fig2_online", "--runs", str(tmp_path / "nowhere"))
+    result = run_module("paper_figures.fig2_online", "--runs", str(tmp_path / "nowhere"))
     assert_one_line_error(result, "--runs", "no such directory")
     (tmp_path / "notes.txt").write_text("not a run")
-    result = run_cli_module("paper_figures.fig2_online", "--runs", str(tmp_path))
+    result = run_module("paper_figures.fig2_online", "--runs", str(tmp_path))
     assert_one_line_error(result, "holds no run directories")
 
 
@@ -118,15 +118,6 @@ def test_task_labels_match_the_papers_panel_titles():
     assert common.task_label("cheetah_run") == "Cheetah-Run"
     assert common.task_label("ball_in_cup_catch") == "Ball-In-Cup-Catch"
     assert common.task_label("Pendulum-v1") == "Pendulum-v1"
-
-
-def run_cli_module(module, *args):
-    import os
-    import subprocess
-    import sys
-
-    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=ROOT,
-                          env={**os.environ, "PYTHONPATH": ROOT}, timeout=120)
 
 
 def test_markdown_is_the_framework_s_renderer_and_says_so_where_no_run_was_found():
