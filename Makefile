@@ -20,13 +20,12 @@ $(VENV)/.installed: pyproject.toml
 install: $(VENV)/.installed
 
 # The studies' tests (tests/ablations, and tests/cluster on the SLURM test cluster, mostly waiting on workers and
-# jobs), the figure scripts' (tests/paper_figures, whose tests run studies too), the offline datasets', the command
-# line's and the benchmark's (most of them processes started and waited on) run in a pytest process of their own
-# beside the rest, so the two cores share the suite. At 5b87091 (2026-12-24, AMD EPYC, nothing else running) the
-# rest took 932 s and the second process, then without tests/test_cli.py and tests/bench, 640 s; those two took
-# about 15% of the rest's time at fb37551. Their report follows the main one. That process alone starts the
+# jobs), the figure scripts' (tests/paper_figures, whose tests run studies too), the offline datasets' and the
+# benchmark's run in a pytest process of their own beside the rest, so the two cores share the suite. At 65314db
+# (2026-12-24, AMD EPYC, only a 50 s docs test beside it), with tests/test_cli.py here too, the rest took 770 s
+# and this one 918 s, so test_cli went back. Their report follows the main one. That process alone starts the
 # PostgreSQL server.
-SECOND = tests/ablations tests/cluster tests/paper_figures tests/datasets tests/test_cli.py tests/bench
+SECOND = tests/ablations tests/cluster tests/paper_figures tests/datasets tests/bench
 test: install
 	@$(PY) -m pytest -p no:cacheprovider $(SECOND) > .studies-tests.log 2>&1 & studies=$$!; \
 	$(PY) -m pytest $(addprefix --ignore=,$(SECOND)); rest=$$?; \

@@ -40,7 +40,8 @@ def test_every_actor_rule_is_an_actor_rule(rule):
     # iql reads its V(s) from the iql term and extracts through bc's actor: both are given to every rule
     agent, _ = agent_of("algo=decqn", f"actor.rule={rule}", "extra_losses=[iql,bc]")
     assert isinstance(agent.rule, ActorRule)
-    assert type(agent.rule).has_actor == (agent.actor is not None) == callable(getattr(agent.rule, "actor_loss", None))
+    trains_an_actor = callable(getattr(agent.rule, "actor_logits_and_loss", None))  # what each actor update calls
+    assert type(agent.rule).has_actor == (agent.actor is not None) == trains_an_actor
 
 
 @pytest.mark.parametrize("term", EXTRA_LOSSES.names())

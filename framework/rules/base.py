@@ -6,9 +6,10 @@ import torch
 
 class Rule:
     """What every actor-update rule shares. A rule also defines `greedy_actions`, `behaviour_actions`,
-    `next_action_values` and, with an actor, `actor_loss(obs, logits)`; a rule whose loss pulls each
-    dimension towards a bin leaves those bins [B, N] in `steered_bins` (imitation's labels, gumbel's
-    best responses), and the template logs how often the actor's argmax agrees with them."""
+    `next_action_values` and, with an actor, `actor_logits_and_loss(obs)` (ActorRule forms it from
+    `actor_loss(obs, logits)`: framework/rules/actor_rule.py); a rule whose loss pulls each dimension
+    towards a bin leaves those bins [B, N] in `steered_bins` (imitation's labels, gumbel's best
+    responses), and the template logs how often the actor's argmax agrees with them."""
     has_actor = False
 
     def next_values(self, next_obs: torch.Tensor) -> torch.Tensor:
