@@ -243,9 +243,31 @@ def compose(overrides: Sequence[str]) -> DictConfig:
     """The config `python -m framework <overrides>` would run (one job, no sweeps), its keys checked.
 
     `out_dir` stays unset (None) unless an override names it: outside Hydra nothing provides it."""
-    job = _job(overrides)
-    with _hydra_on_our_configs():
-        return _compose_job(job)
+    return compose_all([overrides])[0]
+
+
+def _conf_fingerprint() -> tuple:
+    """What a composition reads besides its job: every config file (its path, size and modification
+    time) and the pieces' declared keys (the `pieces` config)."""
+    files = (str(CONF_DIR),) + tuple((str(path.relative_to(CONF_DIR)), stat.st_size, stat.st_mtime_ns)
+                  for path in sorted(CONF_DIR.rglob("*.yaml")) for stat in [path.stat()])
+    return files, repr(keys.declared_defaults())
+
+
+_KEPT: dict = {}
+
+
+def _kept_compositions() -> dict:
+    """The compositions this process has made, while nothing they read has changed since: a config file
+    edited or added, or a piece declared since (a researcher's own module), starts them afresh. A
+    study's trials and a figure's jobs, composed call after call, then pay for Hydra once per choice
+    of pieces. Called under _HYDRA_LOCK."""
+    fingerprint = _conf_fingerprint()
+    if _KEPT.get("fingerprint") != fingerprint:
+        _KEPT.clear()
+        _KEPT.update(fingerprint=fingerprint, bases={}, env_nodes={}, templates={},
+                     env_node_is_the_env_files=_env_node_is_the_env_files())
+    return _KEPT
 
 
 def _env_node_is_the_env_files() -> bool:
@@ -267,17 +289,18 @@ def compose_all(jobs: Sequence[Sequence[str]]) -> list[DictConfig]:
     groups (algo=, strategy=) and one per distinct env= (a paper-scale figure's 390 jobs: 19), where
     the env node is the env file's alone (_env_node_is_the_env_files). Each job's values are then set
     as Hydra sets them (OmegaConf.update, in order); a job whose values do not apply that way (a key
-    the config lacks, +key, ~key, hydra.*) is composed on its own, which also words its error."""
+    the config lacks, +key, ~key, hydra.*) is composed on its own, which also words its error. The
+    compositions are kept for later calls (_kept_compositions)."""
     prepared = [_job(job) for job in jobs]
-    if not _env_node_is_the_env_files():
-        with _hydra_on_our_configs():
-            return [_compose_job(job) for job in prepared]
-    bases: dict[tuple[str, ...], DictConfig] = {}
-    env_nodes: dict[str, DictConfig] = {}
-    # a group combination's config, pickled in this process and never read from a file: loads copies it fastest
-    templates: dict[tuple, bytes] = {}
     cfgs = []
     with _hydra_on_our_configs():
+        kept = _kept_compositions()
+        if not kept["env_node_is_the_env_files"]:
+            return [_compose_job(job) for job in prepared]
+        bases: dict[tuple[str, ...], DictConfig] = kept["bases"]
+        env_nodes: dict[str, DictConfig] = kept["env_nodes"]
+        # a group combination's config, pickled in this process and never read from a file: loads copies it fastest
+        templates: dict[tuple, bytes] = kept["templates"]
         for job in prepared:
             groups = [o.key_or_group for o in job.parsed if o.key_or_group in GROUPS]
             values = [o for o in job.parsed if o.key_or_group not in GROUPS]
