@@ -47,5 +47,8 @@ def become(request: dict) -> None:
 if __name__ == "__main__":
     sys.path[0] = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # the repository, not tests/
     import framework.cli  # noqa: F401  (the import every child shares)
+    from framework import config
+    # and the compositions most test commands share (framework.config keeps them while the files are unchanged)
+    config.compose_all([[], ["env=cartpole_swingup", "algo=decqn"], ["env=cartpole_swingup", "algo=dac_ac"]])
 
     become(serve())

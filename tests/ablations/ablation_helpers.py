@@ -7,6 +7,8 @@ from pathlib import Path
 
 import yaml
 
+from tests.helpers import CommandServer
+
 ROOT = Path(__file__).resolve().parents[2]
 # A tiny real run on cartpole: a few seconds (the same settings as tests/test_train.py's).
 TINY = ["env.action_repeat=8", "critic.ensemble=2", "critic.hidden=32", "batch_size=32", "warmup_steps=100",
@@ -27,9 +29,9 @@ def _command(args):
 
 
 def cli(*args, timeout=300) -> subprocess.CompletedProcess:
-    """`python -m ablations <args>`, finished."""
-    command, env = _command(args)
-    return subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+    """`python -m ablations <args>`, finished (a child of tests/command_server.py)."""
+    _, env = _command(args)
+    return CommandServer.run("ablations", args, ROOT, env, timeout)
 
 
 def start(*args, log: Path) -> subprocess.Popen:
