@@ -10,22 +10,26 @@ RUN_ARGS ?= algo=dac_ac env=finger_spin critic.backbone=torso_heads critic.ensem
 
 .PHONY: install test run docs gpu-check clean
 
+# torch through pip, whose configuration on these machines finds the CPU wheel on disk; the rest through uv,
+# which installs the same packages in about half pip's time (fresh venvs, no cache, 2026-12-24, AMD EPYC,
+# load 3: 175 s with pip alone, 92 s with uv), and pip again wherever uv cannot install them.
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e ".[dev]"
+	$(PY) -m pip install -q torch==2.13.0 uv
+	$(VENV)/bin/uv pip install -q --python $(PY) -e ".[dev]" || $(PY) -m pip install -q -e ".[dev]"
 	touch $@
 
 install: $(VENV)/.installed
 
 # The studies' tests (tests/ablations, and tests/cluster on the SLURM test cluster, mostly waiting on workers and
-# jobs), the figure scripts' (tests/paper_figures, whose tests run studies too), the offline datasets' and the
-# benchmark's run in a pytest process of their own beside the rest, so the two cores share the suite. At 65314db
-# (2026-12-24, AMD EPYC, only a 50 s docs test beside it), with tests/test_cli.py here too, the rest took 770 s
-# and this one 918 s, so test_cli went back. Their report follows the main one. That process alone starts the
-# PostgreSQL server.
-SECOND = tests/ablations tests/cluster tests/paper_figures tests/datasets tests/bench
+# jobs), the figure scripts' (tests/paper_figures, whose tests run studies too), the offline datasets', the
+# benchmark's and tests/test_extending.py run in a pytest process of their own beside the rest, so the two cores
+# share the suite. At d513dd8 (2026-12-24, AMD EPYC, quiet) without test_extending here the rest took 913 s and
+# this one 827 s, and the rest ran alone for the last 87 s (test_extending: about 40 s). Their report follows the
+# main one. That process alone starts the PostgreSQL server.
+SECOND = tests/ablations tests/cluster tests/paper_figures tests/datasets tests/bench tests/test_extending.py
+
 test: install
 	@$(PY) -m pytest -p no:cacheprovider $(SECOND) > .studies-tests.log 2>&1 & studies=$$!; \
 	$(PY) -m pytest $(addprefix --ignore=,$(SECOND)); rest=$$?; \
