@@ -16,7 +16,8 @@ RUN_ARGS ?= algo=dac_ac env=finger_spin critic.backbone=torso_heads critic.ensem
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q torch==2.13.0 uv
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q uv || echo "uv did not install: pip installs the rest"
 	$(VENV)/bin/uv pip install -q --python $(PY) -e ".[dev]" || $(PY) -m pip install -q -e ".[dev]"
 	touch $@
 
