@@ -249,9 +249,9 @@ def compose(overrides: Sequence[str]) -> DictConfig:
 def _conf_fingerprint() -> tuple:
     """What a composition reads besides its job: every config file (its path, size and modification
     time) and the pieces' declared keys (the `pieces` config)."""
-    files = (str(CONF_DIR),) + tuple((str(path.relative_to(CONF_DIR)), stat.st_size, stat.st_mtime_ns)
+    files = tuple((str(path.relative_to(CONF_DIR)), stat.st_size, stat.st_mtime_ns)
                   for path in sorted(CONF_DIR.rglob("*.yaml")) for stat in [path.stat()])
-    return files, repr(keys.declared_defaults())
+    return str(CONF_DIR), files, repr(keys.declared_defaults())
 
 
 _KEPT: dict = {}
