@@ -23,22 +23,20 @@ def write_study(path: Path, space, seeds: int = 1, **keys) -> Path:
     return path
 
 
-def _command(args):
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
-    return [sys.executable, "-m", "ablations", *args], env
+def _environment() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
 
 
 def cli(*args, timeout=300) -> subprocess.CompletedProcess:
     """`python -m ablations <args>`, finished (a child of tests/command_server.py)."""
-    _, env = _command(args)
-    return CommandServer.run("ablations", args, ROOT, env, timeout)
+    return CommandServer.run("ablations", args, ROOT, _environment(), timeout)
 
 
 def start(*args, log: Path) -> subprocess.Popen:
     """`python -m ablations <args>`, running, its output going to `log`."""
-    command, env = _command(args)
     with open(log, "w") as out:
-        return subprocess.Popen(command, cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT)
+        return subprocess.Popen([sys.executable, "-m", "ablations", *args], cwd=ROOT, env=_environment(),
+                                stdout=out, stderr=subprocess.STDOUT)
 
 
 def wait_for(condition, timeout: float, what: str, step: float = 0.05):
