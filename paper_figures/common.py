@@ -25,8 +25,8 @@ DEFAULT_OUT = ROOT / "out"
 # colour in every figure: seaborn's colorblind palette, the baselines in muted grey and brown, the
 # four discrete methods in its four most distinct hues.
 ALGORITHMS = {"td3": "TD3", "sac": "SAC", "decqn": "DecQN_N", "revalued": "REValueD", "dac_ac": "DAC-AC",
-              "dac_ddpg": "DAC-DDPG"}
-COLOURBLIND_INDEX = {"TD3": 7, "SAC": 5, "DecQN_N": 0, "REValueD": 2, "DAC-AC": 3, "DAC-DDPG": 4}
+              "dac_ddpg": "DAC-DDPG", "dcg": "DCG"}
+COLOURBLIND_INDEX = {"TD3": 7, "SAC": 5, "DecQN_N": 0, "REValueD": 2, "DAC-AC": 3, "DAC-DDPG": 4, "DCG": 1}
 SCALES = ("smoke", "paper")
 
 # Budgets per scale, shared by every online figure, so fig2, fig5 and aggregate reuse one set of runs.
