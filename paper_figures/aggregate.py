@@ -151,10 +151,10 @@ def read_scores(path, normalise: str):
     if missing:
         raise common.FigureError(f"--scores {path}: needs the columns {', '.join(SCORE_COLUMNS)}; missing "
                                  f"{', '.join(missing)}")
-    unknown = sorted(set(table["algorithm"]) - set(common.ALGORITHMS.values()))
+    unknown = sorted(set(table["algorithm"]) - set(common.LABELS.values()))
     if unknown:
         raise common.FigureError(f"--scores {path}: unknown algorithm {', '.join(unknown)}; the labels are "
-                                 f"{', '.join(common.ALGORITHMS.values())}")
+                                 f"{', '.join(common.LABELS.values())}")
     return normalised(table.assign(run=[f"{path}:{i + 1}" for i in range(len(table))]), normalise)
 
 
@@ -214,7 +214,7 @@ def summarise(scores, reps: int, taus: np.ndarray):
     import pandas as pd
 
     intervals, profiles = [], []
-    for algorithm in [a for a in common.ALGORITHMS.values() if a in set(scores["algorithm"])]:
+    for algorithm in [a for a in common.LABELS.values() if a in set(scores["algorithm"])]:
         runs = per_task(scores, algorithm)
         for metric, statistic in METRICS.items():
             point, low, high = interval(runs, statistic, reps)
@@ -266,15 +266,15 @@ def main(argv=None) -> int:
     p.add_argument("--reps", type=int, default=2000, help="bootstrap replicates (default %(default)s)")
     p.add_argument("--improvement", nargs=2, default=list(IMPROVEMENT), metavar=("X", "Y"),
                    help="the probability of improvement P(X > Y) of algorithm X over Y, by their labels "
-                        f"({', '.join(common.ALGORITHMS.values())}; default %(default)s)")
+                        f"({', '.join(common.LABELS.values())}; default %(default)s)")
     p.add_argument("--scores", type=Path, metavar="FILE",
                    help="final returns from a CSV (task, algorithm, seed, final_return) instead of runs")
     args = p.parse_args(argv)
     if args.reps < 1:
         raise common.FigureError(f"--reps must be a positive integer, got {args.reps}")
-    unknown = [a for a in args.improvement if a not in common.ALGORITHMS.values()]
+    unknown = [a for a in args.improvement if a not in common.LABELS.values()]
     if unknown or args.improvement[0] == args.improvement[1]:
-        raise common.FigureError(f"--improvement takes two different algorithms of {', '.join(common.ALGORITHMS.values())}, "
+        raise common.FigureError(f"--improvement takes two different algorithms of {', '.join(common.LABELS.values())}, "
                                  f"got {' '.join(args.improvement)}")
     if args.scores is not None:
         scores = read_scores(args.scores, args.normalise)

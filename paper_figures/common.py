@@ -25,7 +25,9 @@ DEFAULT_OUT = ROOT / "out"
 # colour in every figure: seaborn's colorblind palette, the baselines in muted grey and brown, the
 # four discrete methods in its four most distinct hues.
 ALGORITHMS = {"td3": "TD3", "sac": "SAC", "decqn": "DecQN_N", "revalued": "REValueD", "dac_ac": "DAC-AC",
-              "dac_ddpg": "DAC-DDPG", "dcg": "DCG"}
+              "dac_ddpg": "DAC-DDPG"}
+# Every label a figure or a scores file may carry: the paper's six and the coordination-graph preset.
+LABELS = {**ALGORITHMS, "dcg": "DCG"}
 COLOURBLIND_INDEX = {"TD3": 7, "SAC": 5, "DecQN_N": 0, "REValueD": 2, "DAC-AC": 3, "DAC-DDPG": 4, "DCG": 1}
 SCALES = ("smoke", "paper")
 
@@ -66,7 +68,7 @@ def algorithm_palette() -> dict[str, tuple]:
     import seaborn as sns
 
     colours = sns.color_palette("colorblind", 10)
-    return {label: colours[COLOURBLIND_INDEX[label]] for label in ALGORITHMS.values()}
+    return {label: colours[COLOURBLIND_INDEX[label]] for label in LABELS.values()}
 
 
 def sequential_palette(labels) -> dict:

@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402  (after the backend)
 
 NAME = "coordination_graph"
 TASKS = {"smoke": ("coord_pairs",), "paper": SUITE}
-ALGORITHMS = {"dcg": "DCG", "decqn": "DecQN_N", "dac_ac": "DAC-AC"}
+ALGORITHMS = {k: common.LABELS[k] for k in ("dcg", "decqn", "dac_ac")}
 ORDER = ("DCG coupling", "DCG knn", "DCG full", "DecQN_N", "DAC-AC coupling")
 
 

@@ -170,6 +170,18 @@ def test_scores_from_a_csv_give_the_probability_of_improvement_by_hand(tmp_path,
     assert "P(DAC-AC > DecQN_N)" in capsys.readouterr().out
 
 
+def test_a_scores_file_may_hold_the_coordination_graph_preset(tmp_path, capsys):
+    table = tmp_path / "scores.csv"
+    # DCG's 4 beats DecQN_N's 1 and 2, its 1 ties one and loses one: 2.5 of 4 pairs
+    table.write_text("task,algorithm,seed,final_return\na,DCG,0,4\na,DCG,1,1\na,DecQN_N,0,1\na,DecQN_N,1,2\n")
+    assert aggregate.main(["--scores", str(table), "--out", str(tmp_path / "out"), "--reps", "100",
+                           "--improvement", "DCG", "DecQN_N"]) == 0
+    improvement = pd.read_csv(tmp_path / "out" / "aggregate_improvement.csv").set_index("task")["estimate"]
+    assert improvement.to_dict() == {"a": 0.625, "all tasks": 0.625}
+    assert "P(DCG > DecQN_N)" in capsys.readouterr().out
+    assert "dcg" not in common.ALGORITHMS  # the paper's online figures run its six algorithms only
+
+
 @pytest.mark.parametrize("text, message", [
     ("task,algorithm,final_return\na,DAC-AC,1\n", "needs the columns task, algorithm, seed, final_return; missing seed"),
     ("task,algorithm,seed,final_return\na,DQN,0,1\n", "unknown algorithm DQN"),
