@@ -1,9 +1,11 @@
 """Growing action resolution: evaluation return and smoothness against environment steps, per task,
-for DecQN_N and DAC-AC at a fixed 3-bin grid, a fixed 9-bin grid and grown 2 -> 3 -> 5 -> 9 (the
-`resolution` study, with an action cost); the mean over seeds with its 95% t-interval as a band
-(--spread std: +-1 std). Rows: the return, the greedy episodes' mean |a_t - a_(t-1)| (smoothness)
-and mean |a| (effort), in [-1, 1] action units. Dotted lines mark the first evaluation at each level
-after the first of the grown runs, labelled with its bins. It prints the results page's table: each arm's score (the mean of a run's last four evaluations) and
+for DecQN_N and DAC-AC at a fixed 3-bin grid, a fixed 9-bin grid, grown 2 -> 3 -> 5 -> 9 and 3 -> 5 -> 9
+on the linear schedule, and 3 -> 5 -> 9 on the adaptive one (the `resolution` study, with an action
+cost); the mean over seeds with its 95% t-interval as a band (--spread std: +-1 std). Rows: the
+return, the greedy episodes' mean |a_t - a_(t-1)| (smoothness) and mean |a| (effort), in [-1, 1]
+action units. Dotted lines in an arm's colour mark the first evaluation at each of its levels after
+the first, labelled with its bins, for the linear arms (an adaptive arm's levels arrive at each
+seed's own step). It prints the results page's table: each arm's score (the mean of a run's last four evaluations) and
 its action measures over the same evaluations.
 
     python -m paper_figures.fig_resolution                   # smoke: the resolution study on cheetah-run, 2 seeds
@@ -24,17 +26,22 @@ METRICS = {"return": "evaluation return", "eval_action_change": "mean |a_t - a_(
 NAME = "fig_resolution"
 
 
-def arm_of(frame: pd.DataFrame) -> pd.Series:
-    """'fixed 3 bins', 'fixed 9 bins' or 'grown 2-3-5-9' from each run's env.bins and resolution.levels."""
-    levels = frame["resolution.levels"] if "resolution.levels" in frame else pd.Series(None, index=frame.index)
+ADAPTIVE = " (adaptive)"  # the suffix of an arm grown on the adaptive schedule
 
-    def label(bins, grown) -> str:
+
+def arm_of(frame: pd.DataFrame) -> pd.Series:
+    """'fixed 3 bins', 'grown 2-3-5-9' (the linear schedule) or 'grown 3-5-9 (adaptive)' from each run's
+    env.bins, resolution.levels and resolution.schedule."""
+    levels = frame["resolution.levels"] if "resolution.levels" in frame else pd.Series(None, index=frame.index)
+    schedules = frame["resolution.schedule"] if "resolution.schedule" in frame else pd.Series(None, index=frame.index)
+
+    def label(bins, grown, schedule) -> str:
         if isinstance(grown, (list, tuple)) or (isinstance(grown, str) and grown.startswith("[")):
             values = grown if isinstance(grown, (list, tuple)) else grown.strip("[]").split(",")
-            return "grown " + "-".join(str(v).strip() for v in values)
+            return "grown " + "-".join(str(v).strip() for v in values) + (ADAPTIVE if schedule == "adaptive" else "")
         return f"fixed {int(bins)} bins"
 
-    return pd.Series([label(b, g) for b, g in zip(frame["env.bins"], levels)], index=frame.index)
+    return pd.Series([label(*row) for row in zip(frame["env.bins"], levels, schedules)], index=frame.index)
 
 
 def tidy(paths) -> pd.DataFrame:
@@ -50,14 +57,16 @@ def tidy(paths) -> pd.DataFrame:
         ["task", "algorithm", "arm", "seed", "env_steps"]).reset_index(drop=True)
 
 
-def level_changes(table: pd.DataFrame) -> dict[str, list[tuple[int, int]]]:
-    """Per task: (env steps, bins) of the first evaluation at each level after the first, over the grown runs."""
-    changes: dict[str, list[tuple[int, int]]] = {}
-    grown = table[table["arm"].str.startswith("grown")]
-    for task, runs in grown.groupby("task"):
-        start = min(int(arm.split()[1].split("-")[0]) for arm in runs["arm"].unique())  # the arms' first level
+def level_changes(table: pd.DataFrame) -> dict[str, list[tuple[str, int, int]]]:
+    """Per task: (arm, env steps, bins) of the first evaluation at each level after the arm's first,
+    for each grown arm on the linear schedule (whose levels come at the same steps for every seed)."""
+    changes: dict[str, list[tuple[str, int, int]]] = {}
+    linear = table[table["arm"].str.startswith("grown") & ~table["arm"].str.endswith(ADAPTIVE)]
+    for (task, arm), runs in linear.groupby(["task", "arm"]):
+        start = int(arm.split()[1].split("-")[0])
         first = runs.groupby("bins_active")["env_steps"].min().sort_index()
-        changes[task] = [(int(step), int(bins)) for bins, step in first.items() if int(bins) != start]
+        changes.setdefault(task, []).extend((arm, int(step), int(bins)) for bins, step in first.items()
+                                            if int(bins) != start)
     return changes
 
 
@@ -82,7 +91,8 @@ def main(argv=None) -> int:
     order = common.order_tasks(table["task"].unique(), TASKS["paper"])
     arms = sorted(table["arm"].unique(), key=lambda a: (a.startswith("grown"), len(a), a))
     data = studies.long_metrics(table.drop(columns=["run", "bins_active"]), ["task", "algorithm", "arm"], METRICS)
-    grid = common.curve_grid(data, y="value", hue="arm", hue_order=arms, palette=common.sequential_palette(arms),
+    palette = common.sequential_palette(arms)
+    grid = common.curve_grid(data, y="value", hue="arm", hue_order=arms, palette=palette,
                              style="algorithm", style_order=[a for a in ALGORITHMS.values()
                                                              if a in set(table["algorithm"])],
                              col="task", col_order=order, row="metric", row_order=list(METRICS.values()),
@@ -90,11 +100,11 @@ def main(argv=None) -> int:
     grid.set_titles("{col_name}: {row_name}")
     for (row, col, _), _data in grid.facet_data():
         ax = grid.axes[row, col]
-        for step, bins in changes.get(order[col], []):
-            ax.axvline(step, color="grey", linestyle=":", linewidth=1)
+        for arm, step, bins in changes.get(order[col], []):
+            ax.axvline(step, color=palette[arm], linestyle=":", linewidth=1)
             if row == 0:
                 ax.annotate(f"{bins}", (step, 1.0), xycoords=("data", "axes fraction"), ha="left", va="top",
-                            fontsize=8, color="grey")
+                            fontsize=8, color=palette[arm])
     grid.set_ylabels("")
     common.write_figure(grid.figure, table.drop(columns=["run"]), args.out, NAME)
     print(common.markdown(scores(table, kind=args.spread)) + "\n\n" + common.cell_note(args.spread))

@@ -9,13 +9,14 @@ from framework.results import METRIC_COLUMNS, write_metrics
 from paper_figures import fig_resolution
 
 
-def fake_run(path, algo, bins, levels, seed):
+def fake_run(path, algo, bins, levels, seed, schedule="linear", grown=None):
+    """A run's config and metrics.csv; `grown`: bins_active at each step (default: 2, 3, 5, 9)."""
     path.mkdir(parents=True)
     config = {"algo": algo, "seed": seed, "env": {"suite": "dmc", "domain": "cheetah", "task": "run", "bins": bins,
                                                    "action_repeat": 1, "action_cost": 0.1},
-              "resolution": {"levels": levels}}
+              "resolution": {"levels": levels, "schedule": schedule}}
     OmegaConf.save(OmegaConf.create(config), path / "config.yaml")
-    grown = {500: 2, 1000: 3, 1500: 5, 2000: 9}
+    grown = grown or {500: 2, 1000: 3, 1500: 5, 2000: 9}
     rows = [{c: 0.0 for c in METRIC_COLUMNS} | {"step": step, "eval_return_mean": step / 100 + seed,
                                                  "bins_active": grown[step] if levels else bins,
                                                  "eval_action_abs": 0.5, "eval_action_change": 0.2}
@@ -33,7 +34,24 @@ def test_figure_names_the_arms_and_marks_the_level_changes(tmp_path):
     table = pd.read_csv(tmp_path / "out" / "fig_resolution.csv")
     assert sorted(table["arm"].unique()) == ["fixed 3 bins", "fixed 9 bins", "grown 2-3-5-9"]
     assert len(table) == 2 * 3 * 2 * 4 and (tmp_path / "out" / "fig_resolution.png").stat().st_size > 0
-    assert fig_resolution.level_changes(table) == {"cheetah_run": [(1000, 3), (1500, 5), (2000, 9)]}
+    assert fig_resolution.level_changes(table) == {"cheetah_run": [("grown 2-3-5-9", 1000, 3), ("grown 2-3-5-9", 1500, 5),
+                                                                   ("grown 2-3-5-9", 2000, 9)]}
+
+
+def test_the_three_bin_starts_are_arms_of_their_own_and_only_linear_arms_mark_their_levels(tmp_path):
+    runs = tmp_path / "runs"
+    for seed in (0, 1):
+        fake_run(runs / f"linear_{seed}", "decqn", 9, [3, 5, 9], seed, grown={500: 3, 1000: 3, 1500: 5, 2000: 9})
+        # the adaptive schedule grows when each seed's returns stall: at its own steps
+        fake_run(runs / f"adaptive_{seed}", "decqn", 9, [3, 5, 9], seed, schedule="adaptive",
+                 grown={500: 3, 1000: 5 - 2 * seed, 1500: 9 - 4 * seed, 2000: 9})
+        fake_run(runs / f"gqn_{seed}", "decqn", 9, [2, 3, 5, 9], seed)
+    assert fig_resolution.main(["--runs", str(runs), "--out", str(tmp_path / "out")]) == 0
+    table = pd.read_csv(tmp_path / "out" / "fig_resolution.csv")
+    assert sorted(table["arm"].unique()) == ["grown 2-3-5-9", "grown 3-5-9", "grown 3-5-9 (adaptive)"]
+    changes = fig_resolution.level_changes(table)["cheetah_run"]
+    assert [c for c in changes if c[0] == "grown 3-5-9"] == [("grown 3-5-9", 1500, 5), ("grown 3-5-9", 2000, 9)]
+    assert {arm for arm, _, _ in changes} == {"grown 2-3-5-9", "grown 3-5-9"}
 
 
 def test_scores_average_each_runs_last_evaluations_then_the_seeds(tmp_path, capsys):

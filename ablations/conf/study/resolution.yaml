@@ -8,7 +8,7 @@
 # |a_t - a_(t-1)|; paper_figures/fig_resolution.py draws returns and smoothness against steps, with the
 # level changes marked. `env=walker_walk` runs the second task (the figure runs both). The study's own
 # plots take two axes and so put fixed 9 and grown (both env.bins=9) in one group; the trials table and
-# the figure keep the three arms apart.
+# the figure keep the five arms apart.
 description: decqn and dac_ac x fixed 3 bins, fixed 9 bins, grown 2->9 and 3->9 (linear), 3->9 (adaptive), action cost 0.1
 env: cheetah_run
 base: [env.action_cost=0.1]
