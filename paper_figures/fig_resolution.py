@@ -29,19 +29,26 @@ NAME = "fig_resolution"
 ADAPTIVE = " (adaptive)"  # the suffix of an arm grown on the adaptive schedule
 
 
-def arm_of(frame: pd.DataFrame) -> pd.Series:
-    """'fixed 3 bins', 'grown 2-3-5-9' (the linear schedule) or 'grown 3-5-9 (adaptive)' from each run's
-    env.bins, resolution.levels and resolution.schedule."""
-    levels = frame["resolution.levels"] if "resolution.levels" in frame else pd.Series(None, index=frame.index)
-    schedules = frame["resolution.schedule"] if "resolution.schedule" in frame else pd.Series(None, index=frame.index)
+def grids_of(frame: pd.DataFrame) -> pd.DataFrame:
+    """Each run's grid from its env.bins, resolution.levels and resolution.schedule: `arm` ('fixed 3 bins',
+    'grown 2-3-5-9' on the linear schedule, 'grown 3-5-9 (adaptive)'), `schedule` ('fixed', 'linear' or
+    'adaptive') and `first_bins` (a grown grid's first level; a fixed grid's bins)."""
+    missing = pd.Series(None, index=frame.index, dtype=object)
+    levels = frame["resolution.levels"] if "resolution.levels" in frame else missing
+    schedules = frame["resolution.schedule"] if "resolution.schedule" in frame else missing
 
-    def label(bins, grown, schedule) -> str:
-        if isinstance(grown, (list, tuple)) or (isinstance(grown, str) and grown.startswith("[")):
-            values = grown if isinstance(grown, (list, tuple)) else grown.strip("[]").split(",")
-            return "grown " + "-".join(str(v).strip() for v in values) + (ADAPTIVE if schedule == "adaptive" else "")
-        return f"fixed {int(bins)} bins"
+    def grid(bins, grown, schedule) -> tuple[str, str, int]:
+        if isinstance(grown, str) and grown.startswith("["):
+            grown = grown.strip("[]").split(",")
+        if not isinstance(grown, (list, tuple)):
+            return f"fixed {int(bins)} bins", "fixed", int(bins)
+        values = [int(str(v).strip()) for v in grown]
+        schedule = schedule if isinstance(schedule, str) else "linear"
+        arm = "grown " + "-".join(map(str, values)) + (ADAPTIVE if schedule == "adaptive" else "")
+        return arm, schedule, values[0]
 
-    return pd.Series([label(*row) for row in zip(frame["env.bins"], levels, schedules)], index=frame.index)
+    return pd.DataFrame([grid(*row) for row in zip(frame["env.bins"], levels, schedules)],
+                        columns=["arm", "schedule", "first_bins"], index=frame.index)
 
 
 def tidy(paths) -> pd.DataFrame:
@@ -51,19 +58,18 @@ def tidy(paths) -> pd.DataFrame:
     if frame.empty:
         raise common.FigureError(f"no runs of {', '.join(ALGORITHMS)} under {', '.join(map(str, paths))}")
     repeat = frame["env.action_repeat"] if "env.action_repeat" in frame else 1
-    frame = frame.assign(arm=arm_of(frame), algorithm=frame["algo"].map(ALGORITHMS), env_steps=frame["step"] * repeat,
+    frame = frame.assign(**grids_of(frame), algorithm=frame["algo"].map(ALGORITHMS), env_steps=frame["step"] * repeat,
                          **{"return": frame["eval_return_mean"]})
-    return frame[["task", "algorithm", "arm", "seed", "env_steps", "bins_active", *METRICS, "run"]].sort_values(
-        ["task", "algorithm", "arm", "seed", "env_steps"]).reset_index(drop=True)
+    return frame[["task", "algorithm", "arm", "schedule", "first_bins", "seed", "env_steps", "bins_active", *METRICS,
+                  "run"]].sort_values(["task", "algorithm", "arm", "seed", "env_steps"]).reset_index(drop=True)
 
 
 def level_changes(table: pd.DataFrame) -> dict[str, list[tuple[str, int, int]]]:
     """Per task: (arm, env steps, bins) of the first evaluation at each level after the arm's first,
     for each grown arm on the linear schedule (whose levels come at the same steps for every seed)."""
     changes: dict[str, list[tuple[str, int, int]]] = {}
-    linear = table[table["arm"].str.startswith("grown") & ~table["arm"].str.endswith(ADAPTIVE)]
-    for (task, arm), runs in linear.groupby(["task", "arm"]):
-        start = int(arm.split()[1].split("-")[0])
+    for (task, arm), runs in table[table["schedule"] == "linear"].groupby(["task", "arm"]):
+        start = int(runs["first_bins"].iloc[0])
         first = runs.groupby("bins_active")["env_steps"].min().sort_index()
         changes.setdefault(task, []).extend((arm, int(step), int(bins)) for bins, step in first.items()
                                             if int(bins) != start)

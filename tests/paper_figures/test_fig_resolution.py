@@ -1,5 +1,6 @@
-"""paper_figures/fig_resolution.py on hand-made runs: the arms named from env.bins and resolution.levels,
-the level changes found where bins_active first takes each new value, and the figure's table written."""
+"""paper_figures/fig_resolution.py on hand-made runs: the arms named from env.bins, resolution.levels and
+resolution.schedule, the level changes found where bins_active first takes each new value, and the figure's
+table written."""
 from __future__ import annotations
 
 import pandas as pd
