@@ -47,7 +47,10 @@ def become(request: dict) -> None:
 if __name__ == "__main__":
     sys.path[0] = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # the repository, not tests/
     import framework.cli  # noqa: F401  (the import every child shares)
+    import torch._dynamo  # noqa: F401  (what the first optimizer imports: seconds a training child would pay)
     from framework import config
+    from framework.envs import dmc
+    dmc.dmc_tasks()  # dm_control.suite, imported as the framework imports it (a second more)
     # and the compositions most test commands share (framework.config keeps them while the files are unchanged)
     config.compose_all([[], ["env=cartpole_swingup", "algo=decqn"], ["env=cartpole_swingup", "algo=dac_ac"]])
 
