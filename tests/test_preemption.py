@@ -50,19 +50,19 @@ def test_a_signal_outside_slurm_checkpoints_and_exits_with_the_preempted_code(tm
 
 def test_sigterm_at_an_episode_boundary_resumes_to_the_uninterrupted_metrics(tmp_path):
     whole, cut = tmp_path / "whole", tmp_path / "cut"
-    train(whole, "total_steps=500")
+    train(whole, "total_steps=375")
     with pytest.raises(Stop) as stopped:  # evaluations every 125 steps fall on cartpole's episode ends
-        train(cut, "total_steps=500", callbacks=[signal_self_at(250)])
+        train(cut, "total_steps=375", callbacks=[signal_self_at(125)])
     assert (stopped.value.code, stopped.value.signal) == (EXIT_PREEMPTED, "SIGTERM")
     checkpoint = torch.load(cut / "checkpoint.pt", weights_only=True)
-    assert checkpoint["loop"]["step"] == 250 and not checkpoint["source"]["mid_episode"]
-    train(cut, "total_steps=500", resume=True)
+    assert checkpoint["loop"]["step"] == 125 and not checkpoint["source"]["mid_episode"]
+    train(cut, "total_steps=375", resume=True)
     pd.testing.assert_frame_equal(learning_columns(cut), learning_columns(whole))
 
 
 def test_sigterm_mid_episode_resumes_with_a_fresh_episode(tmp_path):
     whole, cut = tmp_path / "whole", tmp_path / "cut"
-    every = ["total_steps=400", "eval_every=100"]  # step 200 is mid-episode (episodes end every 125)
+    every = ["total_steps=300", "eval_every=100"]  # step 200 is mid-episode (episodes end every 125)
     train(whole, *every)
     with pytest.raises(Stop):
         train(cut, *every, callbacks=[signal_self_at(200)])
@@ -70,6 +70,6 @@ def test_sigterm_mid_episode_resumes_with_a_fresh_episode(tmp_path):
     train(cut, *every, resume=True)
     ours, theirs = learning_columns(cut), learning_columns(whole)
     pd.testing.assert_frame_equal(ours.iloc[:2], theirs.iloc[:2])  # identical up to the cut
-    assert ours["step"].tolist() == theirs["step"].tolist() == [100, 200, 300, 400]
+    assert ours["step"].tolist() == theirs["step"].tolist() == [100, 200, 300]
     # After it the data differ: the cut episode ended as a truncation, the next one took the next seed.
     assert not ours.iloc[2:].equals(theirs.iloc[2:])

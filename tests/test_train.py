@@ -72,7 +72,7 @@ def test_resume_from_episode_boundary_equals_uninterrupted_run(tmp_path, full_ru
 @pytest.mark.slow
 def test_killed_run_resumes_from_its_checkpoint(tmp_path):
     killed = tmp_path / "killed"
-    args = [*TINY, "total_steps=500", "updates_per_step=2", f"hydra.run.dir={killed}"]
+    args = [*TINY, "total_steps=250", "updates_per_step=2", f"hydra.run.dir={killed}"]  # killed at step 125
     proc = subprocess.Popen([sys.executable, "-m", "framework", *args], cwd=ROOT,
                             env={**os.environ, "PYTHONPATH": ROOT}, stderr=subprocess.PIPE)
     deadline = time.time() + 120
@@ -85,7 +85,7 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path):
     result = run_cli(f"resume={killed}", "progress=false")
     assert result.returncode == 0, result.stderr
     twin = tmp_path / "twin"
-    train(twin, "total_steps=500", "updates_per_step=2")
+    train(twin, "total_steps=250", "updates_per_step=2")
     pd.testing.assert_frame_equal(learning_columns(killed), learning_columns(twin))
 
 

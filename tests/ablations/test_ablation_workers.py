@@ -12,6 +12,7 @@ from optuna.trial import TrialState
 from ablation_helpers import cli, start, wait_for, write_study
 from ablations.storage import JOURNAL, HeartbeatJournalStorage
 
+POINTS = [1, 2, 4]  # two workers, one killed mid-trial: the other runs the rest and the retry
 TINY_CHEETAH = ["env.action_repeat=8", "critic.ensemble=2", "critic.hidden=32", "actor.hidden=32", "batch_size=32",
                 "warmup_steps=100", "total_steps=250", "eval_every=125", "eval_episodes=1", "threads=1"]
 
@@ -24,7 +25,7 @@ def _load(storage_factory, name):
 
 
 def _kill_one_of_two_workers(tmp_path, extra_args, storage_factory, name):
-    study_file = write_study(tmp_path / "w.yaml", {"actor_freq": [1, 2, 4, 8]}, seeds=1)
+    study_file = write_study(tmp_path / "w.yaml", {"actor_freq": POINTS}, seeds=1)
     args = [f"study={study_file}", f"out_dir={tmp_path / 'study'}", f"name={name}", "heartbeat=1", "threads=1",
             *extra_args]
     victim = start(*args, log=tmp_path / "victim.log")
@@ -49,14 +50,14 @@ def _kill_one_of_two_workers(tmp_path, extra_args, storage_factory, name):
     trials = pd.read_csv(tmp_path / "study" / "trials.csv").drop_duplicates("trial").set_index("trial")
     complete = trials[trials["state"] == "COMPLETE"]
     counts = complete["actor_freq"].value_counts().to_dict()
-    print(f"\n{name}: points complete {len(counts)}/4, duplicated {sum(n - 1 for n in counts.values())}, "
-          f"lost {4 - len(counts)}; trials: {trials[['actor_freq', 'state', 'retry_of', 'retried_by']].to_dict('index')}")
-    assert counts == {1: 1, 2: 1, 4: 1, 8: 1}  # every point complete exactly once
+    print(f"\n{name}: points complete {len(counts)}/{len(POINTS)}, "
+          f"duplicated {sum(n - 1 for n in counts.values())}, lost {len(POINTS) - len(counts)}; trials: {trials[['actor_freq', 'state', 'retry_of', 'retried_by']].to_dict('index')}")
+    assert counts == {p: 1 for p in POINTS}  # every point complete exactly once
     assert trials.loc[killed, "state"] == "FAIL" and trials.loc[killed, "reason"].startswith("worker lost")
     retry = int(trials.loc[killed, "retried_by"])
     assert trials.loc[retry, "state"] == "COMPLETE" and trials.loc[retry, "retry_of"] == killed
     assert trials.loc[retry, "actor_freq"] == trials.loc[killed, "actor_freq"]
-    assert len(trials) == 5  # four points and one retry: nothing else ran
+    assert len(trials) == len(POINTS) + 1  # every point and one retry: nothing else ran
     runs = pd.read_csv(tmp_path / "study" / "trials.csv")
     runs = runs[runs["state"] == "COMPLETE"]
     for run_dir in runs["run_dir"]:

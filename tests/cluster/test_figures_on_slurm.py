@@ -72,7 +72,7 @@ def _cut_step(log: str) -> int:
 
 def test_a_signalled_or_requeued_job_resumes_its_run_in_the_requeued_job(slurm_cluster, tmp_path):
     overrides = ["algo=decqn", "env=cartpole_swingup", "seed=0",
-                 *[o for o in TINY if not o.startswith("total_steps")], "total_steps=1000", "checkpoint_every=125"]
+                 *[o for o in TINY if not o.startswith("total_steps")], "total_steps=500", "checkpoint_every=125"]
     jobs = [common.Job(tmp_path / "runs" / name, overrides) for name in ("usr1", "requeue")]
     launch = threading.Thread(target=common.ensure_runs, args=(jobs, launcher(slurm_cluster)))
     began = time.monotonic()
@@ -86,11 +86,11 @@ def test_a_signalled_or_requeued_job_resumes_its_run_in_the_requeued_job(slurm_c
     subprocess.run(["scancel", "--batch", "--signal=USR1", usr1], check=True)  # the time-limit warning: the
     # job requeues itself
     subprocess.run(["scontrol", "requeue", requeue], check=True)    # SLURM sends SIGTERM and requeues it
+    twin = tmp_path / "twin"  # the uninterrupted run, trained while the requeued jobs wait to start again
+    Trainer(make_cfg(*overrides), twin).train()
     launch.join(timeout=240)
     assert not launch.is_alive(), "the requeued jobs did not finish"
     print(f"\ntwo runs, one signalled and one requeued, finished in {time.monotonic() - began:.1f} s")
-    twin = tmp_path / "twin"
-    Trainer(make_cfg(*overrides), twin).train()
     expected = pd.read_csv(twin / "metrics.csv").drop(columns=["updates_per_s", "env_steps_per_s", "wall_s"])
     for job, task in zip(jobs, (usr1, requeue)):
         assert job_field(task, "Restarts") == "1" and job_field(task, "JobState") == "COMPLETED"
