@@ -316,21 +316,27 @@ def load_curves(paths, algorithms=ALGORITHMS, tasks=None, keys=(), metrics=()):
         raise FigureError(f"no runs of {', '.join(algorithms)}{wanted} under {', '.join(map(str, paths))}")
     repeat = frame["env.action_repeat"] if "env.action_repeat" in frame else 1
     tidy = frame.assign(algorithm=frame["algo"].map(dict(algorithms)), env_steps=frame["step"] * repeat,
-                        **{"return": frame["eval_return_mean"]},
-                        finished=frame.groupby("run")["step"].transform("max") >= frame["total_steps"])
+                        **{"return": frame["eval_return_mean"]}, finished=finished(frame))
     return tidy[["task", "algorithm", *keys, "seed", "env_steps", "return", "q_mean", *metrics, "finished",
                  "run"]].reset_index(drop=True)
 
 
-def last_evaluations(frame):
-    """Each finished run's row of its last evaluation, every column of that row. A run short of its
-    total_steps (still running, or stopped) has no final evaluation yet: it is left out, and said so."""
+def finished(frame) -> pd.Series:
+    """Per row of a load_runs frame: whether its run has logged its total_steps (not still running, not
+    killed short)."""
+    return frame.groupby("run")["step"].transform("max") >= frame["total_steps"]
+
+
+def last_evaluations(frame, last: int = 1, order: str = "env_steps"):
+    """Each finished run's rows of its `last` evaluations (in `order`), every column of those rows. A run
+    short of its total_steps (still running, or stopped) has no final evaluation yet: it is left out,
+    and said so."""
     unfinished = sorted(frame.loc[~frame["finished"], "run"].unique())
     if unfinished:
         print(f"left out of the final values: {len(unfinished)} unfinished run(s) ({', '.join(unfinished[:3])}"
               f"{', ...' if len(unfinished) > 3 else ''})", file=sys.stderr)
     # tail(1), not last(): last() takes each column's last non-missing value, from an earlier evaluation
-    return frame[frame["finished"]].sort_values("env_steps", kind="stable").groupby("run").tail(1)
+    return frame[frame["finished"]].sort_values(order, kind="stable").groupby("run").tail(last)
 
 
 def order_tasks(found, preferred) -> list[str]:

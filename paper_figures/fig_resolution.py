@@ -59,9 +59,9 @@ def tidy(paths) -> pd.DataFrame:
         raise common.FigureError(f"no runs of {', '.join(ALGORITHMS)} under {', '.join(map(str, paths))}")
     repeat = frame["env.action_repeat"] if "env.action_repeat" in frame else 1
     frame = frame.assign(**grids_of(frame), algorithm=frame["algo"].map(ALGORITHMS), env_steps=frame["step"] * repeat,
-                         **{"return": frame["eval_return_mean"]})
+                         **{"return": frame["eval_return_mean"]}, finished=common.finished(frame))
     return frame[["task", "algorithm", "arm", "schedule", "first_bins", "seed", "env_steps", "bins_active", *METRICS,
-                  "run"]].sort_values(["task", "algorithm", "arm", "seed", "env_steps"]).reset_index(drop=True)
+                  "finished", "run"]].sort_values(["task", "algorithm", "arm", "seed", "env_steps"]).reset_index(drop=True)
 
 
 def level_changes(table: pd.DataFrame) -> dict[str, list[tuple[str, int, int]]]:
@@ -77,9 +77,9 @@ def level_changes(table: pd.DataFrame) -> dict[str, list[tuple[str, int, int]]]:
 
 
 def scores(table: pd.DataFrame, last: int = 4, kind: str = "ci") -> pd.DataFrame:
-    """The results page's table: per task, algorithm and arm, each run's mean over its `last`
+    """The results page's table: per task, algorithm and arm, each finished run's mean over its `last`
     evaluations (the pages' score) of the return and of the two action measures, over seeds."""
-    tail = table.sort_values("env_steps").groupby("run").tail(last)
+    tail = common.last_evaluations(table, last)
     per_run = tail.groupby(["task", "algorithm", "arm", "seed"], as_index=False)[list(METRICS)].mean()
     rows = []
     for (task, algorithm, arm), runs in per_run.groupby(["task", "algorithm", "arm"], sort=False):

@@ -206,7 +206,7 @@ def final_scores(paths, reference: str):
     frame = frame[frame["algo"].isin(list(ALGORITHMS)) & frame.get("dataset", pd.Series(None, index=frame.index)).notna()]
     if frame.empty:
         raise common.FigureError(f"no offline runs of {', '.join(ALGORITHMS)} under {', '.join(map(str, paths))}")
-    last = frame.sort_values("step").groupby("run", sort=False).tail(1)
+    last = common.last_evaluations(frame.assign(finished=common.finished(frame)), order="step")
     rows = []
     for _, r in last.iterrows():
         parsed = api.parse_dataset_id(r["dataset"])

@@ -10,10 +10,11 @@ from framework.results import METRIC_COLUMNS, write_metrics
 from paper_figures import fig_resolution
 
 
-def fake_run(path, algo, bins, levels, seed, schedule="linear", grown=None):
-    """A run's config and metrics.csv; `grown`: bins_active at each step (default: 2, 3, 5, 9)."""
+def fake_run(path, algo, bins, levels, seed, schedule="linear", grown=None, logged=(500, 1000, 1500, 2000)):
+    """A run of 2000 steps: its config and metrics.csv at the `logged` steps; `grown`: bins_active at each
+    step (default: 2, 3, 5, 9)."""
     path.mkdir(parents=True)
-    config = {"algo": algo, "seed": seed, "env": {"suite": "dmc", "domain": "cheetah", "task": "run", "bins": bins,
+    config = {"algo": algo, "seed": seed, "total_steps": 2000, "env": {"suite": "dmc", "domain": "cheetah", "task": "run", "bins": bins,
                                                    "action_repeat": 1, "action_cost": 0.1},
               "resolution": {"levels": levels, "schedule": schedule}}
     OmegaConf.save(OmegaConf.create(config), path / "config.yaml")
@@ -21,7 +22,7 @@ def fake_run(path, algo, bins, levels, seed, schedule="linear", grown=None):
     rows = [{c: 0.0 for c in METRIC_COLUMNS} | {"step": step, "eval_return_mean": step / 100 + seed,
                                                  "bins_active": grown[step] if levels else bins,
                                                  "eval_action_abs": 0.5, "eval_action_change": 0.2}
-            for step in (500, 1000, 1500, 2000)]
+            for step in logged]
     write_metrics(path / "metrics.csv", rows)
 
 
@@ -60,8 +61,10 @@ def test_scores_average_each_runs_last_evaluations_then_the_seeds(tmp_path, caps
     for seed in (0, 1):
         fake_run(runs / f"grown_{seed}", "dac_ac", 9, [2, 3, 5, 9], seed)
         fake_run(runs / f"fixed_{seed}", "decqn", 3, None, seed)
+    fake_run(runs / "grown_2", "dac_ac", 9, [2, 3, 5, 9], 2, logged=(500, 1000))  # still running: no score yet
     table = fig_resolution.tidy([runs])
     last_two = fig_resolution.scores(table, last=2).set_index("arm")
+    assert "left out of the final values: 1 unfinished run(s)" in capsys.readouterr().err
     # returns step / 100 + seed at 1500 and 2000: 17.5 and 18.5 over the last two, seeds in order
     # two seeds: sample std 0.71, the 95% t-interval's half-width 12.71 * 0.71 / sqrt(2) = 6.4
     assert last_two.loc["grown 2-3-5-9", "score"] == "18.0 +- 6.4 (95% t, n=2, under 3 seeds: 17.5, 18.5)"

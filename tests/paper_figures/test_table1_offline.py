@@ -93,6 +93,18 @@ def test_runs_made_elsewhere_and_bad_input(made, tmp_path, capsys):
     assert not (tmp_path / "bad" / "runs").exists()  # refused before any work
 
 
+def test_a_run_short_of_its_total_steps_has_no_final_score(made, tmp_path, capsys):
+    import shutil
+
+    runs = shutil.copytree(made / "runs", tmp_path / "runs")
+    short = run_dirs(tmp_path)[0]
+    metrics = pd.read_csv(short / "metrics.csv")
+    metrics.iloc[:-1].to_csv(short / "metrics.csv", index=False)  # its last evaluation not logged yet
+    scores = t1.final_scores([runs], "dataset")
+    assert len(scores) == len(run_dirs(tmp_path)) - 1
+    assert "left out of the final values: 1 unfinished run(s)" in capsys.readouterr().err
+
+
 def test_the_paper_scale_grid_and_numbers():
     args = t1.parse_args(["--scale", "paper", "--out", "/tmp/unused"])
     jobs = t1.offline_jobs(args)
