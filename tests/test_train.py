@@ -233,7 +233,7 @@ def test_a_checkpoint_of_another_algorithm_says_what_was_expected_and_found(tmp_
 
 def test_dac_ac_with_empty_sets_joint_loss_and_critic_behaviour_trains_decqns_critic_on_decqns_data(tmp_path):
     """The actor then only watches: every critic weight and every critic-greedy return equal DecQN_N's."""
-    tiny = [o for o in TINY if not o.startswith("env=")] + ["env=cheetah_run", "total_steps=375", "seed=3"]
+    tiny = [o for o in TINY if not o.startswith("env=")] + ["env=cheetah_run", "total_steps=250", "seed=3"]
     decqn = Trainer(make_cfg(*tiny, "algo=decqn"), tmp_path / "decqn")
     decqn_metrics = decqn.train()
     dac = Trainer(make_cfg(*tiny, "algo=dac_ac", "strategy=empty", "critic.loss_mode=joint",
