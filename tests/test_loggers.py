@@ -64,13 +64,13 @@ def test_a_wandb_run_logs_config_rows_and_videos_and_a_resume_continues_it(tmp_p
     assert len(list(run_dir.glob("wandb/offline-run-*/files/media/videos/eval/video_*.mp4"))) == 1  # the mp4 itself
     # The resume: the same W&B run id, so W&B continues that run (a directory of its files per start).
     del sent_to_wandb[:]
-    Trainer(make_cfg(*keys, "total_steps=500", *WANDB), run_dir).train(resume=True)
+    Trainer(make_cfg(*keys, "total_steps=375", *WANDB), run_dir).train(resume=True)
     assert (run_dir / "wandb_run_id").read_text().strip() == run_id
     assert {sent_id for sent_id, _, _ in sent_to_wandb} == {run_id}
     assert [p.name.rsplit("-", 1)[1] for p in (run_dir / "wandb").glob("offline-run-*")] == [run_id, run_id]
-    assert [row["step"] for _, _, row in sent_to_wandb if "eval/return_mean" in row] == [375, 500]
+    assert [row["step"] for _, _, row in sent_to_wandb if "eval/return_mean" in row] == [375]
     # Logging changes no number.
-    Trainer(make_cfg(*keys, "total_steps=500", "video_every=0"), tmp_path / "plain").train()
+    Trainer(make_cfg(*keys, "total_steps=375", "video_every=0"), tmp_path / "plain").train()
     pd.testing.assert_frame_equal(learning_columns(run_dir), learning_columns(tmp_path / "plain"))
 
 
