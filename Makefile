@@ -24,12 +24,12 @@ $(VENV)/.installed: pyproject.toml
 install: $(VENV)/.installed
 
 # The studies' tests (tests/ablations, and tests/cluster on the SLURM test cluster, mostly waiting on workers and
-# jobs), the figure scripts' (tests/paper_figures, whose tests run studies too), the offline datasets', the
-# benchmark's and tests/test_extending.py run in a pytest process of their own beside the rest, so the two cores
-# share the suite. At d513dd8 (2026-12-24, AMD EPYC, quiet) without test_extending here the rest took 913 s and
-# this one 827 s, and the rest ran alone for the last 87 s (test_extending: about 40 s). Their report follows the
-# main one. That process alone starts the PostgreSQL server.
-SECOND = tests/ablations tests/cluster tests/paper_figures tests/datasets tests/bench tests/test_extending.py
+# jobs), the figure scripts' (tests/paper_figures, whose tests run studies too), the offline datasets' and the
+# benchmark's run in a pytest process of their own beside the rest, so the two cores share the suite. At 4333b5f
+# (2026-12-24, AMD EPYC, quiet) with tests/test_extending.py (about 40 s) in this process the rest took 723 s and
+# this one 868 s, 120 s of it a test's timeout since fixed. Their report follows the main one. That process alone
+# starts the PostgreSQL server.
+SECOND = tests/ablations tests/cluster tests/paper_figures tests/datasets tests/bench
 
 test: install
 	@$(PY) -m pytest -p no:cacheprovider $(SECOND) > .studies-tests.log 2>&1 & studies=$$!; \

@@ -12,7 +12,7 @@ from optuna.trial import TrialState
 from ablation_helpers import cli, start, wait_for, write_study
 from ablations.storage import JOURNAL, HeartbeatJournalStorage
 
-POINTS = [1, 2, 4]  # two workers, one killed mid-trial: the other runs the rest and the retry
+POINTS = [1, 2, 4, 8]  # two trials a worker: time enough for the watch to catch the victim inside one
 TINY_CHEETAH = ["env.action_repeat=8", "critic.ensemble=2", "critic.hidden=32", "actor.hidden=32", "batch_size=32",
                 "warmup_steps=100", "total_steps=250", "eval_every=125", "eval_episodes=1", "threads=1"]
 

@@ -16,7 +16,7 @@ from slurm_helpers import job_field, kill_job_processes
 from tests.ablations.ablation_helpers import (TINY, cli, files_holding, start, wait_for, workers_while_running,
                                               write_study)
 
-POINTS = [1, 2, 4]  # two workers, one stopped mid-trial: the other runs the rest and the retry
+POINTS = [1, 2, 4, 8]  # two trials a job: time enough for the watch to catch one of them mid-trial
 
 
 def _load(storage_factory, name):
