@@ -60,8 +60,9 @@ def tidy(paths) -> pd.DataFrame:
     repeat = frame["env.action_repeat"] if "env.action_repeat" in frame else 1
     frame = frame.assign(**grids_of(frame), algorithm=frame["algo"].map(ALGORITHMS), env_steps=frame["step"] * repeat,
                          **{"return": frame["eval_return_mean"]}, finished=common.finished(frame))
-    return frame[["task", "algorithm", "arm", "schedule", "first_bins", "seed", "env_steps", "bins_active", *METRICS,
-                  "finished", "run"]].sort_values(["task", "algorithm", "arm", "seed", "env_steps"]).reset_index(drop=True)
+    columns = ["task", "algorithm", "arm", "schedule", "first_bins", "seed", "env_steps", "bins_active", *METRICS,
+               "finished", "run"]
+    return frame[columns].sort_values(["task", "algorithm", "arm", "seed", "env_steps"]).reset_index(drop=True)
 
 
 def level_changes(table: pd.DataFrame) -> dict[str, list[tuple[str, int, int]]]:

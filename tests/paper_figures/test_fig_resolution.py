@@ -14,8 +14,9 @@ def fake_run(path, algo, bins, levels, seed, schedule="linear", grown=None, logg
     """A run of 2000 steps: its config and metrics.csv at the `logged` steps; `grown`: bins_active at each
     step (default: 2, 3, 5, 9)."""
     path.mkdir(parents=True)
-    config = {"algo": algo, "seed": seed, "total_steps": 2000, "env": {"suite": "dmc", "domain": "cheetah", "task": "run", "bins": bins,
-                                                   "action_repeat": 1, "action_cost": 0.1},
+    config = {"algo": algo, "seed": seed, "total_steps": 2000,
+              "env": {"suite": "dmc", "domain": "cheetah", "task": "run", "bins": bins, "action_repeat": 1,
+                      "action_cost": 0.1},
               "resolution": {"levels": levels, "schedule": schedule}}
     OmegaConf.save(OmegaConf.create(config), path / "config.yaml")
     grown = grown or {500: 2, 1000: 3, 1500: 5, 2000: 9}
