@@ -25,10 +25,9 @@ install: $(VENV)/.installed
 
 # The studies' tests (tests/ablations, and tests/cluster on the SLURM test cluster, mostly waiting on workers and
 # jobs), the figure scripts' (tests/paper_figures, whose tests run studies too), the offline datasets' and the
-# benchmark's run in a pytest process of their own beside the rest, so the two cores share the suite. At 4333b5f
-# (2026-12-24, AMD EPYC, quiet) with tests/test_extending.py (about 40 s) in this process the rest took 723 s and
-# this one 868 s, 120 s of it a test's timeout since fixed. Their report follows the main one. That process alone
-# starts the PostgreSQL server.
+# benchmark's run in a pytest process of their own beside the rest, so the two cores share the suite. At a883476
+# (2026-12-24, AMD EPYC, quiet) the rest took 619 s and this one 628 s. Their report follows the main one. That
+# process alone starts the PostgreSQL server.
 SECOND = tests/ablations tests/cluster tests/paper_figures tests/datasets tests/bench
 
 test: install
