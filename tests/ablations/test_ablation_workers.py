@@ -51,7 +51,8 @@ def _kill_one_of_two_workers(tmp_path, extra_args, storage_factory, name):
     complete = trials[trials["state"] == "COMPLETE"]
     counts = complete["actor_freq"].value_counts().to_dict()
     print(f"\n{name}: points complete {len(counts)}/{len(POINTS)}, "
-          f"duplicated {sum(n - 1 for n in counts.values())}, lost {len(POINTS) - len(counts)}; trials: {trials[['actor_freq', 'state', 'retry_of', 'retried_by']].to_dict('index')}")
+          f"duplicated {sum(n - 1 for n in counts.values())}, lost {len(POINTS) - len(counts)}; "
+          f"trials: {trials[['actor_freq', 'state', 'retry_of', 'retried_by']].to_dict('index')}")
     assert counts == {p: 1 for p in POINTS}  # every point complete exactly once
     assert trials.loc[killed, "state"] == "FAIL" and trials.loc[killed, "reason"].startswith("worker lost")
     retry = int(trials.loc[killed, "retried_by"])
