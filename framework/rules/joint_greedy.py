@@ -10,10 +10,12 @@ as in coordination-graph methods (DCG: Boehmer, Kurin & Whiteson 2020). Three me
   keeping the best joint action seen ("anytime", the start included); by default as many
   iterations as the forest is deep (exact), 8 on a graph with loops (DCG's). Factors over the same set
   of dimensions are summed into one, so a mutual pair (j in C_i and i in C_j) is one factor and
-  the k=1 graphs of knn and kinematic are forests, where enough iterations make it exact. The
-  tables need the critic at bins^colours configurations a state: dimensions that share some C_i
-  get different colours, and one row per configuration of the colours sets every factor's
-  context at once (|C_i| = 1 everywhere: `bins` rows);
+  the k=1 graphs of knn and kinematic are forests, where enough iterations make it exact when the
+  maximiser is unique (with tied optima each dimension's argmax of its belief may take its bin from a
+  different optimum: the anytime best then keeps the start, at worst). The tables need the critic
+  at bins^colours configurations a state: dimensions that share some C_i get different colours, and
+  one row per configuration of the colours sets every factor's context at once (|C_i| = 1
+  everywhere: `bins` rows);
 - `ascent`: coordinate ascent on Q from the independent argmax (each dimension's argmax with the
   others' actions at zero, where best responses start): every round scores all single-dimension
   changes in one pass, then moves every dimension to its best change where that joint action is at

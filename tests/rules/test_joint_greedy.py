@@ -10,6 +10,7 @@ from torch import nn
 
 from framework.agents.template import Agent
 from framework.errors import ConfigError
+from framework.resolution import mask_inactive
 from framework.rules import joint_greedy as jg
 from framework.rules.greedy import best_responses, critic_greedy
 from tests.helpers import learning_columns, make_cfg
@@ -149,6 +150,58 @@ def test_ascent_ends_where_no_single_change_improves(seed):
         changed = found.clone()
         changed[:, v] = x
         assert (value_of(agent, critic, OBS, changed) <= value + 1e-6).all()
+
+
+@pytest.mark.parametrize("mask", [cycle(5), ~torch.eye(4, dtype=torch.bool)], ids=["cycle", "others"])
+@pytest.mark.parametrize("seed", range(3))
+def test_no_round_of_ascent_lowers_the_joint_value(mask, seed):
+    agent, critic = fake_agent(mask.shape[0], 3), random_critic(mask, 3, seed)
+    values = [value_of(agent, critic, OBS, jg.ascent_greedy(agent, critic, OBS, rounds)) for rounds in range(6)]
+    for before, after in zip(values, values[1:]):
+        assert (after >= before - 1e-6).all()
+    assert (values[-1] > values[0] + 1e-6).any()  # and it moves somewhere: the check is not vacuous
+
+
+def test_max_sum_is_exact_on_a_forest_with_a_three_dimension_factor():
+    # C_0 = {1, 2} (the factor {0, 1, 2}), C_3 = {0}, C_4 = {3}, and C_1, C_2 empty: a tree of factors
+    mask = torch.zeros(5, 5, dtype=torch.bool)
+    for i, j in [(0, 1), (0, 2), (3, 0), (4, 3)]:
+        mask[i, j] = True
+    graph = jg.factor_graph(mask, 3)
+    assert graph.forest and [tuple(g.scope.shape) for g in graph.groups] == [(2, 1), (2, 2), (1, 3)]
+    for seed in range(4):
+        agent, critic = fake_agent(5, 3), random_critic(mask, 3, seed)
+        expected, _ = brute_force(agent, critic, OBS)
+        assert torch.equal(jg.max_sum_greedy(agent, critic, OBS, graph, graph.depth), expected)
+
+
+def test_no_method_picks_an_inactive_bin_of_a_growing_grid():
+    """Five bins, three active (a 3-bin level of a 5-bin grid); the tables are +50 wherever a dimension's
+    own bin or a bin of its context is inactive, so that only the critic's mask keeps them from winning."""
+    bins, active = 5, torch.tensor([True, False, True, False, True])
+    for mask in (chain(4), cycle(4)):
+        critic = random_critic(mask, bins, 0)
+        for i, table in enumerate(critic.tables):
+            context = mask[i].nonzero().flatten().tolist()
+            for config, row in enumerate(table):
+                digits = [(config // bins ** p) % bins for p in range(len(context))]
+                row[~active] += 50.0
+                if not all(active[d] for d in digits):
+                    row += 50.0
+        forward = critic.forward
+        critic.forward = lambda obs, action_values=None: mask_inactive(forward(obs, action_values), active)
+        agent = fake_agent(4, bins)
+        joint = torch.tensor(list(itertools.product(active.nonzero().flatten().tolist(), repeat=4)))
+        best = joint[jg.joint_values(agent, critic, OBS, joint.expand(OBS.shape[0], -1, -1)).argmax(-1)]
+        graph = jg.factor_graph(mask, bins)
+        found = {"enumerate": jg.enumerate_greedy(agent, critic, OBS),
+                 "max_sum": jg.max_sum_greedy(agent, critic, OBS, graph, 8),
+                 "ascent": jg.ascent_greedy(agent, critic, OBS, 3)}
+        for method, action in found.items():
+            assert active[action].all(), method
+        assert torch.equal(found["enumerate"], best)
+        if graph.forest:
+            assert torch.equal(found["max_sum"], best)
 
 
 def climbing_agent(*overrides):
