@@ -51,7 +51,7 @@ class MatrixGame:
         self.graph = coupling_graph("pairs", order, self.n_dims, 2)
 
     def reward(self, action: np.ndarray) -> float:
-        """The mean over pairs of the table at the pair's actions (values in [-1, 1]; bins on the grid)."""
+        """The mean over pairs of the table at the pairs' actions (the actions as values in [-1, 1], on the grid)."""
         return float(bilinear(self.table, action[self.rows], action[self.cols]).mean())
 
     def summary(self) -> dict:

@@ -88,6 +88,22 @@ def test_the_huber_fit_of_a_decomposition_is_as_documented(name):
     assert documented(name)["huber"] == {(r, c): t[r, c]}
 
 
+@pytest.mark.parametrize("name,greedy", [("game_climbing", (2, 2)), ("game_penalty", (1, 1)), ("game_xor", (0, 0))])
+def test_at_two_pairs_the_huber_fit_is_as_documented(name, greedy):
+    """N = 4 (COORDINATION.md): each pair's payoff enters the reward at 1/2, and the climbing game's fit
+    moves from (1, 2) to the least-squares (2, 2) in both pairs; dimensions (0, 2) and (1, 3) pair here."""
+    t = payoff_table(name)
+    joint = np.array(list(itertools.product(range(3), repeat=4)))
+    reward = (t[joint[:, 0], joint[:, 2]] + t[joint[:, 1], joint[:, 3]]) / 2
+
+    def loss(u):
+        return huber(u.reshape(4, 3)[np.arange(4), joint].mean(1) - reward).mean()
+
+    fit = minimize(loss, np.zeros(12), method="Powell", options={"xtol": 1e-8, "ftol": 1e-12, "maxiter": 100000}).x
+    bins = fit.reshape(4, 3).argmax(1)
+    assert (bins[0], bins[2]) == (bins[1], bins[3]) == greedy
+
+
 def test_the_anti_coordination_games_best_responses_flip_together_from_the_diagonal():
     t = payoff_table("game_xor")
     best_response = t.argmax(0)  # the row's best bin against each column bin (the table is symmetric)
@@ -111,16 +127,20 @@ def test_one_step_episodes_in_a_constant_state(name):
         env.step(np.array([1, 2]))  # the game is over after one step
 
 
-def test_pairs_play_independently_the_lower_index_picks_the_row_and_the_return_is_their_mean():
-    env = make_env(game_cfg("game_climbing", pairs=2, graph_seed=3), seed=0)
+@pytest.mark.parametrize("name", GAMES)
+def test_pairs_play_independently_the_lower_index_picks_the_row_and_the_return_is_their_mean(name):
+    env = make_env(game_cfg(name, pairs=2, graph_seed=3), seed=0)
     graph = env.structure.coupling_graph()
     pairs = sorted({tuple(sorted((i, int(np.flatnonzero(row)[0])))) for i, row in enumerate(graph)})
     assert len(pairs) == 2 and sorted(sum(pairs, ())) == [0, 1, 2, 3]
-    t = payoff_table("game_climbing")
+    t = payoff_table(name)
+    rewards = []
     for action in itertools.product(range(3), repeat=4):
         env.reset()
-        expected = np.mean([t[action[u], action[v]] for u, v in pairs])
-        assert env.step(np.array(action))[1] == pytest.approx(expected)
+        rewards.append(env.step(np.array(action))[1])
+        assert rewards[-1] == pytest.approx(np.mean([t[action[u], action[v]] for u, v in pairs]))
+    # what COORDINATION.md says holds for every N: the optimum and uniform play's return are the table's
+    assert max(rewards) == t.max() and np.mean(rewards) == pytest.approx(t.mean())
 
 
 @pytest.mark.parametrize("pairs,graph_seed", [(1, 0), (3, 0), (4, 2)])
