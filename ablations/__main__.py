@@ -5,13 +5,24 @@ import sys
 from pathlib import Path
 
 import optuna
+import yaml
 
 from ablations import _framework, driver, plots, report
-from ablations.spec import build
+from ablations.spec import STUDY_DIR, WHERE_KEYS_ARE, build, study_names
 from ablations.storage import HeartbeatJournalStorage
 from framework.api import ConfigError, asks_for_help, print_error
 
 USAGE = "usage: python -m ablations study=<name> [key=value ...]  |  python -m ablations show <study dir>"
+
+
+def usage() -> str:
+    """The usage line, the studies (ablations/conf/study/*.yaml) with their descriptions, and the keys."""
+    studies = []
+    for name in study_names():
+        description = yaml.safe_load((STUDY_DIR / f"{name}.yaml").read_text()).get("description", "")
+        studies.append(f"  {name:<20} {description}")
+    return "\n".join([USAGE, "", "studies:", *studies, "", WHERE_KEYS_ARE,
+                      "e.g. python -m ablations study=context_size env=cheetah_run scale=smoke dry_run=true"])
 
 
 def show(study_dir: Path, draw: bool = True) -> None:
@@ -37,7 +48,7 @@ def main(argv: list[str]) -> int:
     args = [a for a in argv if a != "--worker"]
     try:
         if not args or asks_for_help(args):
-            print(USAGE)
+            print(usage() if args else USAGE)
             return 0 if args else 2
         if args[:1] == ["show"]:
             if len(args) != 2:

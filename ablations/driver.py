@@ -264,7 +264,7 @@ def cores() -> int:
 def print_plan(spec: Study, bench: Path | None = None) -> None:
     """dry_run=true: every grid point's runs, their budget and estimated update time (framework.plan)."""
     plan = _framework.plan
-    rows, source = plan.load_bench(bench)
+    rows, source = plan.load_bench(bench, option="bench=<path>")
     points = spec.points if spec.sampler == "grid" else [{}] * spec.trials
     shape = None
     names = [point_label(point) if point else f"a {spec.sampler} trial" for point in points]

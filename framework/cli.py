@@ -24,10 +24,29 @@ from framework.naming import run_label
 from framework.results import RunDir, WriteFailed, check_writable
 
 
+# Hydra's flags that take the next argument as their value (`--cfg job`), and --info's optional one.
+VALUE_FLAGS = {"-c", "--cfg", "-p", "--package", "-cp", "--config-path", "-cn", "--config-name", "-cd",
+               "--config-dir", "--experimental-rerun"}
+INFO_FLAGS, INFO_VALUES = {"-i", "--info"}, {"all", "config", "defaults", "defaults-tree", "plugins", "searchpath"}
+
+
+def override_args(argv: list[str]) -> list[str]:
+    """The key=value overrides of a command line: its arguments less Hydra's flags and their values."""
+    overrides, skip = [], False
+    for i, arg in enumerate(argv):
+        if skip:
+            skip = False
+        elif arg.startswith("-"):
+            following = argv[i + 1] if i + 1 < len(argv) else ""
+            skip = arg in VALUE_FLAGS or (arg in INFO_FLAGS and following in INFO_VALUES)
+        else:
+            overrides.append(arg)
+    return overrides
+
+
 def expand_sweeps(argv: list[str]) -> list[list[str]]:
     """The jobs of a command line: one override list per point of its sweeps (Hydra's order)."""
-    parsed = [o for o in parse_overrides([a for a in argv if not a.startswith("-")])
-              if not o.key_or_group.startswith("hydra")]
+    parsed = [o for o in parse_overrides(override_args(argv)) if not o.key_or_group.startswith("hydra")]
     choices = []
     for o in parsed:
         if not o.is_sweep_override():
@@ -160,7 +179,7 @@ def main(argv: list[str] | None = None) -> None:
         hydra_entry()
         return
     try:
-        given = {o.key_or_group: o.value() for o in parse_overrides([a for a in argv if not a.startswith("-")])}
+        given = {o.key_or_group: o.value() for o in parse_overrides(override_args(argv))}
         if given.get("resume") and given.get("show_mask") is True:  # a run's final sets; nothing runs
             print(describe_conditioning(run_config(given["resume"]), run_dir=given["resume"]))
             return
@@ -169,7 +188,7 @@ def main(argv: list[str] | None = None) -> None:
             print("\n\n".join(describe_conditioning(cfg) for cfg in cfgs))
             return
         # `dataset=` without an env: the env the dataset was made on, as compose takes it.
-        argv += dataset_env_overrides(parse_overrides([a for a in argv if not a.startswith("-")]))
+        argv += dataset_env_overrides(parse_overrides(override_args(argv)))
         for arg in argv:
             if arg.startswith("resume="):
                 # Continue in the run's own directory, without a second .hydra folder.

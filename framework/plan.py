@@ -25,12 +25,12 @@ class Rate:
     row: str  # which benchmark row: "dac_ac[per_dimension] on humanoid_stand (67/21)"
 
 
-def load_bench(path: Path | None) -> tuple[list[dict], str]:
+def load_bench(path: Path | None, option: str = "--bench") -> tuple[list[dict], str]:
     """The rows with a measured rate, and a line saying where they come from. With no path: ./bench.json
-    if there is one (this machine's), else no rows."""
+    if there is one (this machine's), else no rows. `option`: how the caller's command takes a path."""
     source = path or DEFAULT_BENCH
     if path is None and not source.is_file():
-        return [], f"no bench.json here: compute not estimated (make one with {MAKE_BENCH}, or pass --bench)"
+        return [], f"no bench.json here: compute not estimated (make one with {MAKE_BENCH}, or pass {option})"
     try:
         doc = json.loads(Path(source).read_text())
         rows = [r for r in doc["rows"] if "updates_per_s" in r]

@@ -5,6 +5,7 @@ import sys
 
 import pytest
 
+from framework import cli
 from framework.cli import check_command_line
 from framework.errors import ConfigError
 from tests.helpers import ROOT, assert_one_line_error, run_cli
@@ -44,6 +45,12 @@ def test_config_errors_name_the_key(args, key):
         check_command_line(args)
     message = str(info.value)
     assert key in message and "\n" not in message
+
+
+def test_hydras_flags_and_their_values_are_not_overrides():
+    argv = ["strategy=knn", "--cfg", "job", "-m", "k=1,2", "--info", "plugins", "-p", "critic", "--info", "seed=3"]
+    assert cli.override_args(argv) == ["strategy=knn", "k=1,2", "seed=3"]
+    assert cli.expand_sweeps(argv) == [["strategy=knn", "k=1", "seed=3"], ["strategy=knn", "k=2", "seed=3"]]
 
 
 def test_misspelt_key_suggests_the_right_one():

@@ -135,11 +135,14 @@ def test_bad_storage_urls_are_one_line_errors(capsys, tmp_path, url, fragment):
     assert not (tmp_path / "study").exists()
 
 
-def test_a_dry_run_labels_each_point_by_its_overrides(capsys, tmp_path):
+def test_a_dry_run_labels_each_point_by_its_overrides(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # no ./bench.json: the plan says how this command takes one
     argv = ["study=context_size", "scale=smoke", "strategy=knn", "k=0,2", "dry_run=true", f"out_dir={tmp_path / 'study'}"]
     assert main(argv) == 0
-    points = [line.split("  ")[0].strip() for line in capsys.readouterr().out.splitlines() if line.startswith("strategy=")]
+    out = capsys.readouterr().out
+    points = [line.split("  ")[0].strip() for line in out.splitlines() if line.startswith("strategy=")]
     assert points == ["strategy=knn k=0", "strategy=knn k=2"]
+    assert "compute not estimated" in out and "or pass bench=<path>" in out and "--bench" not in out
     assert not (tmp_path / "study").exists()
 
 
@@ -160,3 +163,12 @@ def test_the_scaling_curve_runs_every_k_on_the_suite_and_its_own_points_on_quadr
     assert spec.env == "quadruped_walk"
     assert sorted((p["strategy"], p["k"]) for p in spec.points) == sorted(
         [("knn", k) for k in (0, 1, 2, 4, 8, 11)] + [("random", k) for k in (1, 2, 4, 8, 11)])
+
+
+def test_help_lists_every_study_with_its_description_and_the_study_keys(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for name in study_names():
+        description = yaml.safe_load((STUDY_DIR / f"{name}.yaml").read_text())["description"]
+        assert f"  {name:<20} {description}" in out.splitlines()
+    assert "study keys: seeds, trials" in out
