@@ -21,6 +21,7 @@ from framework.build import describe_conditioning, run_config
 from framework.config import CONF_DIR, GROUPS, check_group_choice, dataset_env_overrides, parse_overrides
 from framework.errors import ConfigError, asks_for_help, print_error
 from framework.naming import run_label
+from framework.registry import STRATEGIES
 from framework.results import RunDir, WriteFailed, check_writable
 
 
@@ -77,6 +78,24 @@ def _sweep_subdir(number: int, job: list[str], cfg: DictConfig) -> str:
     return f"{number}_{run_label(cfg, strategy=strategy)}"
 
 
+def warn_unread_strategy_keys(jobs: list[list[str]], cfgs: list[DictConfig]) -> None:
+    """A root key of the strategies (`k`) that a job sets while its strategy reads none (k=5 with
+    strategy=empty) changes nothing: one warning line on stderr per key and strategy, not an error,
+    since a sweep over strategies may set k for those that read it."""
+    strategy_keys = {key for name in STRATEGIES.names() for key in STRATEGIES.root_keys(name)}
+    warned = set()
+    for job, cfg in zip(jobs, cfgs):
+        name = cfg.strategy.get("name")
+        given = {arg.split("=", 1)[0].lstrip("+~") for arg in job}
+        for key in sorted((given & strategy_keys) - set(STRATEGIES.root_keys(name))):
+            if (key, name) in warned:
+                continue
+            warned.add((key, name))
+            readers = ", ".join(n for n in STRATEGIES.names() if key in STRATEGIES.root_keys(n))
+            print(f"warning: {key}={cfg[key]} has no effect: strategy={name} reads no {key} (the strategies "
+                  f"that do: {readers})", file=sys.stderr)
+
+
 def check_command_line(argv: list[str]) -> list[DictConfig]:
     """Compose and validate every job of this command line (all points of a sweep) before any runs,
     and the directories they will write: writable, not held by a live run, and (fresh runs) holding
@@ -91,6 +110,7 @@ def check_command_line(argv: list[str]) -> list[DictConfig]:
             api.resume_config(run_dir, [a for a in job if not a.startswith("resume=")])
         return []
     cfgs = api.compose_all(jobs)
+    warn_unread_strategy_keys(jobs, cfgs)
     if any(cfg.show_mask for cfg in cfgs):
         if not all(cfg.show_mask for cfg in cfgs):
             raise ConfigError("show_mask=true prints the sets and runs nothing: sweep it with the other jobs "

@@ -53,6 +53,18 @@ def test_hydras_flags_and_their_values_are_not_overrides():
     assert cli.expand_sweeps(argv) == [["strategy=knn", "k=1", "seed=3"], ["strategy=knn", "k=2", "seed=3"]]
 
 
+def test_k_with_a_strategy_that_reads_no_k_is_a_warning_once_a_strategy(capsys):
+    check_command_line(["algo=decqn", "k=5", "show_mask=true"])
+    assert capsys.readouterr().err.splitlines() == [
+        "warning: k=5 has no effect: strategy=empty reads no k (the strategies that do: adaptive, kinematic, knn, random)"]
+    check_command_line(["-m", "strategy=knn,empty,others", "k=2", "seed=0,1", "show_mask=true"])
+    warnings = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning")]
+    assert [w.split(":")[1] for w in warnings] == [" k=2 has no effect", " k=2 has no effect"]
+    assert ["strategy=empty" in warnings[0], "strategy=others" in warnings[1]] == [True, True]
+    check_command_line(["strategy=knn", "k=1", "show_mask=true"])  # knn reads k: nothing to say
+    assert capsys.readouterr().err == ""
+
+
 def test_misspelt_key_suggests_the_right_one():
     with pytest.raises(ConfigError, match="did you mean 'critic.lr'"):
         check_command_line(["critc.lr=0.1"])
