@@ -55,8 +55,8 @@ def test_hydras_flags_and_their_values_are_not_overrides():
 
 def test_k_with_a_strategy_that_reads_no_k_is_a_warning_once_a_strategy(capsys):
     check_command_line(["algo=decqn", "k=5", "show_mask=true"])
-    assert capsys.readouterr().err.splitlines() == [
-        "warning: k=5 has no effect: strategy=empty reads no k (the strategies that do: adaptive, kinematic, knn, random)"]
+    assert capsys.readouterr().err.splitlines() == ["warning: k=5 has no effect: strategy=empty reads no k "
+                                                    "(the strategies that do: adaptive, kinematic, knn, random)"]
     check_command_line(["-m", "strategy=knn,empty,others", "k=2", "seed=0,1", "show_mask=true"])
     warnings = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning")]
     assert [w.split(":")[1] for w in warnings] == [" k=2 has no effect", " k=2 has no effect"]
