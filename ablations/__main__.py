@@ -5,10 +5,9 @@ import sys
 from pathlib import Path
 
 import optuna
-import yaml
 
 from ablations import _framework, driver, plots, report
-from ablations.spec import STUDY_DIR, WHERE_KEYS_ARE, build, study_names
+from ablations.spec import WHERE_KEYS_ARE, build, load_yaml, study_names
 from ablations.storage import HeartbeatJournalStorage
 from framework.api import ConfigError, asks_for_help, print_error
 
@@ -17,10 +16,7 @@ USAGE = "usage: python -m ablations study=<name> [key=value ...]  |  python -m a
 
 def usage() -> str:
     """The usage line, the studies (ablations/conf/study/*.yaml) with their descriptions, and the keys."""
-    studies = []
-    for name in study_names():
-        description = yaml.safe_load((STUDY_DIR / f"{name}.yaml").read_text()).get("description", "")
-        studies.append(f"  {name:<20} {description}")
+    studies = [f"  {name:<20} {load_yaml(name)[1].get('description', '')}" for name in study_names()]
     return "\n".join([USAGE, "", "studies:", *studies, "", WHERE_KEYS_ARE,
                       "e.g. python -m ablations study=context_size env=cheetah_run scale=smoke dry_run=true"])
 
