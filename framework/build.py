@@ -12,6 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 import framework.agents  # noqa: F401  (registers the agent kinds)
 import strategies  # noqa: F401  (registers the strategies)
 from framework.actor import dimension_order
+from framework.datasets.load import find as find_dataset
 from framework.datasets.source import DatasetSource
 from framework.envs import env_label, make_env
 from framework.errors import ConfigError
@@ -52,7 +53,10 @@ def describe_conditioning(cfg, run_dir=None) -> str:
     """The text `show_mask=true` prints: each dimension's C_i on this env (and, where the env declares a
     coupling graph G, each C_i's precision and recall against G_i). With `run_dir` (`resume=<run
     dir> show_mask=true`): the sets the run's critics ended with, an adaptive strategy's last selection
-    in conditioning.jsonl (else the strategy's sets, which do not change)."""
+    in conditioning.jsonl (else the strategy's sets, which do not change). A config's dataset must be
+    found: without it the env would be the default one, not the dataset's (a run's config has its env)."""
+    if run_dir is None and cfg.get("dataset"):
+        find_dataset(cfg.dataset, cfg.offline.data_path)
     env = make_env(cfg.env, 0)
     selections = read_jsonl(RunDir(run_dir).conditioning_log) if run_dir is not None else []
     if selections:

@@ -85,3 +85,9 @@ def test_check_buildable_builds_the_env_once_per_env_config():
     assert build.built_env(make_cfg("env=cheetah_run", "algo=dac_ac")) is env and env.n_dims == 6
     with pytest.raises(ConfigError, match="env.task 'walk' is not a task of dm_control domain 'cheetah'"):
         build.check_buildable(make_cfg("env=cheetah_run", "env.task=walk"))
+
+
+def test_show_mask_of_a_dataset_not_found_is_the_datasets_error_not_the_default_envs_sets(tmp_path):
+    cfg = make_cfg("algo=dac_ac_bc", "dataset=nope", f"offline.data_path={tmp_path}")
+    with pytest.raises(ConfigError, match=f"dataset=nope: no such dataset under {tmp_path}"):
+        build.describe_conditioning(cfg)

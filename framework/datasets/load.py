@@ -46,11 +46,17 @@ def check_env_config(name: str, made_on: dict, env_cfg) -> None:
                               f"env.{key}={env_cfg[key]}; pass env.{key}={recorded[key]}")
 
 
+def find(name: str, data_path: str | None = None) -> Path:
+    """The data directory of dataset `name` (an id under offline.data_path / MINARI_DATASETS_PATH, or a
+    path); a one-line ConfigError where there is none."""
+    return resolve(name, data_root(data_path))
+
+
 def recorded_env(name: str, data_path: str | None = None) -> dict | None:
     """What a dataset made here records of the env it was collected on ({"env": task, "env_config":
     {...}}); None for a dataset from elsewhere, or one not found (the dataset source says why, later)."""
     try:
-        made_on = read_metadata(resolve(name, data_root(data_path))).get("framework", {})
+        made_on = read_metadata(find(name, data_path)).get("framework", {})
     except ConfigError:
         return None
     return made_on if made_on.get("env") is not None else None
@@ -61,7 +67,7 @@ def load(name: str, env, data_path: str | None = None, env_cfg=None) -> Dataset:
     (a FactorisedEnv, built from `env_cfg`): a dataset made here must have been made with the same env
     config (when `env_cfg` is given); any dataset's observation and action shapes must be the env's,
     its actions on the env's bin grid. Every problem is a one-line ConfigError."""
-    data_dir = resolve(name, data_root(data_path))
+    data_dir = find(name, data_path)
     episodes = read(data_dir)
     if env_cfg is not None:
         check_env_config(name, episodes.metadata.get("framework", {}), env_cfg)
