@@ -138,9 +138,10 @@ class Agent:
         obs_t = torch.as_tensor(obs, device=self.device).unsqueeze(0)
         if not self.actor.autoregressive:
             return self.actor(obs_t)[0].softmax(-1).cpu().numpy()
-        joint = self.actor.joint_probabilities(obs_t)
-        dims = range(self.n_dims)
-        return torch.stack([joint.sum([d for d in dims if d != i]) for i in dims]).cpu().numpy()
+        joint = self.actor.joint_probabilities(obs_t)  # [bins] * N
+        # each dimension's axis first, the others summed (an empty list of axes would sum them all at N=1)
+        marginals = [joint.movedim(i, 0).reshape(self.bins, -1).sum(-1) for i in range(self.n_dims)]
+        return torch.stack(marginals).cpu().numpy()
 
     @torch.inference_mode()
     def joint_action_probabilities(self, obs: np.ndarray) -> np.ndarray | None:

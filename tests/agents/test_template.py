@@ -146,3 +146,15 @@ def test_the_actors_joint_probabilities_and_their_marginals(kind):
     np.testing.assert_allclose(marginals, [joint.sum((1, 2)), joint.sum((0, 2)), joint.sum((0, 1))], atol=1e-6)
     product = np.einsum("i,j,k->ijk", *marginals)
     assert np.abs(joint - product).max() < 1e-6 if kind == "factorised" else np.abs(joint - product).max() > 0.01
+
+
+@pytest.mark.parametrize("kind", ["factorised", "autoregressive"])
+def test_one_dimensions_marginal_is_its_joint_probabilities(kind):
+    cfg = make_cfg("algo=dac_ac", "critic.ensemble=2", "critic.hidden=8", "actor.hidden=8", f"actor.kind={kind}")
+    torch.manual_seed(0)
+    agent = Agent(cfg, 2, np.array([[-1.0, 0.0, 1.0]], np.float32), torch.zeros(1, 1, dtype=torch.bool),
+                  torch.device("cpu"))
+    obs = np.array([0.5, -1.0], np.float32)
+    joint, marginals = agent.joint_action_probabilities(obs), agent.action_probabilities(obs)
+    assert marginals.shape == (1, 3)
+    np.testing.assert_allclose(marginals[0], joint, atol=1e-6)
