@@ -35,6 +35,7 @@ class ActorRuleKeys:
     behaviour_temperature: float = key(1.0, number_in(0.0, INF))  # behaviour=sample: from softmax(logits / T)
     next_actions: str = key("sample", one_of(*ACTOR_CHOICES))  # the others' next actions in the targets
     # C_i holding i (full): bootstrap from max_b Qbar_i(s', a')[b] (Algorithm 1) | picked: Qbar_i(s', a')[a'_i]
+    # (a': the actor's next actions; actor.rule=none: the critic's greedy a*)
     own_next_value: str = key("max", one_of(*OWN_NEXT_VALUES))
 
 

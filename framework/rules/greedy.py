@@ -17,7 +17,9 @@ utilities of dimension i depend on the others' actions, and what "greedy" means 
 Targets: with the joint greedy, y = R + gamma^n * Qbar'(s_n, a*) with a* the greedy joint action of
 the target critic (`actor.target_greedy=target`, as DecQN_N's max over target utilities) or of the
 online one (`online`: double Q, as DCG); under the per-dimension loss each dimension bootstraps from
-max_b Qbar'_i(s_n, a*_{C_i})[b].
+max_b Qbar'_i(s_n, a*_{C_i})[b], and with `actor.own_next_value=picked` a dimension whose C_i holds i
+from Qbar'_i(s_n, a*_{C_i})[a*_i], the output the best responses scored a*_i by (the others at its
+input are untrained there), as the actor rules read it.
 """
 from __future__ import annotations
 
@@ -158,6 +160,7 @@ class GreedyRule(Rule):
     def __init__(self, cfg, agent):
         self.agent = agent
         self.target_greedy = cfg.actor.target_greedy
+        self.own_next_value = cfg.actor.own_next_value
 
     @torch.no_grad()
     def greedy_actions(self, obs: torch.Tensor) -> torch.Tensor:
@@ -178,11 +181,15 @@ class GreedyRule(Rule):
 
     def next_values(self, next_obs: torch.Tensor) -> torch.Tensor:
         """[B, N]: under the joint greedy (or double Q), Qbar'_i(s_n, a*_{C_i})[a*_i], whose mean over
-        dimensions is Qbar'(s_n, a*); else max_b Qbar'_i(s_n, a*_{C_i})[b] (Rule.next_values)."""
+        dimensions is Qbar'(s_n, a*); else max_b Qbar'_i(s_n, a*_{C_i})[b] (Rule.next_values), with
+        `own_next_value=picked` Qbar'_i(s_n, a*_{C_i})[a*_i] for the dimensions whose C_i holds i."""
         agent = self.agent
-        if not (agent.greedy.joint and agent.critic.needs_actions) and self.target_greedy == "target":
+        own = agent.critic.mask.diagonal() if self.own_next_value == "picked" else None  # [N] C_i holds i
+        every_picked = (agent.greedy.joint and agent.critic.needs_actions) or self.target_greedy == "online"
+        if not every_picked and (own is None or not own.any()):
             return super().next_values(next_obs)
         greedy = self._next_greedy(next_obs)
         values = agent.action_values(greedy) if agent.critic.needs_actions else None
         q = agent.critic_target(next_obs, values).mean(0)  # [B, N, bins]
-        return q.gather(-1, greedy.unsqueeze(-1)).squeeze(-1)
+        picked = q.gather(-1, greedy.unsqueeze(-1)).squeeze(-1)
+        return picked if every_picked else torch.where(own, picked, q.max(-1).values)

@@ -135,3 +135,30 @@ def test_own_next_value_reads_the_max_or_the_entry_at_the_picked_own_action(own_
     pin_actor(agent, [0, 2])
     agent.critic = agent.critic_target = OwnActionCritic().to(device)
     assert agent.rule.next_values(torch.zeros(3, 1, device=device)).tolist() == [[expected, expected]] * 3
+
+
+class OwnRisingCritic(OwnActionCritic):
+    """OwnActionCritic with the output at the own input's bin b equal to b + 1: scored own-consistently
+    (bin b with a_i = b), every dimension's best response is bin 2, worth 3."""
+
+    def forward(self, obs, action_values):
+        own_bin = (action_values.round().long() + 1)  # [B, N]
+        q = torch.full((obs.shape[0], 2, 3), 100.0, device=obs.device).scatter(-1, own_bin.unsqueeze(-1),
+                                                                                 (own_bin + 1.0).unsqueeze(-1))
+        return q.expand(2, -1, -1, -1)
+
+
+@pytest.mark.parametrize("own_next_value, expected", [("max", 100.0), ("picked", 3.0)])
+def test_the_greedy_rules_own_next_value_reads_the_max_or_the_best_responses_own_entry(own_next_value, expected,
+                                                                                        device):
+    from framework.agents.template import Agent
+    from tests.helpers import BIN_VALUES
+
+    cfg = make_cfg("algo=decqn", "strategy=full", "critic.loss_mode=per_dimension", "critic.ensemble=2",
+                   "critic.hidden=8", f"actor.own_next_value={own_next_value}")
+    agent = Agent(cfg, obs_dim=1, bin_values=BIN_VALUES, conditioning=torch.ones(2, 2, dtype=torch.bool),
+                  device=device)
+    agent.critic = agent.critic_target = OwnRisingCritic().to(device)
+    next_obs = torch.zeros(3, 1, device=device)
+    assert agent.rule.greedy_actions(next_obs).tolist() == [[2, 2]] * 3
+    assert agent.rule.next_values(next_obs).tolist() == [[expected, expected]] * 3
