@@ -259,5 +259,7 @@ def with_epsilon_noise(action: np.ndarray, epsilon: float, rng: np.random.Genera
     epsilon: any of `bins`, or an active one of a growing grid (framework.resolution.uniform_bins)."""
     if epsilon == 0:
         return action
+    if rng is None:  # the noise must come from the caller's generator, or a seed would not fix it
+        raise ValueError(f"epsilon={epsilon} needs rng, a numpy Generator to draw the noise from")
     explore = rng.random(action.shape[0]) < epsilon
     return np.where(explore, uniform_bins(rng, action.shape[0], bins, resolution), action)

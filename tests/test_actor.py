@@ -2,11 +2,12 @@
 is a distribution over joint actions whose head i reads only the dimensions before it."""
 import itertools
 
+import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
 
-from framework.actor import AutoregressiveActor, FactorisedActor, build_actor, dimension_order
+from framework.actor import AutoregressiveActor, FactorisedActor, build_actor, dimension_order, with_epsilon_noise
 from framework.build import check_buildable
 from framework.config import compose, validate
 from framework.envs import make_env
@@ -153,3 +154,10 @@ def test_actor_kind_and_order_keys():
 def test_kinematic_order_reaches_the_actor():
     env = make_env(compose(["env=walker_walk"]).env, 0)
     assert dimension_order("kinematic", env.n_dims, env.structure) == env.structure.kinematic_order()
+
+
+def test_epsilon_noise_without_a_generator_says_it_needs_one():
+    greedy = np.array([1, 2, 0])
+    assert with_epsilon_noise(greedy, 0.0, None, 3) is greedy  # no noise: no generator needed
+    with pytest.raises(ValueError, match="epsilon=0.5 needs rng, a numpy Generator"):
+        with_epsilon_noise(greedy, 0.5, None, 3)

@@ -3,8 +3,10 @@
     beta * mean_i w_i (U_i(s, a_i) - U_i_target(s, a_i))^2,   w_i = 1 - exp(-|y - U_i(s, a_i)|)
 
 with w_i detached, per ensemble member against that member's own target network, averaged
-over members, batch and dimensions. It damps the utilities of dimensions with small TD error
-from drifting away from their targets while others are being corrected.
+over members, batch and dimensions. The weight grows with a dimension's own TD error (w_i near 1
+where |y - U_i| is large, near 0 where it is small): a utility that one update would move far, as
+when other dimensions' exploratory actions make the shared target y a poor fit for it, is held
+near its target network's value; a utility that already fits y is left to the TD loss.
 """
 from __future__ import annotations
 
