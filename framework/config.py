@@ -416,6 +416,9 @@ def _check_offline(cfg: DictConfig) -> None:
     if cfg.actor.rule == "iql" and cfg.strategy.name != "empty":
         raise ConfigError(f"actor.rule=iql is DecQN-IQL's per-dimension extraction: strategy=empty, "
                           f"got strategy={cfg.strategy.name}")
+    if cfg.actor.target_greedy != "target" and ACTOR_RULES.get(cfg.actor.rule).has_actor:
+        raise ConfigError(f"actor.target_greedy={cfg.actor.target_greedy} picks the critic's next action a* for "
+                          f"actor.rule=none; actor.rule={cfg.actor.rule} takes its actor's (actor.next_actions)")
 
 
 def _check_actor_kind(cfg: DictConfig) -> None:

@@ -111,6 +111,10 @@ def test_actor_choices_are_checked():
         validate(make_cfg("actor.behaviour=argmax"))
     with pytest.raises(ConfigError, match="actor.next_actions must be one of sample, greedy, got 'critic'"):
         validate(make_cfg("actor.next_actions=critic"))  # only the behaviour can follow the critic
+    with pytest.raises(ConfigError, match="actor.target_greedy=online picks the critic's next action a\\* for "
+                                          "actor.rule=none; actor.rule=imitation takes its actor's"):
+        validate(make_cfg("algo=dac_ac", "actor.target_greedy=online"))  # DAC-AC bootstraps from a' ~ pi
+    validate(make_cfg("algo=dcg", "actor.target_greedy=online"))  # DCG's double Q
 
 
 class OwnActionCritic(torch.nn.Module):
