@@ -12,6 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 import framework.agents  # noqa: F401  (registers the agent kinds)
 import strategies  # noqa: F401  (registers the strategies)
 from framework.actor import dimension_order
+from framework.critic import resolved_backbone
 from framework.datasets.load import find as find_dataset
 from framework.datasets.source import DatasetSource
 from framework.envs import env_label, make_env
@@ -113,7 +114,9 @@ def check_buildable(cfg) -> None:
     if cfg.action_space == "discrete":
         with strategies.checking_only():
             built = build_conditioning(cfg, env)
-        if cfg.agent == "template":  # the critic's greedy joint action can afford the mask's shapes
-            check_greedy(cfg, built if isinstance(built, torch.Tensor) else built.mask, env.bin_values.shape[1])
+        if cfg.agent == "template":  # the critic's backbone holds the mask; its greedy can afford the shapes
+            mask = built if isinstance(built, torch.Tensor) else built.mask
+            resolved_backbone(cfg.critic.backbone, isinstance(built, (torch.Tensor, AdaptiveConditioning)), mask)
+            check_greedy(cfg, mask, env.bin_values.shape[1])
             if cfg.actor.kind == "autoregressive":  # actor.order=kinematic needs the env's body tree
                 dimension_order(cfg.actor.order, env.n_dims, env.structure)

@@ -62,14 +62,25 @@ def rows_all_equal(mask: torch.Tensor) -> bool:
     return bool((mask == mask[:1]).all())
 
 
+def resolved_backbone(backbone: str, fixed: bool, mask: torch.Tensor) -> str:
+    """The backbone `critic.backbone` names for this conditioning (`auto`: shared where a fixed mask's
+    rows are all equal, else per_dimension); ConfigError where it cannot hold the mask."""
+    if backbone not in BACKBONES:
+        raise ConfigError(f"critic.backbone must be one of {', '.join(BACKBONES)}, got '{backbone}'")
+    if backbone == "auto":
+        return "shared" if fixed and rows_all_equal(mask) else "per_dimension"
+    if backbone == "shared" and not (fixed and rows_all_equal(mask)):
+        raise ConfigError("critic.backbone=shared needs a fixed strategy whose C_i is the same for every i "
+                          "(empty, full); use per_dimension, torso_heads or auto")
+    return backbone
+
+
 class Critic(nn.Module):
     def __init__(self, obs_dim: int, n_dims: int, bins: int, conditioning, *, ensemble: int, hidden: int,
                  layers: int, layer_norm: bool, backbone: str = "auto", head_hidden: int | str = "auto"):
         """`conditioning`: a boolean mask [N, N], or a learned context module (with `context_dim`
         and `mask`, the C_i it may read) from the strategy."""
         super().__init__()
-        if backbone not in BACKBONES:
-            raise ConfigError(f"critic.backbone must be one of {', '.join(BACKBONES)}, got '{backbone}'")
         if isinstance(conditioning, nn.Module):  # learned: c_i = context(s, a) [K or 1, N, B, C]
             self.context, mask = conditioning, conditioning.mask
         else:
@@ -77,11 +88,7 @@ class Critic(nn.Module):
         if mask.shape != (n_dims, n_dims):
             raise ValueError(f"conditioning mask must be [{n_dims}, {n_dims}], got {tuple(mask.shape)}")
         fixed = self.context is None
-        if backbone == "auto":
-            backbone = "shared" if fixed and rows_all_equal(mask) else "per_dimension"
-        if backbone == "shared" and not (fixed and rows_all_equal(mask)):
-            raise ConfigError("critic.backbone=shared needs a fixed strategy whose C_i is the same for every i "
-                              "(empty, full); use per_dimension, torso_heads or auto")
+        backbone = resolved_backbone(backbone, fixed, mask)
         self.backbone, self.ensemble, self.n_dims, self.bins = backbone, ensemble, n_dims, bins
         # A growing grid's active bins [bins] (framework/resolution.py); None: every bin, nothing masked.
         # Not a buffer: the level is the agent's state, and a fixed grid's checkpoint stays as it was.

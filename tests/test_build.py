@@ -91,3 +91,9 @@ def test_show_mask_of_a_dataset_not_found_is_the_datasets_error_not_the_default_
     cfg = make_cfg("algo=dac_ac_bc", "dataset=nope", f"offline.data_path={tmp_path}")
     with pytest.raises(ConfigError, match=f"dataset=nope: no such dataset under {tmp_path}"):
         build.describe_conditioning(cfg)
+
+
+def test_a_backbone_that_cannot_hold_the_strategys_sets_is_refused_by_the_check_before_any_run():
+    with pytest.raises(ConfigError, match="critic.backbone=shared needs a fixed strategy whose C_i is the same"):
+        build.check_buildable(make_cfg("strategy=others", "critic.backbone=shared"))
+    build.check_buildable(make_cfg("strategy=full", "critic.backbone=shared"))  # every row alike
