@@ -441,6 +441,9 @@ def validate(cfg: DictConfig) -> None:
     """Value checks that Hydra's schema-free composition cannot make: each key's, then across pieces.
     Every problem found in a stage is reported together (one line each); the checks across pieces
     read the keys' values, so they run once every key's own check has passed."""
+    for group in sorted({path.split(".")[0] for path in CORE_KEYS if "." in path}):
+        if not isinstance(cfg.get(group), DictConfig):  # `critic=3`: the group replaced by a value
+            raise ConfigError(f"{group} is a group of keys ({group}.<key>=<value>), got {group}={cfg.get(group)!r}")
     keys_ok = Problems()
     for key_path, check in CORE_KEYS.items():
         with keys_ok.check():
@@ -459,6 +462,9 @@ def validate(cfg: DictConfig) -> None:
         STRATEGIES.get(cfg.strategy.name)
     with keys_ok.check():
         ACTOR_RULES.get(cfg.actor.rule)
+    if not OmegaConf.is_list(cfg.extra_losses):  # `extra_losses=revalued` would be read letter by letter
+        raise ConfigError(f"extra_losses must be a list, e.g. extra_losses=[{cfg.extra_losses}]; "
+                          f"allowed terms: {', '.join(EXTRA_LOSSES.names())}")
     for name in cfg.extra_losses:
         with keys_ok.check():
             EXTRA_LOSSES.get(name)

@@ -5,6 +5,7 @@ import shutil
 import pytest
 
 from framework import config, keys
+from framework.errors import ConfigError
 from tests.helpers import make_cfg
 
 JOBS = [
@@ -61,3 +62,14 @@ def test_a_misspelt_key_is_still_hydras_refusal_with_a_suggestion():
     config.compose(["algo=decqn"])  # kept
     with pytest.raises(config.ConfigError, match="did you mean 'critic.lr'"):
         config.compose(["algo=decqn", "critic.lrr=0.1"])
+
+
+@pytest.mark.parametrize("override, message", [
+    ("critic=3", "critic is a group of keys \\(critic.<key>=<value>\\), got critic=3"),
+    ("actor=1", "actor is a group of keys"),
+    ("extra_losses=revalued", "extra_losses must be a list, e.g. extra_losses=\\[revalued\\]; allowed terms: bc, cql"),
+])
+def test_a_value_where_a_group_or_a_list_belongs_is_one_line_naming_the_key(override, message):
+    with pytest.raises(ConfigError, match=message) as e:
+        config.validate(make_cfg(override))
+    assert "\n" not in str(e.value)
