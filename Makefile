@@ -41,6 +41,7 @@ run: install
 
 # The documentation site into docs/site/ (open docs/site/index.html; search works from the files), warnings as errors.
 docs: install
+	$(PY) -m docs.config_reference
 	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict -f docs/mkdocs.yml
 
 # The CUDA path checked in one go (.ci/gpu_check, about 8 minutes); without CUDA one line, exit 0.

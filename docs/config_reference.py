@@ -1,4 +1,6 @@
-"""The configuration reference, generated from the code each time the site is built.
+"""The configuration reference, generated from the code: docs/reference/config.md holds the page as
+generated (`python -m docs.config_reference` writes it, `make docs` too; a test checks it is current),
+and the site builds it afresh.
 
 Every key comes from where the framework itself takes it: a piece's keys from its dataclass
 (framework/keys.py: the default, the check, the `#` comment on or just above the field line), the
@@ -288,8 +290,8 @@ def generate() -> str:
     for k in core_rows:
         core.setdefault(k.path.split(".")[0] if "." in k.path else "", []).append(k)
     claimed = {node for s in SECTIONS for node in s.nodes}
-    parts = ["# Configuration reference\n\nGenerated from the code when the site is built: each key with its "
-             "default, what its check allows and its comment, from the piece's dataclass "
+    parts = ["# Configuration reference\n\nGenerated from the code (`python -m docs.config_reference`): each key "
+             "with its default, what its check allows and its comment, from the piece's dataclass "
              "(framework/keys.py), framework/conf/ and the registries (framework/registry.py). "
              "Set any of them as `key=value` on the command line.\n",
              root_section(core, claimed)]
@@ -311,3 +313,11 @@ def generate() -> str:
         parts.append(f"## {OTHER_TITLE}\n\n" + key_table(other))
     parts.append(presets())
     return "\n\n".join(parts) + "\n"
+
+
+PAGE = Path(__file__).resolve().parent / "reference" / "config.md"
+
+
+if __name__ == "__main__":  # `make docs` (and by hand after changing a key): the page on disk, refreshed
+    PAGE.write_text(generate())
+    print(f"wrote {PAGE}")

@@ -81,11 +81,8 @@ def test_a_field_s_comment_is_on_its_line_or_just_above():
     assert field_comments(Commented) == {"a": "above, first line above, second line", "b": "trailing", "c": ""}
 
 
-def test_the_page_on_disk_lists_the_generated_sections():
-    """docs/reference/config.md stands in for the page on disk (where the README's #links land): its
-    headings are the generated page's sections."""
-    def sections(text: str) -> list[str]:
-        return [line for line in text.splitlines() if line.startswith("## ")]
-
-    on_disk = (CONF_DIR.parent.parent / "docs" / "reference" / "config.md").read_text()
-    assert sections(on_disk) == sections(config_reference.generate())
+def test_the_page_on_disk_is_the_generated_page():
+    """docs/reference/config.md, what the README links to on disk and on a code host, is the page the
+    code generates: after changing a key, `python -m docs.config_reference` (or `make docs`) refreshes it."""
+    assert config_reference.PAGE.read_text() == config_reference.generate(), (
+        "docs/reference/config.md is out of date: run python -m docs.config_reference")
