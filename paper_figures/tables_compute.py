@@ -24,6 +24,8 @@ import math
 import sys
 from pathlib import Path
 
+from paper_figures.common import FigureError, main_guard
+
 DASH = "—"
 # (label, bench row name); a method without a row in the json (TD3, SAC for now) shows "—".
 METHODS = (("TD3", "td3"), ("SAC", "sac"), ("DecQN_N", "decqn"), ("REValueD", "revalued"),
@@ -148,6 +150,19 @@ def plot(doc: dict, shapes: dict[str, str], path: Path) -> None:
     plt.close(fig)
 
 
+def read_bench(path: Path) -> dict:
+    """A bench.json with measured rows; FigureError (one line) for a missing, unreadable or empty one."""
+    try:
+        doc = json.loads(path.read_text())
+        rows = doc["rows"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise FigureError(f"{path}: not a bench.json ({type(e).__name__}); "
+                          "make one with python -m framework.bench") from None
+    if not rows:
+        raise FigureError(f"{path}: a bench.json with no rows; make one with python -m framework.bench")
+    return doc
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("bench_json", help="a bench.json written by python -m framework.bench")
@@ -156,7 +171,7 @@ def main(argv=None) -> int:
     p.add_argument("--cheetah", default="cheetah_run", help="bench shape for Cheetah-Run (default cheetah_run)")
     p.add_argument("--humanoid", default="humanoid_stand", help="bench shape for Humanoid (default humanoid_stand)")
     a = p.parse_args(argv)
-    doc = json.loads(Path(a.bench_json).read_text())
+    doc = read_bench(Path(a.bench_json))
     shapes = {"Cheetah-Run": a.cheetah, "Humanoid": a.humanoid}
     text = render_markdown(doc, shapes)
     print(text)
@@ -170,4 +185,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main_guard(main)
