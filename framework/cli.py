@@ -101,6 +101,12 @@ def check_command_line(argv: list[str]) -> list[DictConfig]:
     and the directories they will write: writable, not held by a live run, and (fresh runs) holding
     no earlier results unless overwrite=true. All before Hydra writes its .hydra/ folder anywhere.
     Returns the fresh jobs' configs ([] for resumes)."""
+    multirun = any(a in ("-m", "--multirun") for a in argv)
+    if not multirun:  # Hydra would refuse it later, over several lines (and show_mask would print every job)
+        for o in parse_overrides(override_args(argv)):
+            if o.is_sweep_override() and not o.key_or_group.startswith("hydra"):
+                raise ConfigError(f"{o.input_line} is a sweep: add -m (python -m framework -m {o.input_line} ...), "
+                                  "or give one value")
     jobs = expand_sweeps(argv)
     resumes = [job for job in jobs if any(a.startswith("resume=") for a in job)]
     if resumes:
@@ -116,7 +122,6 @@ def check_command_line(argv: list[str]) -> list[DictConfig]:
             raise ConfigError("show_mask=true prints the sets and runs nothing: sweep it with the other jobs "
                               "out (show_mask=true for every job, or none)")
         return cfgs  # nothing is written: the directories below are not checked
-    multirun = any(a in ("-m", "--multirun") for a in argv)
     owners: dict[Path, int] = {}
     for number, cfg in enumerate(cfgs):
         if cfg.out_dir is None:

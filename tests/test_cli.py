@@ -39,6 +39,7 @@ from tests.helpers import ROOT, assert_one_line_error, run_cli
     (["revalued.beta=-1"], "revalued.beta"),
     (["out_dir="], "out_dir must be a directory path or null"),
     (["hydra.run.dir="], "hydra.run.dir must be a directory path"),
+    (["algo=decqn,dac_ac", "show_mask=true"], "algo=decqn,dac_ac is a sweep: add -m"),  # not two jobs without -m
 ])
 def test_config_errors_name_the_key(args, key):
     with pytest.raises(ConfigError) as info:
