@@ -38,3 +38,5 @@ def test_the_front_door_prints_its_usage_from_a_fresh_interpreter():
                             cwd=ROOT, timeout=300)
     assert result.returncode == 0, result.stderr
     assert "Configuration groups" in result.stdout and "error" not in result.stderr.lower()
+    assert result.stdout.startswith("python -m framework [key=value ...]: one training run")
+    assert "docs/reference/config.md" in result.stdout  # where every key is

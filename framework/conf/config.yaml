@@ -76,3 +76,12 @@ hydra:
     subdir: ${hydra.job.num}_${run_label:${hydra:runtime.choices.algo},${hydra:runtime.choices.strategy}}
   job:
     chdir: false
+  help:
+    app_name: python -m framework
+    header: |
+      python -m framework [key=value ...]: one training run (-m: a sweep, every job checked first).
+      The algorithms are presets (algo=), the pieces groups (strategy=, env=); show_mask=true prints
+      each dimension's C_i and runs nothing; resume=<run dir> continues a run. Every key, its default
+      and what it allows: docs/reference/config.md. Start at README.md.
+    footer: |-
+      A misspelt key or a bad value is one line naming the key (exit 2), before any work.
