@@ -72,16 +72,20 @@ def config_differences(saved, wanted, may_differ: Iterable[str] = ()) -> dict[st
 def load_runs(paths: Iterable[str | os.PathLike]):
     """One tidy pandas frame: a row per (run, evaluation), config keys as columns, `run` = its dir.
 
-    A path may be a run directory or any directory above run directories. `run` and `out_dir` are
+    A path may be a run directory or any directory above run directories (a run found under two of
+    them is read once). `run` and `out_dir` are
     the absolute path of the directory the run was found in, whether Hydra named it or `out_dir=`
     did, and wherever it has been moved since.
     """
     import pandas as pd
 
-    frames = []
+    frames, seen = [], set()
     for root in paths:
         root = Path(root)
         for metrics in sorted([root / "metrics.csv"] if (root / "metrics.csv").exists() else root.rglob("metrics.csv")):
+            if metrics.resolve() in seen or metrics.stat().st_size == 0:  # found twice (paths that overlap);
+                continue                                                  # or written before its first row
+            seen.add(metrics.resolve())
             run = RunDir(metrics.parent)
             frame = pd.read_csv(metrics)
             # A key the run predates reads as its default, the value the run had in effect.

@@ -13,7 +13,6 @@ prints the scores as a grid instead, a row per env and a column per value of the
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -21,7 +20,9 @@ import numpy as np
 import pandas as pd
 
 from framework import api
+from framework.envs import env_label
 from framework.intervals import KINDS, interval_cell
+from framework.results import METRIC_COLUMNS, read_jsonl
 
 # Keys that differ between identical runs or only name where a run lives, and the seed (a row's runs
 # are its seeds); total_steps stays a column: runs of another budget are another row.
@@ -47,11 +48,10 @@ DIAGNOSTICS = ("actor_entropy", "actor_agreement")
 
 
 def last_diagnostics(train_log: Path) -> dict[str, float]:
-    """The actor's diagnostics in the last row of a run's train.jsonl (NaN where not logged)."""
-    last = {}
-    if train_log.exists():
-        lines = train_log.read_text().splitlines()
-        last = json.loads(lines[-1]) if lines else {}
+    """The actor's diagnostics in the last row of a run's train.jsonl (NaN where not logged; a killed
+    run's torn last line is not a row)."""
+    rows = read_jsonl(train_log)
+    last = rows[-1] if rows else {}
     return {key: float(last.get(key, np.nan)) for key in DIAGNOSTICS}
 
 
@@ -68,28 +68,40 @@ def blank_unread_keys(runs: pd.DataFrame) -> pd.DataFrame:
     return runs
 
 
-def varying_keys(runs: pd.DataFrame) -> list[str]:
-    config = [c for c in runs.columns if "." in c or c in ("algo", "k", "actor_freq", "updates_per_step",
-                                                             "total_steps", "n_step", "batch_size")]
+# The env column is the task as the command line names it (framework.envs.env_label); these keys make it.
+ENV_NAME_KEYS = {"env.suite", "env.id", "env.domain", "env.task", "env.structure", "env.game"}
+SCORE_COLUMNS = {"score", "score_critic_greedy", "final_step", "env", *DIAGNOSTICS}
+
+
+def varying_keys(runs: pd.DataFrame, frame: pd.DataFrame) -> list[str]:
+    """The config keys whose value differs between the runs (every key of their configs, the env's
+    naming keys excepted: the env column holds them). `frame`: the runs' evaluations, whose columns
+    that change within a run are measurements (an older run's metrics too), not config."""
+    measured = set(METRIC_COLUMNS) | SCORE_COLUMNS
+    measured |= {c for c in frame.columns if (frame.groupby("run")[c].nunique(dropna=False) > 1).any()}
+    config = [c for c in runs.columns if c not in measured | IGNORED | ENV_NAME_KEYS]
     # A key some runs lack (load_runs fills only framework keys added since; a piece's own keys differ) is a value.
-    return sorted(c for c in config if c not in IGNORED and runs[c].map(str).nunique(dropna=False) > 1)
+    return sorted(c for c in config if runs[c].map(str).nunique(dropna=False) > 1)
 
 
 def with_env(runs: pd.DataFrame) -> pd.DataFrame:
-    env = runs["env.domain"].astype(str) + "_" + runs["env.task"].astype(str) if "env.domain" in runs \
-        else runs.get("env.id", pd.Series(["env"] * len(runs)))
-    return runs.assign(env=env)
+    keys = [c for c in runs.columns if c.startswith("env.")]
+    named = [env_label({k[len("env."):]: v for k, v in row.items() if not (isinstance(v, float) and np.isnan(v))})
+             for row in runs[keys].to_dict("records")]
+    return runs.assign(env=named)
 
 
 def table(runs: pd.DataFrame, keys: list[str], kind: str = "ci") -> pd.DataFrame:
+    """A row per configuration and final step (a run stopped early is not pooled with finished seeds)."""
     cell = lambda values, digits=1: interval_cell(values, digits, seeds=False, kind=kind)  # noqa: E731
     runs = with_env(runs)
-    group = ["env", *[k for k in keys if not k.startswith("env.")]]
-    runs = runs.assign(**{k: runs[k].map(lambda v: "-" if pd.isna(v) else str(v)) for k in group[1:]})
+    group = ["env", *keys, "final_step"]
+    runs = runs.assign(**{k: runs[k].map(lambda v: "-" if pd.isna(v) else str(v)) for k in keys})
     out = []
     for values, g in runs.groupby(group, sort=True, dropna=False):
-        values = values if isinstance(values, tuple) else (values,)
-        out.append({**dict(zip(group, values)), "seeds": len(g), "steps": int(g["final_step"].max()),
+        values = dict(zip(group, values if isinstance(values, tuple) else (values,)))
+        steps = values.pop("final_step")
+        out.append({**values, "seeds": len(g), "steps": int(steps),
                     "return": cell(g["score"]), "critic greedy": cell(g["score_critic_greedy"]),
                     "actor entropy (end)": cell(g["actor_entropy"], 2),
                     "agreement (end)": cell(g["actor_agreement"], 2),
@@ -98,10 +110,17 @@ def table(runs: pd.DataFrame, keys: list[str], kind: str = "ci") -> pd.DataFrame
     return pd.DataFrame(out)
 
 
-def grid(runs: pd.DataFrame, key: str, kind: str = "ci") -> pd.DataFrame:
-    """Scores as a grid: a row per env, a column per value of `key`, cells `mean +- h (95% t, n=seeds)`."""
-    runs = with_env(runs).assign(**{key: runs[key].map(str)})
-    cells = runs.groupby(["env", key], sort=True)["score"].agg(lambda g: interval_cell(g, seeds=False, kind=kind))
+def grid(runs: pd.DataFrame, key: str, keys: list[str], kind: str = "ci") -> pd.DataFrame:
+    """Scores as a grid: a row per env, a column per value of `key`, cells `mean +- h (95% t, n=seeds)`.
+    Of the other varying `keys`, those that still vary between runs of one env and one value of `key`
+    (not a preset's own keys, set by `key=algo`) split the rows, as do final steps runs stopped at."""
+    runs = with_env(runs)
+    runs = runs.assign(**{k: runs[k].map(lambda v: "-" if pd.isna(v) else str(v)) for k in keys},
+                       steps=runs["final_step"])
+    within = runs.groupby(["env", key])
+    rows = ["env", *[k for k in keys if k != key and (within[k].nunique() > 1).any()]]
+    rows += ["steps"] if (within["steps"].nunique() > 1).any() else []
+    cells = runs.groupby([*rows, key], sort=True)["score"].agg(lambda g: interval_cell(g, seeds=False, kind=kind))
     return cells.unstack(key).fillna("-").reset_index().rename_axis(columns=None)
 
 
@@ -120,15 +139,17 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--last must be a positive integer")
     try:
         frame = api.load_runs(args.dirs)
-    except FileNotFoundError as e:
+        runs = blank_unread_keys(run_scores(frame, args.last))
+    except (FileNotFoundError, api.ConfigError) as e:
         api.print_error(e)
         sys.exit(2)
-    runs = blank_unread_keys(run_scores(frame, args.last))
     if args.grid and args.grid not in runs:
         print(f"error: --grid {args.grid}: no such key in the runs' configs (e.g. algo, critic.backbone)",
               file=sys.stderr)
         sys.exit(2)
-    result = grid(runs, args.grid, args.spread) if args.grid else table(runs, varying_keys(runs), args.spread)
+    keys = varying_keys(runs, frame)
+    result = (grid(runs, args.grid, sorted({*keys, args.grid}), args.spread) if args.grid
+              else table(runs, keys, args.spread))
     print(api.markdown_table(result))
     print(f"\n{'95% t-interval of the mean' if args.spread == 'ci' else 'sample std'} over the n seeds of a cell")
     if args.csv:

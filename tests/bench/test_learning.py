@@ -10,8 +10,8 @@ from framework.results import METRIC_COLUMNS, write_metrics
 from tests.helpers import make_cfg
 
 
-def fake_run(path, algo, seed, returns, critic_greedy=None, train_rows=(), **keys):
-    cfg = make_cfg(f"algo={algo}", "env=cartpole_swingup", f"seed={seed}", *[f"{k}={v}" for k, v in keys.items()])
+def fake_run(path, algo, seed, returns, critic_greedy=None, train_rows=(), env="cartpole_swingup", **keys):
+    cfg = make_cfg(f"algo={algo}", f"env={env}", f"seed={seed}", *[f"{k}={v}" for k, v in keys.items()])
     cfg.out_dir = str(path)
     path.mkdir(parents=True)
     (path / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
@@ -118,3 +118,48 @@ def test_three_seeds_give_the_t_interval_and_spread_std_the_sample_std(tmp_path,
     assert rows_of(out)[2] == "| cartpole_swingup | 20.0 +- 24.8 (95% t, n=3) |" and "95% t-interval" in out
     learning.main([str(tmp_path), "--grid", "algo", "--spread", "std"])
     assert rows_of(capsys.readouterr().out)[2] == "| cartpole_swingup | 20.0 +- 10.0 (std, n=3) |"
+
+
+def table_rows(out):
+    lines = rows_of(out)
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    return [dict(zip(header, (c.strip() for c in line.strip("|").split("|")))) for line in lines[2:]]
+
+
+def test_runs_that_differ_in_an_env_key_or_a_root_key_or_their_final_step_are_not_pooled(tmp_path, capsys):
+    fake_run(tmp_path / "climbing", "decqn", 0, [11] * 4, env="game_climbing")
+    fake_run(tmp_path / "penalty", "decqn", 0, [0] * 4, env="game_penalty")
+    fake_run(tmp_path / "bins3", "decqn", 0, [1] * 4)
+    fake_run(tmp_path / "bins11", "decqn", 0, [2] * 4, **{"env.bins": 11})
+    fake_run(tmp_path / "gamma", "decqn", 0, [3] * 4, gamma=0.5)
+    fake_run(tmp_path / "short", "decqn", 1, [4] * 2)  # stopped at its second evaluation
+    learning.main([str(tmp_path)])
+    rows = {(r["env"], r["env.bins"], r["gamma"], r["steps"]): r["return"] for r in table_rows(capsys.readouterr().out)}
+    assert rows == {("game_climbing", "3", "0.99", "4000"): "11.0 (n=1, under 3 seeds, no interval)",
+                    ("game_penalty", "3", "0.99", "4000"): "0.0 (n=1, under 3 seeds, no interval)",
+                    ("cartpole_swingup", "3", "0.99", "4000"): "1.0 (n=1, under 3 seeds, no interval)",
+                    ("cartpole_swingup", "11", "0.99", "4000"): "2.0 (n=1, under 3 seeds, no interval)",
+                    ("cartpole_swingup", "3", "0.5", "4000"): "3.0 (n=1, under 3 seeds, no interval)",
+                    ("cartpole_swingup", "3", "0.99", "2000"): "4.0 (n=1, under 3 seeds, no interval)"}
+
+
+def test_a_grid_splits_its_rows_by_a_key_that_varies_within_a_column(tmp_path, capsys):
+    fake_run(tmp_path / "a3", "decqn", 0, [10] * 4)
+    fake_run(tmp_path / "a11", "decqn", 0, [20] * 4, **{"env.bins": 11})
+    fake_run(tmp_path / "b3", "dac_ac", 0, [4] * 4)
+    learning.main([str(tmp_path), "--grid", "algo"])
+    lines = rows_of(capsys.readouterr().out)
+    assert lines[0] == "| env | env.bins | dac_ac | decqn |"  # not the presets' own keys (actor.rule, ...)
+    assert lines[2:] == ["| cartpole_swingup | 11 | - | 20.0 (n=1, under 3 seeds, no interval) |",
+                         "| cartpole_swingup | 3 | 4.0 (n=1, under 3 seeds, no interval) | "
+                         "10.0 (n=1, under 3 seeds, no interval) |"]
+
+
+def test_a_run_found_twice_counts_once_and_a_torn_log_line_is_not_its_last_row(tmp_path, capsys):
+    fake_run(tmp_path / "a0", "dac_ac", 0, [100, 200], train_rows=[{"step": 1, "actor_entropy": 0.5}])
+    with open(tmp_path / "a0" / "train.jsonl", "a") as log:
+        log.write('{"step": 2, "actor_ent')  # killed mid-line
+    learning.main([str(tmp_path), str(tmp_path / "a0"), "--last", "2"])
+    (row,) = table_rows(capsys.readouterr().out)
+    assert row["seeds"] == "1" and row["return"] == "150.0 (n=1, under 3 seeds, no interval)"
+    assert row["actor entropy (end)"] == "0.50 (n=1, under 3 seeds, no interval)"
