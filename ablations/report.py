@@ -49,20 +49,29 @@ def trials_frame(study: optuna.Study, space_keys: list[str], heartbeat: int) -> 
 
 
 def summary(frame: pd.DataFrame, space_keys: list[str]) -> pd.DataFrame:
-    """One row per point that finished (complete or pruned): its seeds' final returns, mean and sample
-    std (ddof=1, as the plots' error bars; NaN for one seed)."""
+    """One row per point that finished (complete or pruned): its seeds' last returns, mean and sample
+    std (ddof=1, as the plots' error bars; NaN for one seed), and the env steps they were reached at
+    (`min_steps`, `max_steps`: a pruned seed's return is the one it was stopped at)."""
     done = frame[frame["state"].isin(["COMPLETE", "PRUNED"])]
     groups = done.groupby(["point", "state"], sort=False)
     table = groups.agg(**{key: (key, "first") for key in space_keys}, seeds=("seed", "count"),
+                       min_steps=("steps", "min"), max_steps=("steps", "max"),
                        mean=("final_return", "mean"), std=("final_return", "std"),
                        objective=("objective", "first")).reset_index()
-    return table[[*space_keys, "state", "seeds", "mean", "std", "objective"]]
+    return table[[*space_keys, "state", "seeds", "min_steps", "max_steps", "mean", "std", "objective"]]
+
+
+def steps_cell(low, high) -> str:
+    if pd.isna(low):
+        return "-"
+    return f"{low}" if low == high else f"{low}-{high}"
 
 
 def format_summary(table: pd.DataFrame, space_keys: list[str]) -> str:
-    lines = [" | ".join([*space_keys, "state", "seeds", "final return (mean +- std)"])]
+    lines = [" | ".join([*space_keys, "state", "seeds", "steps", "return (mean +- std)"])]
     for _, row in table.iterrows():
         cells = [str(row[k]) for k in space_keys] + [row["state"], str(row["seeds"]),
+                                                     steps_cell(row["min_steps"], row["max_steps"]),
                                                      f"{row['mean']:.1f} +- {row['std']:.1f}"]
         lines.append(" | ".join(cells))
     return "\n".join(lines)

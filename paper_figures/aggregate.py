@@ -161,6 +161,8 @@ def read_scores(path, normalise: str):
 def normalised(last, normalise: str):
     """Runs' final returns (task, algorithm, seed, final_return, run) with their task's reference and
     score. Only tasks every algorithm has runs on are kept (an aggregate over different tasks would not compare)."""
+    if last.empty:
+        raise common.FigureError("no finished runs to aggregate (a run counts once it reaches its total_steps)")
     tasks_per_algorithm = last.groupby("algorithm")["task"].agg(set)
     common_tasks = set.intersection(*tasks_per_algorithm)
     dropped = sorted(set(last["task"]) - common_tasks)

@@ -91,7 +91,8 @@ def final_table(runs, task: str, ids: list[str], metrics: dict[str, str], kind: 
         rows.append({**dict(zip(ids, values)),
                      **{label: common.spread(group[m], kind=kind) for m, label in metrics.items()}})
     ranks = order or {}
-    return pd.DataFrame(rows).sort_values(ids, key=lambda c: c.map(ranks[c.name]) if c.name in ranks else c)
+    columns = [*ids, *metrics.values()]  # a task without finished runs: no rows, the same columns
+    return pd.DataFrame(rows, columns=columns).sort_values(ids, key=lambda c: c.map(ranks[c.name]) if c.name in ranks else c)
 
 
 def final_figure(runs, tasks: list[str], x: str, hue: str, hue_order, palette, metrics: dict[str, str],

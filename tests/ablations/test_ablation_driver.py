@@ -5,7 +5,7 @@ import pytest
 import yaml
 
 from ablation_helpers import write_study
-from ablations import driver, run_study, study_dir
+from ablations import driver, report, run_study, study_dir
 from ablations import _framework
 from ablations._framework import RunOutcome
 from ablations.spec import build
@@ -203,4 +203,15 @@ def test_a_tpe_study_runs_its_trials_budget_within_its_space(tmp_path, capsys):
         assert (tmp_path / "study" / name).stat().st_size > 0
     assert main(["show", str(tmp_path / "study")]) == 0
     out = capsys.readouterr().out
-    assert out.splitlines()[1] == "actor_freq | critic.lr | state | seeds | final return (mean +- std)"
+    assert out.splitlines()[1] == "actor_freq | critic.lr | state | seeds | steps | return (mean +- std)"
+
+
+def test_the_summary_says_at_which_steps_a_pruned_points_returns_were_reached():
+    frame = pd.DataFrame({"point": ["a", "a", "b", "b"], "k": [1, 1, 2, 2], "seed": [0, 1, 0, 1],
+                          "state": ["PRUNED", "PRUNED", "COMPLETE", "COMPLETE"], "objective": [None] * 4,
+                          "final_return": [800.0, 50.0, 10.0, 20.0],
+                          "steps": pd.array([100000, 20000, 100000, 100000], dtype="Int64")})
+    lines = report.format_summary(report.summary(frame, ["k"]), ["k"]).splitlines()
+    assert lines == ["k | state | seeds | steps | return (mean +- std)",
+                     "1 | PRUNED | 2 | 20000-100000 | 425.0 +- 530.3",  # seed 1 stopped at 20k
+                     "2 | COMPLETE | 2 | 100000 | 15.0 +- 7.1"]

@@ -109,6 +109,12 @@ def test_a_task_whose_best_return_is_not_positive_cannot_be_normalised():
         aggregate.final_scores(frame, "best")
 
 
+def test_no_finished_run_is_one_line_not_a_traceback():
+    frame = curves_frame([("T", "DecQN_N", 0, 1, 100.0, "a")]).assign(finished=False)  # killed before its end
+    with pytest.raises(common.FigureError, match="no finished runs to aggregate"):
+        aggregate.final_scores(frame, "best")
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     return make_runs(tmp_path_factory.mktemp("aggregate"), {a: [f"algo={a}"] for a in ("decqn", "revalued")},

@@ -28,3 +28,8 @@ def test_the_table_is_knn_then_random_each_by_rising_k():
     # knn k=2: returns 6 and 8, mean 7, sample std 1.414, half-width 12.706 * 1.414 / sqrt(2) = 12.7
     assert table.iloc[1]["final return"] == "7.0 +- 12.7 (95% t, n=2, under 3 seeds: 6.0, 8.0)"
     assert table.iloc[1]["critic value (mean Q)"] == "3.0 +- 12.7 (95% t, n=2, under 3 seeds: 4.0, 2.0)"
+
+
+def test_a_task_without_finished_runs_is_an_empty_table_with_the_columns():
+    table = sc.summary_table(sc.final_runs(frame()), "Coord-Chain")  # no runs of that task finished
+    assert table.empty and {"strategy", "k", "final return"} <= set(table.columns)
