@@ -117,7 +117,7 @@ def table(records: pd.DataFrame, presets, games) -> pd.DataFrame:
             if runs.empty:
                 continue
             half = runs["step"].max() / 2
-            final = runs.groupby("seed").last()
+            final = runs.groupby("seed").tail(1)  # each seed's last row as it is (last() skips NaN cells)
             switches = runs[runs["step"] > half].groupby("seed")["cell"].apply(changes)
             rows.append({"game": game, "preset": label, "seeds": len(final),
                          "at_optimum": float(final["at_optimum"].mean()),
