@@ -210,7 +210,9 @@ def main(argv: list[str] | None = None) -> None:
             return
         cfgs = check_command_line(argv)
         if cfgs and cfgs[0].show_mask:  # each job's C_i printed, and nothing else: no run directory
-            print("\n\n".join(describe_conditioning(cfg) for cfg in cfgs))
+            jobs = expand_sweeps(argv) if len(cfgs) > 1 else [[]]
+            print("\n\n".join((f"#{n} {' '.join(job)}\n" if len(cfgs) > 1 else "") + describe_conditioning(cfg)
+                               for n, (job, cfg) in enumerate(zip(jobs, cfgs))))
             return
         # `dataset=` without an env: the env the dataset was made on, as compose takes it.
         argv += dataset_env_overrides(parse_overrides(override_args(argv)))

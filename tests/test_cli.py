@@ -6,7 +6,7 @@ import sys
 import pytest
 
 from framework import cli
-from framework.cli import check_command_line
+from framework.cli import check_command_line, main
 from framework.errors import ConfigError
 from tests.helpers import ROOT, assert_one_line_error, run_cli
 
@@ -256,3 +256,11 @@ def test_a_full_disk_during_a_checkpoint_ends_in_one_line_and_keeps_the_previous
     assert checkpoint.read_bytes() == before  # the previous checkpoint is intact
     assert torch.load(checkpoint, weights_only=True)["loop"]["step"] == 125
     assert not list(run_dir.glob(".*.tmp"))
+
+
+def test_a_sweeps_show_mask_names_the_job_of_each_block(capsys):
+    main(["-m", "strategy=knn,empty", "k=1", "env=cheetah_run", "show_mask=true"])
+    blocks = capsys.readouterr().out.split("\n\n")
+    assert [b.splitlines()[:2] for b in blocks] == [
+        ["#0 strategy=knn k=1 env=cheetah_run show_mask=true", "strategy=knn k=1 on cheetah_run: C_i per row, N=6"],
+        ["#1 strategy=empty k=1 env=cheetah_run show_mask=true", "strategy=empty on cheetah_run: C_i per row, N=6"]]
