@@ -18,8 +18,8 @@ Targets: with the joint greedy, y = R + gamma^n * Qbar'(s_n, a*) with a* the gre
 the target critic (`actor.target_greedy=target`, as DecQN_N's max over target utilities) or of the
 online one (`online`: double Q, as DCG); under the per-dimension loss each dimension bootstraps from
 max_b Qbar'_i(s_n, a*_{C_i})[b], and with `actor.own_next_value=picked` a dimension whose C_i holds i
-from Qbar'_i(s_n, a*_{C_i})[a*_i], the output the best responses scored a*_i by (the others at its
-input are untrained there), as the actor rules read it.
+from Qbar'_i(s_n, a*_{C_i})[a*_i], the output the best responses scored a*_i by (its other outputs at
+that input are never trained), as the actor rules read it.
 """
 from __future__ import annotations
 
