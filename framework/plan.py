@@ -25,19 +25,25 @@ class Rate:
     row: str  # which benchmark row: "dac_ac[per_dimension] on humanoid_stand (67/21)"
 
 
+def read_bench(source: Path) -> tuple[dict, list[dict]]:
+    """A bench.json's document and its rows with a measured rate; a ConfigError saying how to make one
+    where `source` cannot be read as one."""
+    try:
+        doc = json.loads(Path(source).read_text())
+        return doc, [r for r in doc["rows"] if "updates_per_s" in r]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ConfigError(f"bench: cannot read {source} as a bench.json ({type(e).__name__}); make one on the "
+                          f"machine the jobs run on with {MAKE_BENCH}") from None
+
+
 def load_bench(path: Path | None, option: str = "--bench") -> tuple[list[dict], str]:
     """The rows with a measured rate, and a line saying where they come from. With no path: ./bench.json
     if there is one (this machine's), else no rows. `option`: how the caller's command takes a path."""
     source = path or DEFAULT_BENCH
     if path is None and not source.is_file():
         return [], f"no bench.json here: compute not estimated (make one with {MAKE_BENCH}, or pass {option})"
-    try:
-        doc = json.loads(Path(source).read_text())
-        rows = [r for r in doc["rows"] if "updates_per_s" in r]
-        settings = doc.get("settings", {})
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise ConfigError(f"bench: cannot read {source} as a bench.json ({type(e).__name__}); make one on the "
-                          f"machine the jobs run on with {MAKE_BENCH}") from None
+    doc, rows = read_bench(source)
+    settings = doc.get("settings", {})
     machine = doc.get("machine", {})
     where = machine.get("device") or machine.get("cpu") or "its machine"
     return rows, (f"rates from {source} ({len(rows)} rows, {settings.get('dtype', 'fp32')}"

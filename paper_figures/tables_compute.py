@@ -19,11 +19,11 @@ paper has no such row.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
 
+from framework import api
 from paper_figures.common import FigureError, main_guard
 
 DASH = "—"
@@ -151,13 +151,8 @@ def plot(doc: dict, shapes: dict[str, str], path: Path) -> None:
 
 
 def read_bench(path: Path) -> dict:
-    """A bench.json with measured rows; FigureError (one line) for a missing, unreadable or empty one."""
-    try:
-        doc = json.loads(path.read_text())
-        rows = doc["rows"]
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise FigureError(f"{path}: not a bench.json ({type(e).__name__}); "
-                          "make one with python -m framework.bench") from None
+    """A bench.json with measured rows: a one-line error for a missing, unreadable or empty one."""
+    doc, rows = api.plan.read_bench(path)
     if not rows:
         raise FigureError(f"{path}: a bench.json with no rows; make one with python -m framework.bench")
     return doc
