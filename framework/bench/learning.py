@@ -78,7 +78,8 @@ def varying_keys(runs: pd.DataFrame, frame: pd.DataFrame) -> list[str]:
     naming keys excepted: the env column holds them). `frame`: the runs' evaluations, whose columns
     that change within a run are measurements (an older run's metrics too), not config."""
     measured = set(METRIC_COLUMNS) | SCORE_COLUMNS
-    measured |= {c for c in frame.columns if (frame.groupby("run")[c].nunique(dropna=False) > 1).any()}
+    changes = frame.groupby("run").nunique(dropna=False).gt(1).any()
+    measured |= set(changes[changes].index)
     config = [c for c in runs.columns if c not in measured | IGNORED | ENV_NAME_KEYS]
     # A key some runs lack (load_runs fills only framework keys added since; a piece's own keys differ) is a value.
     return sorted(c for c in config if runs[c].map(str).nunique(dropna=False) > 1)
@@ -91,12 +92,16 @@ def with_env(runs: pd.DataFrame) -> pd.DataFrame:
     return runs.assign(env=named)
 
 
+def as_text(runs: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+    """`keys` as the table shows them: str, "-" where a run has none (so that groups compare values)."""
+    return runs.assign(**{k: runs[k].map(lambda v: "-" if pd.isna(v) else str(v)) for k in keys})
+
+
 def table(runs: pd.DataFrame, keys: list[str], kind: str = "ci") -> pd.DataFrame:
     """A row per configuration and final step (a run stopped early is not pooled with finished seeds)."""
     cell = lambda values, digits=1: interval_cell(values, digits, seeds=False, kind=kind)  # noqa: E731
-    runs = with_env(runs)
+    runs = as_text(with_env(runs), keys)
     group = ["env", *keys, "final_step"]
-    runs = runs.assign(**{k: runs[k].map(lambda v: "-" if pd.isna(v) else str(v)) for k in keys})
     out = []
     for values, g in runs.groupby(group, sort=True, dropna=False):
         values = dict(zip(group, values if isinstance(values, tuple) else (values,)))
@@ -114,9 +119,8 @@ def grid(runs: pd.DataFrame, key: str, keys: list[str], kind: str = "ci") -> pd.
     """Scores as a grid: a row per env, a column per value of `key`, cells `mean +- h (95% t, n=seeds)`.
     Of the other varying `keys`, those that still vary between runs of one env and one value of `key`
     (not a preset's own keys, set by `key=algo`) split the rows, as do final steps runs stopped at."""
-    runs = with_env(runs)
-    runs = runs.assign(**{k: runs[k].map(lambda v: "-" if pd.isna(v) else str(v)) for k in keys},
-                       steps=runs["final_step"])
+    runs = as_text(with_env(runs), keys)
+    runs = runs.assign(steps=runs["final_step"])
     within = runs.groupby(["env", key])
     rows = ["env", *[k for k in keys if k != key and (within[k].nunique() > 1).any()]]
     rows += ["steps"] if (within["steps"].nunique() > 1).any() else []
