@@ -416,6 +416,10 @@ def _check_offline(cfg: DictConfig) -> None:
     if cfg.actor.rule == "iql" and cfg.strategy.name != "empty":
         raise ConfigError(f"actor.rule=iql is DecQN-IQL's per-dimension extraction: strategy=empty, "
                           f"got strategy={cfg.strategy.name}")
+
+
+def _check_target_greedy(cfg: DictConfig) -> None:
+    """`actor.target_greedy` chooses the `none` rule's next action; a rule with an actor takes its actor's."""
     if cfg.actor.target_greedy != "target" and ACTOR_RULES.get(cfg.actor.rule).has_actor:
         raise ConfigError(f"actor.target_greedy={cfg.actor.target_greedy} picks the critic's next action a* for "
                           f"actor.rule=none; actor.rule={cfg.actor.rule} takes its actor's (actor.next_actions)")
@@ -477,7 +481,7 @@ def validate(cfg: DictConfig) -> None:
     with together.check():
         if cfg.batch_size > cfg.replay_capacity:
             raise ConfigError(f"batch_size ({cfg.batch_size}) must not exceed replay_capacity ({cfg.replay_capacity})")
-    for check in (_check_offline, _check_action_space, _check_actor_kind,
+    for check in (_check_offline, _check_action_space, _check_target_greedy, _check_actor_kind,
                   lambda cfg: check_resolution(cfg, env_bins(cfg.env))):
         with together.check():
             check(cfg)
